@@ -1,0 +1,20 @@
+"""Parameter specifications, unit parameter sets, per-unit bases, TOML I/O."""
+
+from .bases import SYSTEM_BASE_MVA, PerUnitBase
+from .io import load_unit, save_unit, stock_units, write_atomic
+from .specs import Spec, specs_of
+from .unit import DFIMParameters, UnitInfo, UnitParameters
+
+__all__ = [
+    "SYSTEM_BASE_MVA",
+    "PerUnitBase",
+    "load_unit",
+    "save_unit",
+    "stock_units",
+    "write_atomic",
+    "Spec",
+    "specs_of",
+    "DFIMParameters",
+    "UnitInfo",
+    "UnitParameters",
+]

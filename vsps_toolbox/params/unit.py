@@ -1,0 +1,171 @@
+"""The unit parameter file: ``[unit]`` and ``[dfim]`` tables.
+
+All ``[dfim]`` values are per unit on the machine base (see
+:mod:`vsps_toolbox.params.bases`), rotor quantities referred to the stator,
+unless a unit is given in the spec. Later issues add further tables to the
+same file; a table this version does not know is an error, not silently
+ignored.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..errors import ParameterError
+from .bases import PerUnitBase
+from .specs import Spec, param, table_from_mapping, table_to_mapping
+
+__all__ = ["UnitInfo", "DFIMParameters", "UnitParameters"]
+
+
+@dataclass(frozen=True)
+class UnitInfo:
+    """Nameplate of the unit (the ``[unit]`` table), in SI units."""
+
+    name: str = param(Spec("", "name of the parameter set", kind=str))
+    frequency_hz: float = param(Spec("Hz", "rated grid frequency", 0.0, 400.0, high_open=False))
+    rated_power_mw: float = param(Spec("MW", "rated active power in generation", 0.0, 5000.0))
+    rated_apparent_power_mva: float = param(
+        Spec("MVA", "rated apparent power, the machine's power base", 0.0, 5000.0)
+    )
+    rated_voltage_kv: float = param(Spec("kV", "rated stator line-to-line rms voltage", 0.0, 100.0))
+    pole_pairs: int = param(Spec("", "pole pairs", 1, 100, low_open=False, high_open=False,
+                                 kind=int))
+
+    def __post_init__(self) -> None:
+        if self.rated_power_mw > self.rated_apparent_power_mva:
+            raise ParameterError(
+                f"[unit] rated_power_mw = {self.rated_power_mw:g} exceeds "
+                f"rated_apparent_power_mva = {self.rated_apparent_power_mva:g}: valid range is "
+                f"(0, {self.rated_apparent_power_mva:g}] MW (power factor <= 1)"
+            )
+
+
+@dataclass(frozen=True)
+class DFIMParameters:
+    """Doubly-fed induction machine (the ``[dfim]`` table), pu on the machine base."""
+
+    r_s: float = param(Spec("pu", "stator resistance", 0.0, 0.2, high_open=False))
+    r_r: float = param(Spec("pu", "rotor resistance, referred to the stator", 0.0, 0.2,
+                            high_open=False))
+    l_ls: float = param(Spec("pu", "stator leakage inductance", 0.0, 1.0, high_open=False))
+    l_lr: float = param(Spec("pu", "rotor leakage inductance, referred to the stator", 0.0, 1.0,
+                             high_open=False))
+    l_m: float = param(Spec("pu", "magnetizing inductance", 0.0, 50.0, high_open=False))
+    i_s_max: float = param(Spec("pu", "stator current amplitude limit", 0.0, 5.0,
+                                high_open=False))
+    i_r_max: float = param(Spec("pu", "rotor current amplitude limit (referred to the stator)",
+                                0.0, 5.0, high_open=False))
+    u_r_max: float = param(Spec("pu", "rotor voltage amplitude limit (referred to the stator)",
+                                0.0, 2.0, high_open=False))
+    t_p: float = param(Spec("s", "time constant of the closed power loop, P_e/P* = 1/(t_p s + 1)",
+                            0.0, 10.0, high_open=False))
+    speed_min: float = param(Spec("pu", "lowest rotor speed", 0.3, 1.0, low_open=False))
+    speed_max: float = param(Spec("pu", "highest rotor speed", 1.0, 2.0, high_open=False))
+
+    @property
+    def l_s(self) -> float:
+        """Stator self inductance ``l_ls + l_m``, pu."""
+        return self.l_ls + self.l_m
+
+    @property
+    def l_r(self) -> float:
+        """Rotor self inductance ``l_lr + l_m``, pu."""
+        return self.l_lr + self.l_m
+
+    @property
+    def sigma(self) -> float:
+        """Leakage coefficient ``1 - l_m^2 / (l_s l_r)``."""
+        return 1.0 - self.l_m**2 / (self.l_s * self.l_r)
+
+
+#: The tables a unit file may hold, in file order.
+TABLES: dict[str, type] = {"unit": UnitInfo, "dfim": DFIMParameters}
+
+
+@dataclass(frozen=True)
+class UnitParameters:
+    """A complete, validated unit parameter set.
+
+    Build one with :func:`vsps_toolbox.params.load_unit` (file or stock name)
+    or :meth:`from_dict`.
+    """
+
+    unit: UnitInfo
+    dfim: DFIMParameters
+    source: str = ""
+
+    @property
+    def name(self) -> str:
+        """The parameter set's name."""
+        return self.unit.name
+
+    @property
+    def base(self) -> PerUnitBase:
+        """The machine's per-unit bases."""
+        u = self.unit
+        return PerUnitBase(u.rated_apparent_power_mva, u.rated_voltage_kv, u.frequency_hz,
+                           u.pole_pairs)
+
+    @property
+    def rated_power_pu(self) -> float:
+        """Rated active power in pu on the machine base (the power factor at rated load)."""
+        return self.unit.rated_power_mw / self.unit.rated_apparent_power_mva
+
+    @property
+    def omega_b(self) -> float:
+        """Electrical angular frequency base, rad/s."""
+        return 2.0 * math.pi * self.unit.frequency_hz
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], source: str = "") -> UnitParameters:
+        """Validate a parsed unit file (a mapping of tables).
+
+        Raises
+        ------
+        ParameterError
+            On an unknown or missing table or key, or a value out of range.
+        """
+        if not isinstance(data, dict):
+            raise ParameterError(f"a unit file must hold tables, got {type(data).__name__}")
+        unknown = sorted(set(data) - set(TABLES))
+        if unknown:
+            raise ParameterError(
+                f"unknown table [{unknown[0]}]; valid tables are: "
+                + ", ".join(f"[{t}]" for t in TABLES)
+            )
+        for t in TABLES:
+            if t not in data:
+                raise ParameterError(f"missing table [{t}]")
+        tables = {t: table_from_mapping(c, t, data[t]) for t, c in TABLES.items()}
+        return cls(**tables, source=source)
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """The parameter set as a mapping of tables (the TOML layout)."""
+        return {t: table_to_mapping(getattr(self, t)) for t in TABLES}
+
+    def replace(self, **changes: float) -> UnitParameters:
+        """A copy with ``[dfim]`` or ``[unit]`` keys changed, validated again.
+
+        Examples
+        --------
+        >>> from vsps_toolbox.params import load_unit
+        >>> load_unit("paper-250MW").replace(u_r_max=0.2).dfim.u_r_max
+        0.2
+        """
+        data = self.to_dict()
+        for key, value in changes.items():
+            owner = [t for t in TABLES if key in data[t]]
+            if not owner:
+                raise ParameterError(f"unknown key {key!r}: not in any of " +
+                                     ", ".join(f"[{t}]" for t in TABLES))
+            data[owner[0]][key] = value
+        return UnitParameters.from_dict(data, source=self.source)
+
+    @property
+    def path(self) -> Path | None:
+        """The file this set was read from, if any."""
+        return Path(self.source) if self.source and Path(self.source).exists() else None

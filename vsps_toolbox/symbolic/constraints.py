@@ -1,0 +1,362 @@
+"""Equivalent constraints (6), (9), (11), (14): linear rows for a QP.
+
+Each row reads ``sum(coefficient * variable) <= rhs`` over the deviations
+``dP_e, domega_pcc, domega_r`` from the operating point (and ``dP_ref``, the
+step of the power command, for the dynamic rotor-voltage rows), per unit on
+the machine base. For the steady rows the coefficients are the gradient of the
+exact limit function at the operating point and ``rhs = limit - value``: the
+row is the first-order Taylor expansion of ``f(x) <= limit``.
+
+Rows, in this fixed order (the QP keeps one sparsity pattern):
+
+=============================  ===============================================
+``rotor_current``              (6): ``I_r(P_e, omega_pcc, omega_r) <= i_r_max``
+``stator_current``             (9): ``I_s <= i_s_max``
+``rotor_voltage_steady``       (11): the branch valid at the operating point
+``rotor_voltage_dynamic``      (14): the power-command direction that raises
+                               ``|u_rd|`` at the operating point
+``rotor_voltage_steady_sub``   ``r_Ur C_rd <= u_r_max`` (sub-synchronous branch)
+``rotor_voltage_steady_super`` ``-r_Ur C_rd <= u_r_max`` (super-synchronous)
+``rotor_voltage_dynamic_up``   ``K_P2Ur dP_ref <= u_r_max - s U_r0``
+``rotor_voltage_dynamic_down`` ``-K_P2Ur dP_ref <= u_r_max + s U_r0``
+=============================  ===============================================
+
+with ``s = sign(u_rd0)``. ``|x| <= c`` is ``x <= c`` and ``-x <= c``, so both
+branch rows and both direction rows hold everywhere and may all go into a QP;
+the first four names are the ones the paper writes at the operating point.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from ..errors import AssumptionError, InfeasibleUnitError, ParameterError
+from ..params import UnitParameters
+from .correction import CorrectionFactor, correction_factor, evaluate_grid
+from .derivation import derive
+from .dfim import Assumptions
+from .numeric import numeric_functions, parameter_values
+from .operating_point import OperatingPoint
+
+__all__ = ["ConstraintRow", "ConstraintSet", "EquivalentConstraints", "VARIABLES", "ROW_NAMES",
+           "check_rated_range"]
+
+#: The variables of every row, in column order.
+VARIABLES = ("dP_e", "domega_pcc", "domega_r", "dP_ref")
+#: Row names in the fixed order of :meth:`EquivalentConstraints.matrices`.
+ROW_NAMES = ("rotor_current", "stator_current", "rotor_voltage_steady", "rotor_voltage_dynamic",
+             "rotor_voltage_steady_sub", "rotor_voltage_steady_super",
+             "rotor_voltage_dynamic_up", "rotor_voltage_dynamic_down")
+_STEADY = ROW_NAMES[:3] + ROW_NAMES[4:6]
+
+_EQ = {"rotor_current": "(6)", "stator_current": "(9)", "rotor_voltage_steady": "(11)",
+       "rotor_voltage_dynamic": "(14)", "rotor_voltage_steady_sub": "(11), sub-synchronous",
+       "rotor_voltage_steady_super": "(11), super-synchronous",
+       "rotor_voltage_dynamic_up": "(14), dP_ref >= 0",
+       "rotor_voltage_dynamic_down": "(14), dP_ref <= 0"}
+
+
+@dataclass(frozen=True)
+class ConstraintRow:
+    """One linear row ``coefficients . dx <= rhs``.
+
+    Attributes
+    ----------
+    name : str
+        Row name (see :data:`ROW_NAMES`).
+    coefficients : dict of str to float
+        Coefficient of each of :data:`VARIABLES` (0 where absent).
+    rhs : float
+        Right-hand side, ``limit - value``.
+    value : float
+        The limited quantity at the operating point (as this row models it).
+    limit : float
+        Its limit, pu.
+    equation : str
+        The paper's equation number.
+    """
+
+    name: str
+    coefficients: dict[str, float]
+    rhs: float
+    value: float
+    limit: float
+    equation: str = ""
+
+    def lhs(self, **deviations: float) -> float:
+        """``coefficients . dx`` for deviations given by variable name."""
+        unknown = set(deviations) - set(VARIABLES)
+        if unknown:
+            raise ParameterError(f"unknown variable {sorted(unknown)[0]!r}; valid: {VARIABLES}")
+        return sum(self.coefficients[k] * v for k, v in deviations.items())
+
+    def holds(self, **deviations: float) -> bool:
+        """Whether the row holds at the deviation ``dx``."""
+        return self.lhs(**deviations) <= self.rhs
+
+    def to_dict(self) -> dict:
+        """The JSON shape of the row."""
+        return {"name": self.name, "coefficients": dict(self.coefficients), "rhs": self.rhs,
+                "value": self.value, "limit": self.limit, "equation": self.equation}
+
+
+@dataclass(frozen=True)
+class ConstraintSet:
+    """All rows at one operating point."""
+
+    unit: str
+    operating_point: OperatingPoint
+    r_ur: float
+    r_ur_mode: str
+    rows: tuple[ConstraintRow, ...]
+    assumptions: Assumptions
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def __getitem__(self, name: str) -> ConstraintRow:
+        for row in self.rows:
+            if row.name == name:
+                return row
+        raise KeyError(f"no row {name!r}; rows: {[r.name for r in self.rows]}")
+
+    @property
+    def names(self) -> list[str]:
+        """Row names, in order."""
+        return [r.name for r in self.rows]
+
+    def matrices(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(A, b)`` with ``A dx <= b``, columns in :data:`VARIABLES` order."""
+        A = np.array([[r.coefficients[v] for v in VARIABLES] for r in self.rows])
+        return A, np.array([r.rhs for r in self.rows])
+
+    def to_dict(self) -> dict:
+        """The documented JSON shape (see ``vsps derive --json``)."""
+        op = self.operating_point
+        return {
+            "unit": self.unit,
+            "operating_point": {"P_e": op.P_e, "omega_pcc": op.omega_pcc, "omega_r": op.omega_r,
+                                "U_s": op.U_s, "Q": op.Q},
+            "variables": list(VARIABLES),
+            "r_ur": self.r_ur,
+            "r_ur_mode": self.r_ur_mode,
+            "per_unit": "pu on the machine base; speeds in pu of synchronous speed",
+            "assumptions": {k: getattr(self.assumptions, k)
+                            for k in self.assumptions.__dataclass_fields__},
+            "constraints": [r.to_dict() for r in self.rows],
+            "notes": list(self.notes),
+        }
+
+    def to_json(self, indent: int | None = 2) -> str:
+        """:meth:`to_dict` as JSON text."""
+        return json.dumps(self.to_dict(), indent=indent)
+
+    def table(self) -> str:
+        """A readable fixed-width table of the rows."""
+        op = self.operating_point
+        head = (f"unit {self.unit}: equivalent constraints at P_e = {op.P_e:g}, "
+                f"omega_pcc = {op.omega_pcc:g}, omega_r = {op.omega_r:g}, U_s = {op.U_s:g}"
+                + (f", Q = {op.Q:g}" if op.Q else "") + " (pu, machine base)\n"
+                f"r_Ur = {self.r_ur:.4f} ({self.r_ur_mode}); each row: "
+                "sum(coefficient * deviation) <= rhs\n")
+        cols = ("row", *VARIABLES, "rhs", "value", "limit", "use %")
+        w = (28, 10, 11, 10, 10, 10, 9, 8, 6)
+        lines = ["  ".join(c.rjust(n) if i else c.ljust(n) for i, (c, n) in
+                           enumerate(zip(cols, w, strict=True)))]
+        lines.append("-" * len(lines[0]))
+        for r in self.rows:
+            use = 100.0 * r.value / r.limit if r.limit else math.nan
+            vals = [f"{r.coefficients[v]:+.5f}" for v in VARIABLES]
+            vals += [f"{r.rhs:+.5f}", f"{r.value:.4f}", f"{r.limit:.4f}", f"{use:.1f}"]
+            lines.append("  ".join([r.name.ljust(w[0])] + [v.rjust(n) for v, n in
+                                                          zip(vals, w[1:], strict=True)]))
+        tail = "".join(f"\nnote: {n}" for n in self.notes)
+        return head + "\n".join(lines) + tail
+
+    def latex(self) -> str:
+        """The rows as LaTeX inequalities (numbers at this operating point)."""
+        sym = {"dP_e": r"\Delta P_e", "domega_pcc": r"\Delta\omega_{PCC}",
+               "domega_r": r"\Delta\omega_r", "dP_ref": r"\Delta P^*"}
+        out = []
+        for r in self.rows:
+            terms = " ".join(f"{c:+.6g}\\,{sym[v]}" for v, c in r.coefficients.items() if c)
+            out.append(f"% {r.name} {r.equation}\n{terms or '0'} \\le {r.rhs:.6g}")
+        return "\n".join(out)
+
+
+def check_rated_range(unit: UnitParameters, assumptions: Assumptions | None = None,
+                      n: int = 31) -> None:
+    """Raise ``InfeasibleUnitError`` if a limit is exceeded inside the rated range.
+
+    The rated range is ``P_e in [0, rated_power_mw / rated_apparent_power_mva]``
+    at every ``omega_r in [speed_min, speed_max]``, ``omega_pcc = U_s = 1``,
+    ``Q = 0``; the exact steady limit functions are evaluated on an ``n x n`` grid
+    including the corners.
+    """
+    d = unit.dfim
+    grid = evaluate_grid(unit, np.linspace(0.0, unit.rated_power_pu, n),
+                         np.linspace(d.speed_min, d.speed_max, n), assumptions)
+    for key, fname, what in (("i_s_max", "I_s", "stator current"),
+                             ("i_r_max", "I_r", "rotor current"),
+                             ("u_r_max", "U_r", "steady rotor voltage")):
+        f = grid[fname]
+        k = np.unravel_index(int(np.argmax(f)), f.shape)
+        need = float(f[k])
+        if need > getattr(d, key):
+            raise InfeasibleUnitError(
+                f"[dfim] {key} = {getattr(d, key):g} makes the rated operating range infeasible: "
+                f"the {what} reaches {need:.4g} pu at P_e = {grid['P_e'][k]:.4g} pu, "
+                f"omega_r = {grid['omega_r'][k]:.4g} pu; valid range: {key} >= {need:.4g} "
+                "(or narrow the speed range, or lower rated_power_mw)"
+            )
+
+
+class EquivalentConstraints:
+    """The equivalent constraints of one unit, ready to evaluate at any operating point.
+
+    Construction validates the unit against its rated range, generates (once,
+    cached) the numeric functions and computes ``r_Ur``; :meth:`at` and
+    :meth:`matrices` then cost microseconds per operating point.
+
+    Parameters
+    ----------
+    unit : UnitParameters
+        The unit.
+    assumptions : Assumptions, optional
+        Derivation assumptions; default the paper's.
+    r_ur : {"range", "pointwise"} or float
+        ``"range"`` (default): :func:`~.correction.correction_factor` over the rated
+        range; ``"pointwise"``: ``U_r/|C_rd|`` at each operating point (the row's
+        value then equals the exact ``U_r``); a number in [0.5, 2]: that value.
+    r_ur_threshold : float
+        Threshold of the ``"range"`` characterization (fraction of ``u_r_max``).
+
+    Examples
+    --------
+    >>> from vsps_toolbox import load_unit, EquivalentConstraints
+    >>> ec = EquivalentConstraints(load_unit("paper-250MW"))
+    >>> cs = ec.at(P_e=0.8, omega_r=0.9)
+    >>> round(cs["stator_current"].value, 4)
+    0.8889
+    """
+
+    def __init__(self, unit: UnitParameters, assumptions: Assumptions | None = None, *,
+                 r_ur: Literal["range", "pointwise"] | float = "range",
+                 r_ur_threshold: float = 0.7) -> None:
+        self.unit = unit
+        self.assumptions = assumptions or Assumptions()
+        check_rated_range(unit, self.assumptions)
+        self._f = numeric_functions(self.assumptions)
+        self._params = parameter_values(unit)
+        self.correction: CorrectionFactor | None = None
+        if isinstance(r_ur, str):
+            if r_ur not in ("range", "pointwise"):
+                raise ParameterError(f"r_ur = {r_ur!r}: expected 'range', 'pointwise' or a "
+                                     "number in [0.5, 2]")
+            self.r_ur_mode = r_ur
+            self.correction = correction_factor(unit, self.assumptions, threshold=r_ur_threshold)
+            self._r_fixed = self.correction.value
+        else:
+            if isinstance(r_ur, bool) or not isinstance(r_ur, int | float) \
+                    or not 0.5 <= r_ur <= 2.0:
+                raise ParameterError(f"r_ur = {r_ur!r} is outside the valid range [0.5, 2]")
+            self.r_ur_mode = "given"
+            self._r_fixed = float(r_ur)
+        idx = self._f.index
+        self._rows_of = [[idx[f"{n}"], idx[f"d{n}/dP_e"], idx[f"d{n}/domega_pcc"],
+                          idx[f"d{n}/domega_r"]] for n in ("I_r", "I_s", "C_rd")]
+        self._iU, self._iurd, self._iK = idx["U_r"], idx["u_rd"], idx["K_P2Ur"]
+        d = unit.dfim
+        self._limits = np.array([d.i_r_max, d.i_s_max, d.u_r_max, d.u_r_max,
+                                 d.u_r_max, d.u_r_max, d.u_r_max, d.u_r_max])
+
+    @property
+    def has_dynamic(self) -> bool:
+        """Whether the dynamic rows (14) are available under these assumptions."""
+        return self._f.has_dynamic
+
+    def exact(self, op: OperatingPoint, theta_u: float = 0.0) -> dict[str, float]:
+        """The exact limit functions and their partial derivatives at ``op``, by name."""
+        out = self._f.scalar(op.P_e, op.omega_pcc, op.omega_r, op.U_s, op.Q, theta_u,
+                             *self._params)
+        return dict(zip(self._f.names, (float(v) for v in out), strict=True))
+
+    def _evaluate(self, P_e: float, omega_pcc: float, omega_r: float, U_s: float, Q: float):
+        v = self._f.scalar(P_e, omega_pcc, omega_r, U_s, Q, 0.0, *self._params)
+        g_ir, g_is, g_c = (np.array([v[i] for i in ix], float) for ix in self._rows_of)
+        if self.r_ur_mode == "pointwise":
+            if g_c[0] == 0.0:
+                raise AssumptionError(
+                    f"r_ur='pointwise' is undefined at synchronous speed (omega_r = {omega_r:g} "
+                    f"= omega_pcc), where C_rd = 0; use r_ur='range'")
+            r = v[self._iU] / abs(g_c[0])
+        else:
+            r = self._r_fixed
+        U0, s = v[self._iU], (1.0 if v[self._iurd] >= 0.0 else -1.0)
+        K = v[self._iK]
+        A = np.zeros((8, 4))
+        val = np.empty(8)
+        A[0, :3], val[0] = g_ir[1:], g_ir[0]
+        A[1, :3], val[1] = g_is[1:], g_is[0]
+        A[4, :3], val[4] = r * g_c[1:], r * g_c[0]
+        A[5, :3], val[5] = -r * g_c[1:], -r * g_c[0]
+        sub = g_c[0] >= 0.0
+        A[2], val[2] = (A[4], val[4]) if sub else (A[5], val[5])
+        A[6, 3], val[6] = K, s * U0
+        A[7, 3], val[7] = -K, -s * U0
+        A[3], val[3] = (A[6], val[6]) if s > 0 else (A[7], val[7])
+        A += 0.0  # no negative zeros in the output
+        return A, self._limits - val, val, r
+
+    def matrices(self, P_e: float, omega_r: float, omega_pcc: float = 1.0, U_s: float = 1.0,
+                 Q: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Fast path: ``(A, b)`` of all rows of :data:`ROW_NAMES`, ``A dx <= b``.
+
+        No validation and no objects: for a controller that calls it every step.
+        Without the dynamic model the last columns' rows hold NaN.
+        """
+        A, b, _, _ = self._evaluate(P_e, omega_pcc, omega_r, U_s, Q)
+        return A, b
+
+    def at(self, P_e: float | OperatingPoint, omega_r: float | None = None,
+           omega_pcc: float = 1.0, U_s: float = 1.0, Q: float = 0.0) -> ConstraintSet:
+        """All rows at an operating point, validated, as a :class:`ConstraintSet`.
+
+        Raises
+        ------
+        OperatingPointError
+            If the point is outside the valid ranges or the unit's speed range.
+        """
+        if isinstance(P_e, OperatingPoint):
+            op = P_e
+        else:
+            if omega_r is None:
+                raise ParameterError("omega_r is required")
+            op = OperatingPoint(P_e=P_e, omega_r=omega_r, omega_pcc=omega_pcc, U_s=U_s, Q=Q)
+        op.check(self.unit)
+        if self.assumptions.zero_reactive_power and op.Q != 0.0:
+            raise AssumptionError(f"Q = {op.Q:g} is given, but the zero_reactive_power assumption "
+                                  "is on; switch it off to linearize at Q != 0")
+        A, b, val, r = self._evaluate(op.P_e, op.omega_pcc, op.omega_r, op.U_s, op.Q)
+        notes = []
+        names = ROW_NAMES
+        if not self.has_dynamic:
+            keep = [i for i, n in enumerate(ROW_NAMES) if n in _STEADY]
+            names = tuple(ROW_NAMES[i] for i in keep)
+            A, b, val = A[keep], b[keep], val[keep]
+            notes.append("dynamic rows (14) left out: " + derive_note(self.assumptions))
+        limits = dict(zip(ROW_NAMES, self._limits, strict=True))
+        rows = tuple(
+            ConstraintRow(n, {v: float(A[i, j]) for j, v in enumerate(VARIABLES)},
+                          float(b[i]), float(val[i]), float(limits[n]), _EQ[n])
+            for i, n in enumerate(names))
+        return ConstraintSet(self.unit.name, op, float(r), self.r_ur_mode, rows,
+                             self.assumptions, tuple(notes))
+
+
+def derive_note(assumptions: Assumptions) -> str:
+    """Why the dynamic rows are unavailable under ``assumptions`` (empty if they are)."""
+    return derive(assumptions).dynamic_unavailable

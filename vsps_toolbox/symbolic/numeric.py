@@ -1,0 +1,77 @@
+"""Numeric code generated once from the SymPy expressions, and cached.
+
+:func:`numeric_functions` turns a :class:`~.derivation.Derivation` into two
+plain Python functions (``lambdify`` with common-subexpression elimination):
+``scalar`` (the ``math`` module, for one operating point: a few microseconds,
+no SymPy in the call) and ``vector`` (NumPy, for grids). Both return, for each
+limit function, its value and its gradient with respect to
+``(P_e, omega_pcc, omega_r)``, then the dynamic quantities of (12)-(13).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import sympy as sp
+
+from . import symbols as S
+from .derivation import LIMITS, derive, inductance_substitution
+from .dfim import Assumptions
+
+__all__ = ["NumericFunctions", "numeric_functions", "X", "ARGS"]
+
+#: The variables of the linearization.
+X = (S.P_e, S.omega_pcc, S.omega_r)
+#: Arguments of the generated functions, in order.
+ARGS = (*S.OP, S.theta_u, *S.PARAMS)
+#: Dynamic outputs, after the limits.
+DYNAMIC = ("K_Ur2P", "T_r", "K_P2Ur")
+
+
+@dataclass(frozen=True)
+class NumericFunctions:
+    """Generated functions and the index of each output.
+
+    ``scalar(*args)`` and ``vector(*args)`` take :data:`ARGS` in order and return
+    a tuple; ``index[name]`` is the position of a value (``"I_r"``) or of a partial
+    derivative (``"dI_r/dP_e"``, ``"dI_r/domega_pcc"``, ``"dI_r/domega_r"``).
+    """
+
+    scalar: Callable[..., tuple[float, ...]]
+    vector: Callable[..., tuple]
+    index: dict[str, int]
+    names: tuple[str, ...]
+    has_dynamic: bool
+
+
+@functools.lru_cache(maxsize=32)
+def numeric_functions(assumptions: Assumptions | None = None) -> NumericFunctions:
+    """Generate (once per set of assumptions) the numeric functions of all rows."""
+    d = derive(assumptions or Assumptions())
+    ind = inductance_substitution()
+    exprs: list[sp.Expr] = []
+    names: list[str] = []
+    for name in LIMITS:
+        f = d.limits[name].subs(ind)
+        exprs.append(f)
+        names.append(name)
+        for x in X:
+            exprs.append(sp.diff(f, x))
+            names.append(f"d{name}/d{x.name}")
+    has_dynamic = bool(d.dynamic)
+    for name in DYNAMIC:
+        exprs.append(d.dynamic[name].subs(ind) if has_dynamic else sp.nan)
+        names.append(name)
+    scalar = sp.lambdify(ARGS, exprs, modules=["math"], cse=True)
+    vector = sp.lambdify(ARGS, exprs, modules=["numpy"], cse=True)
+    return NumericFunctions(scalar, vector, {n: i for i, n in enumerate(names)},
+                            tuple(names), has_dynamic)
+
+
+def parameter_values(unit) -> tuple[float, ...]:
+    """The values of :data:`~.symbols.PARAMS` for a unit, in order."""
+    p = unit.dfim
+    return (p.r_s, p.r_r, p.l_ls, p.l_lr, p.l_m, 2.0 * math.pi * unit.unit.frequency_hz, p.t_p)
