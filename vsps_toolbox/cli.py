@@ -1,0 +1,157 @@
+"""The ``vsps`` command.
+
+Errors the user can cause print one line on stderr and exit with status 2;
+nothing the user gave is overwritten without ``--force``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+
+from . import __version__
+from .errors import VSPSError
+from .params import load_unit, stock_units
+from .plotting import plot_correction_factor, plot_feasible_region, save_figure
+from .symbolic import (
+    ASSUMPTION_TEXT,
+    Assumptions,
+    EquivalentConstraints,
+    OperatingPoint,
+    derive,
+    parse_operating_point,
+)
+
+__all__ = ["main"]
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line and exit 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="vsps", description="vsps-toolbox: variable-speed pumped storage in "
+                "primary frequency control")
+    p.add_argument("--version", action="version", version=f"vsps-toolbox {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    d = sub.add_parser("derive", help="equivalent constraints of a unit at an operating point",
+                       description="Derive the linearized equivalent constraints (paper eqs. "
+                       "(6), (9), (11), (14)) of a unit at an operating point. All numbers are "
+                       "per unit on the machine base.")
+    d.add_argument("unit", metavar="UNIT", help="unit parameter file (TOML) or stock name ("
+                   + ", ".join(stock_units()) + ")")
+    d.add_argument("--at", default="", metavar="P_e=..,omega_r=..,omega_pcc=..",
+                   help="operating point, pu (also U_s=, and Q= with zero_reactive_power off); "
+                   "default: rated power at the lowest speed, omega_pcc = 1")
+    fmt = d.add_mutually_exclusive_group()
+    fmt.add_argument("--json", action="store_true", help="print the rows as JSON")
+    fmt.add_argument("--latex", action="store_true",
+                     help="print the LaTeX of the derivation and of the rows")
+    d.add_argument("--r-ur", default="range", metavar="range|pointwise|VALUE",
+                   help="correction factor of eq. (10): over the rated range (default), "
+                   "pointwise at the operating point, or a number")
+    d.add_argument("--assume", action="append", default=[], metavar="NAME=on|off",
+                   help="switch an assumption (repeatable): " + ", ".join(ASSUMPTION_TEXT))
+    d.add_argument("--plot-r-ur", metavar="PNG", help="write the paper's Fig. 4 analogue")
+    d.add_argument("--plot-region", metavar="PNG",
+                   help="write the feasible region, exact versus linearized limits")
+    d.add_argument("--force", action="store_true", help="overwrite existing figure files")
+
+    sub.add_parser("units", help="list the stock unit parameter sets")
+    return p
+
+
+def _assumptions(items: list[str]) -> Assumptions:
+    switches: dict[str, bool] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or value.strip().lower() not in ("on", "off", "true", "false"):
+            raise VSPSError(f"--assume {item!r}: expected NAME=on or NAME=off")
+        switches[name.strip()] = value.strip().lower() in ("on", "true")
+    return Assumptions.from_switches(switches)
+
+
+def _r_ur(text: str) -> str | float:
+    if text in ("range", "pointwise"):
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise VSPSError(f"--r-ur {text!r}: expected 'range', 'pointwise' or a number "
+                        "in [0.5, 2]") from None
+
+
+def _derive(args: argparse.Namespace) -> int:
+    unit = load_unit(args.unit)
+    assumptions = _assumptions(args.assume)
+    given = parse_operating_point(args.at)
+    defaults = {"P_e": round(unit.rated_power_pu, 6), "omega_r": unit.dfim.speed_min,
+                "omega_pcc": 1.0, "U_s": 1.0, "Q": 0.0}
+    op = OperatingPoint(**{**defaults, **given})
+    ec = EquivalentConstraints(unit, assumptions, r_ur=_r_ur(args.r_ur))
+    cs = ec.at(op)
+    if args.plot_r_ur:
+        if ec.correction is None:
+            raise VSPSError("--plot-r-ur needs --r-ur range or pointwise")
+        save_figure(plot_correction_factor(ec.correction), args.plot_r_ur, overwrite=args.force)
+    if args.plot_region:
+        save_figure(plot_feasible_region(ec, op), args.plot_region, overwrite=args.force)
+    if args.json:
+        print(cs.to_json())
+    elif args.latex:
+        print(f"% {unit.name}: derivation under the assumptions {', '.join(assumptions.names_on())}")
+        for label, tex in derive(assumptions).latex().items():
+            print(f"% {label}\n{tex}")
+        print(f"% rows at {op.as_dict()}, r_Ur = {cs.r_ur:.6g}")
+        print(cs.latex())
+    else:
+        used = [k for k in ("P_e", "omega_r", "omega_pcc") if k not in given]
+        if used:
+            print("defaults used: " + ", ".join(f"{k} = {defaults[k]:g}" for k in used))
+        print("assumptions: " + (", ".join(assumptions.names_on()) or "none"))
+        print(cs.table())
+        if ec.correction is not None:
+            c = ec.correction
+            print(f"r_Ur over the rated range: {c.value:.4f} (|C_rd|/U_r = "
+                  f"{c.characterization[0]:.3f}-{c.characterization[1]:.3f} where U_r >= "
+                  f"{c.threshold:g} u_r_max; worst at P_e = {c.worst['P_e']:.3f}, "
+                  f"omega_r = {c.worst['omega_r']:.3f})")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``vsps`` command; returns the exit status."""
+    parser = _parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "derive":
+            return _derive(args)
+        if args.command == "units":
+            for name in stock_units():
+                u = load_unit(name)
+                print(f"{name}: {u.unit.rated_power_mw:g} MW, {u.unit.rated_apparent_power_mva:g}"
+                      f" MVA, {u.unit.frequency_hz:g} Hz, speed {u.dfim.speed_min:g}-"
+                      f"{u.dfim.speed_max:g} pu")
+            return 0
+    except VSPSError as exc:
+        print(f"vsps {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:  # output piped into a command that stopped reading (head)
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115
+        return 0
+    except OSError as exc:
+        print(f"vsps {args.command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())
