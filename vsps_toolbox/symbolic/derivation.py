@@ -93,7 +93,6 @@ class Derivation:
         return out
 
 
-@functools.lru_cache(maxsize=32)
 def derive(assumptions: Assumptions | None = None) -> Derivation:
     """Derive the DFIM relations and exact limit functions under ``assumptions``.
 
@@ -124,7 +123,11 @@ def derive(assumptions: Assumptions | None = None) -> Derivation:
     >>> d.rotor_currents["i_rd"]
     L_s*P_e*omega_pcc/(L_m*U_s*omega_r)
     """
-    a = assumptions or Assumptions()
+    return _derive(assumptions or Assumptions())
+
+
+@functools.lru_cache(maxsize=32)
+def _derive(a: Assumptions) -> Derivation:
     sub = a.substitution()
     model = dq_model()
     slip = S.omega_pcc - S.omega_r
@@ -180,15 +183,19 @@ def derive(assumptions: Assumptions | None = None) -> Derivation:
     q_value = S.Q.subs(sub)
     system = [p_expr - S.P_e, q_expr - q_value]
     linear = all(sp.Poly(e, S.i_rd, S.i_rq).total_degree() <= 1 for e in system)
-    sols = sp.solve(system, [S.i_rd, S.i_rq], dict=True)
-    if not sols:
-        raise AssumptionError(f"no steady-state rotor current solves P_e and Q under {a}")
-    sol = sols[0] if len(sols) == 1 else _physical_root(sols, sub)
-    i_r = {"i_rd": sp.simplify(sol[S.i_rd]), "i_rq": sp.simplify(sol[S.i_rq])}
+    if linear:
+        sols = sp.solve(system, [S.i_rd, S.i_rq], dict=True)
+        if len(sols) != 1:
+            raise AssumptionError(f"no unique steady-state rotor current under {a}")
+        sol = {k: sp.simplify(v) for k, v in sols[0].items()}
+    else:
+        sol = _solve_quadratic(system, sub)
+    i_r = {"i_rd": sol[S.i_rd], "i_rq": sol[S.i_rq]}
     at_op = {S.i_rd: i_r["i_rd"], S.i_rq: i_r["i_rq"]}
 
     # -- (7): stator currents in terms of P_e and Q --
-    i_s_op = {k: sp.simplify(v.subs(at_op)) for k, v in i_s.items()}
+    simp = sp.simplify if linear else _keep  # simplifying the quadratic's root costs minutes
+    i_s_op = {k: simp(v.subs(at_op)) for k, v in i_s.items()}
     eqs["7_i_sd"] = sp.Eq(S.i_sd, i_s_op[S.i_sd])
     eqs["7_i_sq"] = sp.Eq(S.i_sq, i_s_op[S.i_sq])
 
@@ -206,11 +213,11 @@ def derive(assumptions: Assumptions | None = None) -> Derivation:
         "I_r": sp.sqrt(i_r["i_rd"] ** 2 + i_r["i_rq"] ** 2),
         "I_s": sp.sqrt(i_s_op[S.i_sd] ** 2 + i_s_op[S.i_sq] ** 2),
         "U_r": sp.sqrt(u_rd**2 + u_rq**2),
-        "C_rd": sp.simplify(c_rd),
+        "C_rd": simp(c_rd),
         "u_rd": u_rd,
         "u_rq": u_rq,
     }
-    limits = {k: _tidy(v) for k, v in limits.items()}
+    limits = {k: _tidy(v) if linear else v for k, v in limits.items()}
     eqs["10_U_r"] = sp.Eq(sp.Symbol("U_r"), sp.Symbol("r_Ur") * sp.Abs(limits["C_rd"]))
 
     # -- (12), (13): rotor d-axis dynamics under the closed power loop --
@@ -223,7 +230,7 @@ def derive(assumptions: Assumptions | None = None) -> Derivation:
         frame0 = {S.theta_u: 0}
         dp_dird = sp.diff(p_expr, S.i_rd).subs(frame0).subs(
             {k: v.subs(frame0) for k, v in at_op.items()})
-        k_u2p = sp.simplify(dp_dird / S.R_r)
+        k_u2p = simp(dp_dird / S.R_r)
         t_r = sp.simplify(l_dd.subs(frame0) / (S.R_r * S.omega_b))
         k_p2u = sp.Max(t_r / S.T_P, 1) / k_u2p
         dynamic = {"K_Ur2P": k_u2p, "T_r": t_r, "K_P2Ur": k_p2u}
@@ -237,24 +244,42 @@ def derive(assumptions: Assumptions | None = None) -> Derivation:
     return Derivation(a, eqs, limits, dynamic, i_r, linear, unavailable, notes)
 
 
+def _keep(expr: sp.Expr) -> sp.Expr:
+    return expr
+
+
 def _tidy(expr: sp.Expr) -> sp.Expr:
     """Cheap simplification that keeps the expression readable."""
     return sp.factor_terms(sp.cancel(expr)) if expr.is_rational_function() else expr
 
 
-def _physical_root(sols: list[dict], sub: dict) -> dict:
-    """Of several roots, the one whose rotor current is smallest at a reference point.
+#: A reference point (stock-like unit, sub-synchronous) at which a root is chosen.
+_REF = {S.P_e: 0.8, S.omega_pcc: 1.0, S.omega_r: 0.9, S.U_s: 1.0, S.Q: 0.0, S.theta_u: 0.3,
+        S.R_s: 0.0054, S.R_r: 0.00607, S.L_s: 4.464, S.L_r: 4.472, S.L_m: 4.362}
 
-    The spurious root of the quadratic power balance carries a rotor current of
-    order ``1/R`` (tens of pu); the physical one tends to the loss-free solution.
+
+def _solve_quadratic(system: list[sp.Expr], sub: dict) -> dict[sp.Symbol, sp.Expr]:
+    """Solve ``[P(i_r) - P_e, Q(i_r) - Q] = 0`` when ``P`` is quadratic in ``i_r``.
+
+    ``Q`` is always linear in the rotor current (the stator current is linear in
+    it), so ``Q = Q`` gives ``i_rq`` in terms of ``i_rd``; substituted into the
+    power balance it leaves ``a x^2 + b x + c = 0`` in ``x = i_rd``. The physical
+    root is the small one, which tends to ``-c/b`` (the loss-free solution) as the
+    resistances vanish; it is written in the cancellation-free form
+    ``x = -2c / (b + sign(b) sqrt(b^2 - 4ac))``, with ``sign(b)`` taken at a
+    reference operating point. (A general ``sympy.solve`` of this system takes
+    minutes.)
     """
-    ref = {S.P_e: 0.8, S.omega_pcc: 1.0, S.omega_r: 0.9, S.U_s: 1.0, S.Q: 0.0, S.theta_u: 0.3,
-           S.R_s: 0.0054, S.R_r: 0.00607, S.L_s: 4.464, S.L_r: 4.472, S.L_m: 4.362}
-
-    def size(sol: dict) -> float:
-        v = [complex(sp.N(sol[k].subs(sub).subs(ref))) for k in (S.i_rd, S.i_rq)]
-        if any(abs(x.imag) > 1e-9 for x in v):
-            return float("inf")
-        return abs(v[0]) ** 2 + abs(v[1]) ** 2
-
-    return min(sols, key=size)
+    p_eq, q_eq = system
+    coeff = sp.expand(q_eq).coeff(S.i_rq)
+    if coeff == 0:
+        raise AssumptionError("reactive power does not depend on i_rq under these assumptions")
+    i_rq = sp.solve(q_eq, S.i_rq)[0]
+    quad = sp.expand(sp.numer(sp.together(p_eq.subs(S.i_rq, i_rq))))
+    poly = sp.Poly(quad, S.i_rd)
+    if poly.degree() != 2:
+        raise AssumptionError(f"power balance of degree {poly.degree()} in i_rd; expected 2")
+    qa, qb, qc = poly.all_coeffs()
+    sign_b = 1 if float(qb.subs(sub).subs(_REF)) > 0 else -1
+    x = -2 * qc / (qb + sign_b * sp.sqrt(qb**2 - 4 * qa * qc))
+    return {S.i_rd: x, S.i_rq: i_rq.subs(S.i_rd, x)}

@@ -47,10 +47,14 @@ class NumericFunctions:
     has_dynamic: bool
 
 
-@functools.lru_cache(maxsize=32)
 def numeric_functions(assumptions: Assumptions | None = None) -> NumericFunctions:
     """Generate (once per set of assumptions) the numeric functions of all rows."""
-    d = derive(assumptions or Assumptions())
+    return _numeric_functions(assumptions or Assumptions())
+
+
+@functools.lru_cache(maxsize=32)
+def _numeric_functions(assumptions: Assumptions) -> NumericFunctions:
+    d = derive(assumptions)
     ind = inductance_substitution()
     exprs: list[sp.Expr] = []
     names: list[str] = []
