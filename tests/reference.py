@@ -7,7 +7,6 @@ found by Newton iteration (``scipy.optimize.fsolve``) on the power balance.
 
 from __future__ import annotations
 
-
 import numpy as np
 from scipy.optimize import fsolve
 

@@ -9,17 +9,17 @@ row is the first-order Taylor expansion of ``f(x) <= limit``.
 
 Rows, in this fixed order (the QP keeps one sparsity pattern):
 
-=============================  ===============================================
-``rotor_current``              (6): ``I_r(P_e, omega_pcc, omega_r) <= i_r_max``
-``stator_current``             (9): ``I_s <= i_s_max``
-``rotor_voltage_steady``       (11): the branch valid at the operating point
-``rotor_voltage_dynamic``      (14): the power-command direction that raises
-                               ``|u_rd|`` at the operating point
-``rotor_voltage_steady_sub``   ``r_Ur C_rd <= u_r_max`` (sub-synchronous branch)
-``rotor_voltage_steady_super`` ``-r_Ur C_rd <= u_r_max`` (super-synchronous)
-``rotor_voltage_dynamic_up``   ``K_P2Ur dP_ref <= u_r_max - s U_r0``
-``rotor_voltage_dynamic_down`` ``-K_P2Ur dP_ref <= u_r_max + s U_r0``
-=============================  ===============================================
+================================  ==================================================
+``rotor_current``                 (6): ``I_r(P_e, omega_pcc, omega_r) <= i_r_max``
+``stator_current``                (9): ``I_s <= i_s_max``
+``rotor_voltage_steady``          (11): the branch valid at the operating point
+``rotor_voltage_dynamic``         (14): the power-command direction that raises
+                                  ``|u_rd|`` at the operating point
+``rotor_voltage_steady_sub``      ``r_Ur C_rd <= u_r_max`` (sub-synchronous branch)
+``rotor_voltage_steady_super``    ``-r_Ur C_rd <= u_r_max`` (super-synchronous)
+``rotor_voltage_dynamic_up``      ``K_P2Ur dP_ref <= u_r_max - s U_r0``
+``rotor_voltage_dynamic_down``    ``-K_P2Ur dP_ref <= u_r_max + s U_r0``
+================================  ==================================================
 
 with ``s = sign(u_rd0)``. ``|x| <= c`` is ``x <= c`` and ``-x <= c``, so both
 branch rows and both direction rows hold everywhere and may all go into a QP;

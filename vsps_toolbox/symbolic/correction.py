@@ -40,8 +40,9 @@ def evaluate_grid(unit: UnitParameters, power: np.ndarray, speed: np.ndarray,
     """
     f = numeric_functions(assumptions or Assumptions())
     P, W = np.meshgrid(np.asarray(power, float), np.asarray(speed, float))
-    out = f.vector(P, np.full_like(P, omega_pcc), W, np.full_like(P, U_s),
-                   np.full_like(P, Q), np.zeros_like(P), *parameter_values(unit))
+    with np.errstate(divide="ignore", invalid="ignore"):  # gradients at P_e = 0 are unused
+        out = f.vector(P, np.full_like(P, omega_pcc), W, np.full_like(P, U_s),
+                       np.full_like(P, Q), np.zeros_like(P), *parameter_values(unit))
     res = {k: np.broadcast_to(np.asarray(out[f.index[k]], float), P.shape).copy()
            for k in ("I_r", "I_s", "U_r", "C_rd", "u_rd", "u_rq")}
     res["P_e"], res["omega_r"] = P, W
