@@ -86,8 +86,8 @@ def test_unknown_and_missing_keys_and_tables(tmp_path, stock):
     with pytest.raises(ParameterError, match=r"missing key 'u_r_max' \(rotor voltage"):
         load_unit(_write(tmp_path, data))
     data = stock.to_dict()
-    data["turbine"] = {"a": 1}
-    with pytest.raises(ParameterError, match=r"unknown table \[turbine\]"):
+    data["turbines"] = {"a": 1}
+    with pytest.raises(ParameterError, match=r"unknown table \[turbines\]"):
         load_unit(_write(tmp_path, data))
     data = stock.to_dict()
     del data["unit"]

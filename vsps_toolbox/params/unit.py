@@ -10,12 +10,22 @@ ignored.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..errors import ParameterError
 from .bases import PerUnitBase
+from .plant import (
+    PLANT_TABLES,
+    ConverterParameters,
+    FSPSParameters,
+    HydraulicParameters,
+    ServoParameters,
+    ShaftParameters,
+    SpeedGovernorParameters,
+    TurbineParameters,
+)
 from .specs import Spec, param, table_from_mapping, table_to_mapping
 
 __all__ = ["UnitInfo", "DFIMParameters", "UnitParameters"]
@@ -82,8 +92,10 @@ class DFIMParameters:
         return 1.0 - self.l_m**2 / (self.l_s * self.l_r)
 
 
-#: The tables a unit file may hold, in file order.
-TABLES: dict[str, type] = {"unit": UnitInfo, "dfim": DFIMParameters}
+#: The tables every unit file must hold.
+REQUIRED_TABLES: dict[str, type] = {"unit": UnitInfo, "dfim": DFIMParameters}
+#: All tables a unit file may hold, in file order (the plant tables are optional).
+TABLES: dict[str, type] = {**REQUIRED_TABLES, **PLANT_TABLES}
 
 
 @dataclass(frozen=True)
@@ -96,6 +108,13 @@ class UnitParameters:
 
     unit: UnitInfo
     dfim: DFIMParameters
+    servo: ServoParameters = field(default_factory=ServoParameters)
+    hydraulics: HydraulicParameters = field(default_factory=HydraulicParameters)
+    turbine: TurbineParameters = field(default_factory=TurbineParameters)
+    shaft: ShaftParameters = field(default_factory=ShaftParameters)
+    converter: ConverterParameters = field(default_factory=ConverterParameters)
+    speed_governor: SpeedGovernorParameters = field(default_factory=SpeedGovernorParameters)
+    fsps: FSPSParameters = field(default_factory=FSPSParameters)
     source: str = ""
 
     @property
@@ -137,10 +156,10 @@ class UnitParameters:
                 f"unknown table [{unknown[0]}]; valid tables are: "
                 + ", ".join(f"[{t}]" for t in TABLES)
             )
-        for t in TABLES:
+        for t in REQUIRED_TABLES:
             if t not in data:
                 raise ParameterError(f"missing table [{t}]")
-        tables = {t: table_from_mapping(c, t, data[t]) for t, c in TABLES.items()}
+        tables = {t: table_from_mapping(c, t, data[t]) for t, c in TABLES.items() if t in data}
         return cls(**tables, source=source)
 
     def to_dict(self) -> dict[str, dict[str, Any]]:

@@ -1,0 +1,162 @@
+"""Named-signal nonlinear models as CasADi expressions.
+
+A :class:`Model` is built once with a :class:`ModelBuilder`: each block declares
+its states, inputs, parameters and outputs by name and returns CasADi
+expressions. From the model the toolbox generates every use: the simulator's
+right-hand side and its Jacobian, outputs, and (later) linearizations.
+
+Naming convention (used everywhere): plant signals are ``omega_pcc``,
+``P_load``; per-unit signals carry the unit index in brackets, ``omega_r[1]``,
+``P_e[1]``, ``P_m[1]``, ``G[1]``, ``q[1]``, ``P_ref[1]``, ``G_ref[1]``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..errors import ParameterError
+
+__all__ = ["ModelBuilder", "Model"]
+
+
+class ModelBuilder:
+    """Collects named states, inputs, parameters, equations and outputs."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self._x: dict[str, ca.SX] = {}
+        self._x0: dict[str, float] = {}
+        self._xdot: dict[str, ca.SX] = {}
+        self._u: dict[str, ca.SX] = {}
+        self._u0: dict[str, float] = {}
+        self._p: dict[str, ca.SX] = {}
+        self._p0: dict[str, float] = {}
+        self._y: dict[str, ca.SX] = {}
+
+    def state(self, name: str, x0: float = 0.0) -> ca.SX:
+        """Declare a state; returns its symbol."""
+        self._unique(name)
+        s = ca.SX.sym(name)
+        self._x[name], self._x0[name] = s, float(x0)
+        return s
+
+    def input(self, name: str, u0: float = 0.0) -> ca.SX:
+        """Declare an input (held constant between sample instants); returns its symbol."""
+        self._unique(name)
+        s = ca.SX.sym(name)
+        self._u[name], self._u0[name] = s, float(u0)
+        return s
+
+    def param(self, name: str, value: float) -> ca.SX:
+        """Declare a parameter with its value; returns its symbol."""
+        self._unique(name)
+        s = ca.SX.sym(name)
+        self._p[name], self._p0[name] = s, float(value)
+        return s
+
+    def ode(self, name: str, rhs: ca.SX) -> None:
+        """Set ``d(name)/dt = rhs`` for a declared state."""
+        if name not in self._x:
+            raise ParameterError(f"ode for undeclared state {name!r}")
+        if name in self._xdot:
+            raise ParameterError(f"state {name!r} already has an equation")
+        self._xdot[name] = rhs
+
+    def output(self, name: str, expr: ca.SX) -> ca.SX:
+        """Declare a named output."""
+        if name in self._y:
+            raise ParameterError(f"output {name!r} declared twice")
+        self._y[name] = expr
+        return expr
+
+    def has(self, name: str) -> bool:
+        """Whether an output of that name exists."""
+        return name in self._y
+
+    def get(self, name: str) -> ca.SX:
+        """A declared output, input or state by name."""
+        for d in (self._y, self._u, self._x):
+            if name in d:
+                return d[name]
+        raise ParameterError(f"no signal {name!r} in model {self.name!r}")
+
+    def _unique(self, name: str) -> None:
+        if name in self._x or name in self._u or name in self._p:
+            raise ParameterError(f"name {name!r} declared twice in model {self.name!r}")
+
+    def build(self) -> Model:
+        """Freeze the model and generate its functions."""
+        missing = [n for n in self._x if n not in self._xdot]
+        if missing:
+            raise ParameterError(f"state {missing[0]!r} has no equation")
+        return Model(self.name, list(self._x), list(self._u), list(self._p), list(self._y),
+                     ca.vertcat(*self._x.values()), ca.vertcat(*self._u.values()),
+                     ca.vertcat(*self._p.values()), ca.vertcat(*[self._xdot[n] for n in self._x]),
+                     ca.vertcat(*self._y.values()),
+                     np.array(list(self._x0.values())), np.array(list(self._u0.values())),
+                     np.array(list(self._p0.values())))
+
+
+@dataclass
+class Model:
+    """A continuous-time model ``dx/dt = f(x, u, p)``, ``y = h(x, u, p)`` with named signals.
+
+    Attributes
+    ----------
+    states, inputs, params, outputs : list of str
+        Signal names, in vector order.
+    x0, u0, p0 : ndarray
+        Initial guess of the states, nominal inputs, parameter values.
+    f, h : casadi.Function
+        ``f(x, u, p) -> dx/dt`` and ``h(x, u, p) -> y``.
+    jac_x : casadi.Function
+        ``(x, u, p) -> df/dx`` (exact, by automatic differentiation).
+    """
+
+    name: str
+    states: list[str]
+    inputs: list[str]
+    params: list[str]
+    outputs: list[str]
+    x: ca.SX
+    u: ca.SX
+    p: ca.SX
+    xdot: ca.SX
+    y: ca.SX
+    x0: np.ndarray
+    u0: np.ndarray
+    p0: np.ndarray
+    f: ca.Function = field(init=False)
+    h: ca.Function = field(init=False)
+    jac_x: ca.Function = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.f = ca.Function("f", [self.x, self.u, self.p], [self.xdot], ["x", "u", "p"], ["xdot"])
+        self.h = ca.Function("h", [self.x, self.u, self.p], [self.y], ["x", "u", "p"], ["y"])
+        self.jac_x = ca.Function("jac_x", [self.x, self.u, self.p],
+                                 [ca.jacobian(self.xdot, self.x)])
+
+    def index(self, kind: str, name: str) -> int:
+        """Position of a named state, input, param or output."""
+        names = {"state": self.states, "input": self.inputs, "param": self.params,
+                 "output": self.outputs}[kind]
+        try:
+            return names.index(name)
+        except ValueError:
+            raise ParameterError(f"no {kind} {name!r} in model {self.name!r}; "
+                                 f"{kind}s: {', '.join(names)}") from None
+
+    def params_with(self, **values: float) -> np.ndarray:
+        """``p0`` with some parameters replaced, by name."""
+        p = self.p0.copy()
+        for k, v in values.items():
+            p[self.index("param", k)] = v
+        return p
+
+    def outputs_of(self, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None) -> dict:
+        """Outputs at one point, by name."""
+        y = np.asarray(self.h(x, u, self.p0 if p is None else p)).ravel()
+        return dict(zip(self.outputs, y.tolist(), strict=True))

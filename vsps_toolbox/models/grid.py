@@ -1,0 +1,141 @@
+"""Equivalent synchronous-machine grid with its generation groups (paper ref. [8]).
+
+On the 100 MVA system base::
+
+    2 H_sys d omega_pcc/dt = sum_j dP_j + sum_i (S_i/100)(P_e[i] - P_e0[i]) - P_load - D_sys (omega_pcc - 1)
+
+``dP_j`` is the response of generation group ``j`` (its governor and turbine, or a battery's
+droop), scaled from the group's capacity to the system base; wind and solar at MPPT give none.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from ..errors import ParameterError
+from ..params.bases import SYSTEM_BASE_MVA
+from .blocks import battery, hygov, low_order_reheat, tgov1
+from .core import ModelBuilder
+
+__all__ = ["GenerationGroup", "GridParameters", "add_group_response"]
+
+GroupKind = Literal["steam_reheat", "steam", "hydro", "battery", "wind", "solar",
+                    "low_order_reheat"]
+
+#: Governor parameter defaults per kind (MODELS.md sections 4-5).
+DEFAULTS: dict[str, dict[str, float]] = {
+    "steam_reheat": {"r": 0.05, "t1": 0.5, "t2": 3.0, "t3": 10.0},       # TGOV1 typical
+    "steam": {"r": 0.05, "t1": 0.5, "t2": 0.0, "t3": 0.1},               # TGOV1, no reheat
+    "hydro": {"r": 0.05, "r_t": 0.3, "t_r": 5.0, "t_f": 0.05, "t_g": 0.5, "velm": 0.2,
+              "g_max": 0.9, "g_min": 0.0, "t_w": 1.25, "a_t": 1.2, "d_turb": 0.2,
+              "q_nl": 0.08},                                               # HYGOV, RTS-96
+    "battery": {"r": 0.02, "t_b": 0.02},
+    "low_order_reheat": {"r": 0.05, "k_m": 0.95, "f_h": 0.3, "t_r": 8.0},  # Anderson-Mirheydar
+    "wind": {}, "solar": {},
+}
+
+
+@dataclass(frozen=True)
+class GenerationGroup:
+    """A group of like generators lumped into one response.
+
+    Parameters
+    ----------
+    name : str
+        Group name (``"nuclear"``).
+    kind : str
+        One of ``steam_reheat``, ``steam``, ``hydro``, ``battery``, ``wind``, ``solar``,
+        ``low_order_reheat``.
+    capacity_mw : float
+        Installed capacity (the group's power base).
+    dispatch_mw : float
+        Output before the disturbance.
+    h_s : float
+        Inertia constant on the group's capacity (0 for converter-fed groups).
+    buses : tuple of int
+        Where the group's units stand (documentation and the test system's table).
+    params : dict
+        Governor parameters overriding :data:`DEFAULTS`.
+    """
+
+    name: str
+    kind: GroupKind
+    capacity_mw: float
+    dispatch_mw: float
+    h_s: float = 0.0
+    buses: tuple[int, ...] = ()
+    params: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.kind not in DEFAULTS:
+            raise ParameterError(f"group {self.name!r}: kind = {self.kind!r}; valid: "
+                                 + ", ".join(DEFAULTS))
+        if not 0.0 <= self.dispatch_mw <= self.capacity_mw:
+            raise ParameterError(f"group {self.name!r}: dispatch_mw = {self.dispatch_mw:g} "
+                                 f"outside [0, {self.capacity_mw:g}] MW")
+        unknown = set(self.params) - set(DEFAULTS[self.kind])
+        if unknown:
+            raise ParameterError(f"group {self.name!r}: unknown parameter {sorted(unknown)[0]!r}"
+                                 f" for kind {self.kind}; valid: {', '.join(DEFAULTS[self.kind])}")
+
+    def value(self, key: str) -> float:
+        """A governor parameter (override or default)."""
+        return self.params.get(key, DEFAULTS[self.kind][key])
+
+    @property
+    def synchronous(self) -> bool:
+        """Whether the group contributes rotating inertia."""
+        return self.kind not in ("battery", "wind", "solar")
+
+    @property
+    def droop_share(self) -> float:
+        """``S_j / delta_j`` on the system base (0 without frequency response)."""
+        if self.kind in ("wind", "solar"):
+            return 0.0
+        return self.capacity_mw / SYSTEM_BASE_MVA / self.value("r")
+
+
+@dataclass(frozen=True)
+class GridParameters:
+    """The grid seen by the plant: inertia, load damping, generation groups (100 MVA base)."""
+
+    groups: tuple[GenerationGroup, ...]
+    d_sys: float = 0.2
+    h_extra: float = 0.0
+
+    @property
+    def h_sys(self) -> float:
+        """Inertia constant of the grid without the plant, s on 100 MVA."""
+        return self.h_extra + sum(g.h_s * g.capacity_mw for g in self.groups
+                                  if g.synchronous) / SYSTEM_BASE_MVA
+
+    @property
+    def droop_sum(self) -> float:
+        """``sum_j S_j/delta_j`` of the grid's groups, system base."""
+        return sum(g.droop_share for g in self.groups)
+
+
+def add_group_response(b: ModelBuilder, g: GenerationGroup, domega):
+    """Add group ``g``'s governor/turbine states; return its power deviation on the system base."""
+    scale = g.capacity_mw / SYSTEM_BASE_MVA
+    tag = f"[{g.name}]"
+    base0 = g.dispatch_mw / g.capacity_mw
+    head_up = 1.0 - base0
+    if g.kind in ("wind", "solar"):
+        return 0.0
+    if g.kind == "battery":
+        dp = battery(b, tag, domega, g.value("r"), g.value("t_b"), p_lim=1.0)
+    elif g.kind == "low_order_reheat":
+        dp = low_order_reheat(b, tag, domega, g.value("r"), g.value("k_m"), g.value("f_h"),
+                              g.value("t_r"))
+    elif g.kind in ("steam_reheat", "steam"):
+        t2, t3 = g.value("t2"), g.value("t3")
+        dp = tgov1(b, tag, domega, g.value("r"), g.value("t1"), t2, t3,
+                   dv_min=-base0, dv_max=head_up)
+    else:  # hydro
+        kw = {k: g.value(k) for k in DEFAULTS["hydro"]}
+        pm = hygov(b, tag, domega, p0=base0, **kw)
+        dp = pm - base0
+    b.output(f"dP{tag}", dp * scale)
+    return dp * scale

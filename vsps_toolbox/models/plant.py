@@ -1,0 +1,235 @@
+"""The plant: a grid with a pumped-storage plant of n units (1 to 8) at the PCC.
+
+Signals (per unit ``i``): ``omega_r[i]``, ``P_e[i]``, ``P_m[i]``, ``G[i]``, ``q[i]``, ``h[i]``;
+plant: ``omega_pcc``; inputs ``P_ref[i]`` (VSPS), ``G_ref[i]``, ``P_load`` (MW of load
+increase on the system, given in pu of 100 MVA). Per unit on each machine's base inside a unit,
+on the 100 MVA system base in the grid equation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import fsolve
+
+from ..errors import ParameterError, VSPSError
+from ..params import UnitParameters
+from ..params.bases import SYSTEM_BASE_MVA
+from .blocks import penstock, power_loop, servo, turbine_power, vsps_shaft
+from .core import Model, ModelBuilder
+from .grid import GridParameters, add_group_response
+from .turbine import efficiency, gate_for_power, optimal_speed
+
+__all__ = ["Plant", "build_plant", "InfeasibleDispatchError", "UnitOperatingPoint"]
+
+UnitKind = Literal["vsps", "fsps"]
+
+
+class InfeasibleDispatchError(VSPSError):
+    """No steady state exists within the limits for the requested dispatch."""
+
+
+@dataclass(frozen=True)
+class UnitOperatingPoint:
+    """Steady state of one unit (pu on its machine base)."""
+
+    P_e: float
+    P_m: float
+    omega_r: float
+    G: float
+    q: float
+    h: float
+    delta: float = 0.0
+
+
+@dataclass
+class Plant:
+    """A built plant: the model, its steady state and its units.
+
+    Attributes
+    ----------
+    model : Model
+        Named-signal CasADi model.
+    x0, u0 : ndarray
+        Steady state and the inputs that hold it.
+    units : list of UnitParameters
+    kind : {"vsps", "fsps"}
+    grid : GridParameters
+    unit_ops : list of UnitOperatingPoint
+    """
+
+    model: Model
+    x0: np.ndarray
+    u0: np.ndarray
+    units: list[UnitParameters]
+    kind: UnitKind
+    grid: GridParameters
+    unit_ops: list[UnitOperatingPoint]
+
+    @property
+    def n_units(self) -> int:
+        """Number of pumped-storage units."""
+        return len(self.units)
+
+    def residual(self) -> float:
+        """Largest ``|dx/dt|`` at the steady state (0 up to solver tolerance)."""
+        return float(np.max(np.abs(np.asarray(self.model.f(self.x0, self.u0, self.model.p0)))))
+
+    def outputs_at(self, x, u) -> dict[str, float]:
+        """Named outputs at a state and input."""
+        return self.model.outputs_of(np.asarray(x), np.asarray(u))
+
+
+def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: UnitKind,
+                 ) -> list[UnitOperatingPoint]:
+    """Steady state of all units on the shared penstock for a dispatch (pu machine base)."""
+    hyd = units[0].hydraulics
+    n = len(units)
+    for u, p in zip(units, dispatch_pu, strict=True):
+        conv = u.converter
+        if kind == "vsps" and not conv.p_min <= p <= conv.p_max:
+            raise InfeasibleDispatchError(
+                f"unit {u.name!r}: dispatch P_e = {p:.4g} pu is outside the converter's power "
+                f"range [{conv.p_min:g}, {conv.p_max:g}] pu")
+
+    def hydraulics(pm):
+        def res(q):
+            tot = sum(q)
+            return [hyd.a_t * (hyd.h_0 - hyd.f_pc * tot**2 - hyd.f_p * q[i] ** 2)
+                    * (q[i] - hyd.q_nl) - pm[i] for i in range(n)]
+
+        q, _, ier, msg = fsolve(res, [pm[i] / hyd.a_t + hyd.q_nl for i in range(n)],
+                                full_output=True, xtol=1e-13)
+        if max(abs(r) for r in res(q)) > 1e-10:
+            raise InfeasibleDispatchError(f"no hydraulic steady state for the dispatch: {msg}")
+        tot = sum(q)
+        return q, [hyd.h_0 - hyd.f_pc * tot**2 - hyd.f_p * q[i] ** 2 for i in range(n)]
+
+    # VSPS: the speed sits on the optimal-point law at the unit's hydraulic power and net
+    # head, which depend on the speed through the friction loss: a fixed point.
+    w = [1.0] * n
+    pm = list(dispatch_pu)
+    for _ in range(50):
+        pm = [p + (u.shaft.d_f * wi**2 if kind == "vsps" else 0.0)
+              for p, u, wi in zip(dispatch_pu, units, w, strict=True)]
+        q, heads = hydraulics(pm)
+        if kind == "fsps":
+            break
+        w_new = [optimal_speed(pm[i] / units[i].rated_power_pu, heads[i]) for i in range(n)]
+        if max(abs(a - c) for a, c in zip(w, w_new, strict=True)) < 1e-14:
+            break
+        w = w_new
+    if kind == "vsps":
+        for u, p, wi in zip(units, dispatch_pu, w, strict=True):
+            d = u.dfim
+            if not d.speed_min <= wi <= d.speed_max:
+                raise InfeasibleDispatchError(
+                    f"unit {u.name!r}: the optimal speed for P_e = {p:.4g} pu at head "
+                    f"{hyd.h_0:g} pu is omega_r* = {wi:.4g}, outside the speed range "
+                    f"[{d.speed_min:g}, {d.speed_max:g}] pu")
+    ops = []
+    for i, u in enumerate(units):
+        h = heads[i]
+        if h <= 0:
+            raise InfeasibleDispatchError(f"unit {u.name!r}: net head {h:.3g} pu <= 0")
+        g = q[i] / (hyd.a_t * math.sqrt(h))
+        sv = u.servo
+        if not sv.g_min <= g <= sv.g_max:
+            raise InfeasibleDispatchError(
+                f"unit {u.name!r}: the dispatch needs a gate opening G = {g:.4g} pu, outside "
+                f"the servo's travel [{sv.g_min:g}, {sv.g_max:g}] pu")
+        delta = 0.0
+        if kind == "fsps":
+            ratio = dispatch_pu[i] / u.fsps.p_max_sync
+            if ratio >= 1.0:
+                raise InfeasibleDispatchError(f"unit {u.name!r}: P_e = {dispatch_pu[i]:.4g} "
+                                              f"exceeds the synchronizing power")
+            delta = math.asin(ratio)
+        ops.append(UnitOperatingPoint(dispatch_pu[i], pm[i], w[i], float(g), float(q[i]),
+                                      float(h), delta))
+    return ops
+
+
+def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: list[float],
+                kind: UnitKind = "vsps") -> Plant:
+    """Build the grid-plus-plant model and its steady state for a dispatch.
+
+    Parameters
+    ----------
+    grid : GridParameters
+        The grid without the plant.
+    units : list of UnitParameters
+        1 to 8 units on one shared penstock (the hydraulics of the first unit apply).
+    dispatch_mw : list of float
+        Each unit's output before the disturbance, MW.
+    kind : {"vsps", "fsps"}
+        Variable-speed (doubly-fed, reduced model) or fixed-speed (synchronous) units.
+
+    Raises
+    ------
+    InfeasibleDispatchError
+        If no steady state exists within the limits (speed range, gate travel, converter
+        power range, synchronizing power).
+    """
+    if kind not in ("vsps", "fsps"):
+        raise ParameterError(f"kind = {kind!r}: expected 'vsps' or 'fsps'")
+    if not 1 <= len(units) <= 8:
+        raise ParameterError(f"number of units = {len(units)} outside [1, 8]")
+    if len(dispatch_mw) != len(units):
+        raise ParameterError(f"{len(dispatch_mw)} dispatch values for {len(units)} units")
+    disp_pu = [p / u.unit.rated_apparent_power_mva for p, u in zip(dispatch_mw, units,
+                                                                   strict=True)]
+    ops = _unit_steady(units, disp_pu, kind)
+    b = ModelBuilder(f"ieee-plant-{kind}")
+    w_pcc = b.state("omega_pcc", 1.0)
+    b.output("omega_pcc", w_pcc)
+    p_load = b.input("P_load", 0.0)
+    dw = w_pcc - 1.0
+    tags = [f"[{i + 1}]" for i in range(len(units))]
+    gates = [servo(b, t, b.input(f"G_ref{t}", op.G), u.servo, op.G)
+             for t, u, op in zip(tags, units, ops, strict=True)]
+    q, heads = penstock(b, tags, gates, units[0].hydraulics, [op.q for op in ops])
+    injection = 0.0
+    for i, (t, u, op) in enumerate(zip(tags, units, ops, strict=True)):
+        hyd = u.hydraulics
+        if kind == "vsps":
+            pe = power_loop(b, t, b.input(f"P_ref{t}", op.P_e), u.dfim.t_p, u.converter, op.P_e)
+            w_r = b.state(f"omega_r{t}", op.omega_r)
+            p_h = hyd.a_t * heads[i] * (q[i] - hyd.q_nl)
+            eta = efficiency(w_r, p_h / u.rated_power_pu, heads[i], u.turbine.k_eta)
+            pm = turbine_power(q[i], heads[i], gates[i], hyd, u.turbine.d_t, w_r - 1.0, eta)
+            sh = u.shaft
+            b.ode(f"omega_r{t}", ((pm - pe) / w_r - sh.d_f * w_r) / (2.0 * sh.h))
+            b.output(f"omega_r{t}", w_r)
+            b.output(f"omega_r_opt{t}", optimal_speed(p_h / u.rated_power_pu, heads[i]))
+        else:
+            fp = u.fsps
+            w_r = b.state(f"omega_r{t}", 1.0)
+            delta = b.state(f"delta{t}", op.delta)
+            pe = fp.p_max_sync * ca.sin(delta)
+            pm = turbine_power(q[i], heads[i], gates[i], hyd, u.turbine.d_t, w_r - 1.0)
+            b.ode(f"delta{t}", u.omega_b * (w_r - w_pcc))
+            b.ode(f"omega_r{t}", ((pm - pe) / w_r - fp.d * (w_r - w_pcc)) / (2.0 * fp.h))
+            b.output(f"omega_r{t}", w_r)
+            b.output(f"P_e{t}", pe)
+        b.output(f"P_m{t}", pm)
+        injection = injection + (pe - op.P_e) * u.unit.rated_apparent_power_mva / SYSTEM_BASE_MVA
+    response = sum((add_group_response(b, g, dw) for g in grid.groups), start=ca.SX(0))
+    h_sys = grid.h_sys
+    if h_sys <= 0:
+        raise ParameterError(f"grid inertia H_sys = {h_sys:g} s must be positive")
+    b.ode("omega_pcc", (response + injection - p_load - grid.d_sys * dw) / (2.0 * h_sys))
+    b.output("P_plant", injection)
+    model = b.build()
+    x0 = model.x0.copy()
+    u0 = model.u0.copy()
+    plant = Plant(model, x0, u0, list(units), kind, grid, ops)
+    res = plant.residual()
+    if res > 1e-8:
+        raise InfeasibleDispatchError(f"the computed steady state does not balance: "
+                                      f"max |dx/dt| = {res:.3g}")
+    return plant

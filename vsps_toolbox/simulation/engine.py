@@ -1,0 +1,156 @@
+"""Sampled-data simulation: a continuous plant, controllers at their own sample times.
+
+Between breakpoints (controller samples, delayed outputs, events) the plant is integrated by
+CasADi's CVODES (BDF, variable step, with the model's exact Jacobian) with the inputs held
+(zero-order hold). The time-scaled form ``dx/ds = T f(x, u, p)``, ``s in [0, 1]``, lets one
+integrator object serve every interval length.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+
+import casadi as ca
+import numpy as np
+from tqdm.auto import tqdm
+
+from ..controllers.base import Controller
+from ..errors import ParameterError
+from ..models.plant import Plant
+from .events import Scenario
+from .results import SimulationResult
+
+__all__ = ["simulate", "Noise"]
+
+
+class Noise:
+    """White measurement noise: Gaussian, standard deviation ``std[name]``, seeded."""
+
+    def __init__(self, std: dict[str, float], seed: int = 0) -> None:
+        self.std = dict(std)
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, y: dict[str, float]) -> dict[str, float]:
+        out = dict(y)
+        for k, s in self.std.items():
+            if k not in out:
+                raise ParameterError(f"noise on unknown signal {k!r}")
+            out[k] = out[k] + s * self.rng.standard_normal()
+        return out
+
+
+def _integrator(plant: Plant, rtol: float, atol: float) -> ca.Function:
+    m = plant.model
+    T = ca.SX.sym("T")
+    dae = {"x": m.x, "u": m.u, "p": ca.vertcat(m.p, T), "ode": T * m.xdot}
+    return ca.integrator("plant", "cvodes", dae, 0.0, 1.0,
+                         {"abstol": atol, "reltol": rtol, "max_num_steps": 100000})
+
+
+def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario,
+             duration: float, *, noise: Noise | None = None, progress: bool | None = None,
+             rtol: float = 1e-7, atol: float = 1e-9, record_dt: float | None = None,
+             ) -> SimulationResult:
+    """Simulate ``plant`` in closed loop with ``controllers`` under ``scenario``.
+
+    Parameters
+    ----------
+    plant : Plant
+        Built plant; it starts at its steady state.
+    controllers : sequence of Controller
+        Each writes some plant inputs; an input no controller writes stays at its
+        steady-state value (or at what an event sets).
+    scenario : Scenario
+        Events (load steps, input steps).
+    duration : float
+        Simulated time, s (> 0).
+    noise : Noise, optional
+        Measurement noise applied to what controllers read.
+    progress : bool, optional
+        Show a progress bar; default when stderr is a terminal.
+    rtol, atol : float
+        Integrator tolerances.
+    record_dt : float, optional
+        Recording interval; default the smallest controller sample time (or 0.01 s).
+
+    Returns
+    -------
+    SimulationResult
+    """
+    if not duration > 0:
+        raise ParameterError(f"duration = {duration!r} must be > 0 s")
+    m = plant.model
+    written: dict[str, str] = {}
+    for c in controllers:
+        for name in c.outputs:
+            m.index("input", name)
+            if name in written:
+                raise ParameterError(f"input {name!r} written by two controllers")
+            written[name] = type(c).__name__
+        for name in c.measurements:
+            if name not in m.outputs:
+                raise ParameterError(f"controller {type(c).__name__} reads unknown signal "
+                                     f"{name!r}")
+    dt_rec = record_dt or min([c.sample_time for c in controllers] + [0.01])
+    # breakpoints
+    pts = [np.arange(0.0, duration + 1e-12, dt_rec)]
+    for c in controllers:
+        k = np.arange(0.0, duration + 1e-12, c.sample_time)
+        pts += [k, k + c.delay]
+    pts.append(np.array(scenario.times + [duration]))
+    grid = np.unique(np.round(np.concatenate(pts), 9))
+    grid = grid[(grid >= 0) & (grid <= duration + 1e-12)]
+
+    F = _integrator(plant, rtol, atol)
+    x = plant.x0.copy()
+    u = dict(zip(m.inputs, plant.u0.tolist(), strict=True))
+    y0 = plant.outputs_at(x, plant.u0)
+    for c in controllers:
+        c.reset(y0, u)
+    events = sorted(scenario.events, key=lambda e: e.t)
+    pending: list[tuple[float, dict[str, float]]] = []
+    next_sample = {id(c): 0.0 for c in controllers}
+    rec_t, rec_x, rec_u = [], [], []
+    show = sys.stderr.isatty() if progress is None else progress
+    bar = tqdm(total=float(duration), disable=not show, unit="s", desc=f"simulate {m.name}",
+               bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s [{elapsed}<{remaining}]")
+    wall0 = time.perf_counter()
+    ie = 0
+    for k, t in enumerate(grid):
+        while ie < len(events) and events[ie].t <= t + 1e-9:
+            events[ie].apply(u)
+            ie += 1
+        uvec = np.array([u[n] for n in m.inputs])
+        for c in controllers:
+            if t + 1e-9 >= next_sample[id(c)]:
+                y = plant.outputs_at(x, uvec)
+                out = c.step(float(t), noise(y) if noise else y)
+                pending.append((t + c.delay, out))
+                next_sample[id(c)] += c.sample_time
+        due = [p for p in pending if p[0] <= t + 1e-9]
+        pending = [p for p in pending if p[0] > t + 1e-9]
+        for _, out in due:
+            u.update(out)
+        uvec = np.array([u[n] for n in m.inputs])
+        rec_t.append(float(t))
+        rec_x.append(x.copy())
+        rec_u.append(uvec.copy())
+        if k + 1 < len(grid):
+            h = float(grid[k + 1] - t)
+            res = F(x0=x, u=uvec, p=np.concatenate([m.p0, [h]]))
+            x = np.asarray(res["xf"]).ravel()
+            bar.update(h)
+    bar.close()
+    wall = time.perf_counter() - wall0
+    X, U = np.array(rec_x), np.array(rec_u)
+    Y = np.asarray(m.h.map(len(rec_t))(X.T, U.T, np.tile(m.p0[:, None], len(rec_t)))).T
+    return SimulationResult.from_arrays(
+        np.array(rec_t), m.states, X, m.inputs, U, m.outputs, Y,
+        meta={"model": m.name, "scenario": scenario.name, "kind": plant.kind,
+              "duration_s": float(duration), "wall_time_s": wall,
+              "realtime_factor": float(duration) / wall if wall > 0 else float("inf"),
+              "units": [u_.name for u_ in plant.units],
+              "unit_bases_mva": [u_.unit.rated_apparent_power_mva for u_ in plant.units],
+              "frequency_hz": plant.units[0].unit.frequency_hz})
