@@ -76,6 +76,31 @@ def test_branches_and_directions(ec):
     assert sub["rotor_voltage_steady_super"].rhs > sub["rotor_voltage_steady_sub"].rhs
 
 
+def test_rows_without_the_dynamic_model_agree_between_at_and_matrices(stock):
+    from vsps_toolbox.symbolic import Assumptions
+
+    ec = EquivalentConstraints(stock, Assumptions(steady_stator_flux=False))
+    A, b = ec.matrices(0.8, 0.9)
+    cs = ec.at(0.8, 0.9)
+    assert cs.names == list(ec.row_names) and len(ec.row_names) == 5
+    np.testing.assert_array_equal(A, cs.matrices()[0])
+    assert np.all(np.isfinite(A)) and np.all(np.isfinite(b))
+
+
+def test_a_unit_without_steady_state_in_its_range_is_refused(stock):
+    from vsps_toolbox import InfeasibleUnitError
+    from vsps_toolbox.symbolic import Assumptions
+
+    lossy = stock.replace(r_r=0.2, i_r_max=5.0, i_s_max=5.0, u_r_max=2.0)
+    with pytest.raises(InfeasibleUnitError, match="has no steady state at P_e"):
+        EquivalentConstraints(lossy, Assumptions(lossless_rotor_power=False), r_ur=1.0)
+    # and where a point has none, evaluating it is an OperatingPointError, not a NaN
+    ok = stock.replace(r_r=0.15, i_r_max=5.0, i_s_max=5.0, u_r_max=2.0)
+    ec = EquivalentConstraints(ok, Assumptions(lossless_rotor_power=False), r_ur=1.0)
+    with pytest.raises(OperatingPointError, match="no steady state"):
+        ec.at(1.4, 0.85)
+
+
 def test_fast_matrices_equal_the_rows(ec):
     A, b = ec.matrices(0.75, 0.93, 1.002)
     A2, b2 = ec.at(0.75, 0.93, 1.002).matrices()
@@ -127,8 +152,10 @@ def test_pointwise_r_ur_reproduces_the_exact_voltage(stock):
         cs = ec.at(P_e, w_r, w_pcc)
         ref = steady_state(stock, P_e, w_pcc, w_r)
         assert cs["rotor_voltage_steady"].value == pytest.approx(ref["U_r"], rel=1e-9)
-    with pytest.raises(AssumptionError, match="undefined at synchronous speed"):
-        ec.at(0.5, 1.0)
+    for w in (1.0, 1.0 + 1e-12, 1.0001):  # C_rd -> 0: the ratio is refused, not returned
+        with pytest.raises(AssumptionError, match="r_ur='pointwise' gives r_Ur"):
+            ec.at(0.5, w)
+    assert ec.correction is None  # no range characterization is needed in this mode
 
 
 def _agreement(ec, op, row, exact_fn, limit, n=4000, seed=0):

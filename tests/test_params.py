@@ -130,3 +130,20 @@ def test_replace_validates(stock):
     with pytest.raises(ParameterError, match="r_r = -0.1"):
         stock.replace(r_r=-0.1)
     assert isinstance(stock.replace(r_r=0.007), UnitParameters)
+
+
+def test_writes_refuse_non_regular_files_and_name_the_path(tmp_path, stock):
+    from vsps_toolbox.params import write_atomic
+
+    link = tmp_path / "link.toml"
+    target = save_unit(stock, tmp_path / "real.toml")
+    link.symlink_to(target)
+    with pytest.raises(ParameterFileError, match="not a regular file"):
+        write_atomic(link, b"x", overwrite=True)
+    with pytest.raises(ParameterFileError, match="not a regular file"):
+        write_atomic(tmp_path, b"x", overwrite=True)
+    (tmp_path / "afile").write_text("")
+    with pytest.raises(ParameterFileError, match="cannot write"):
+        write_atomic(tmp_path / "afile" / "x.png", b"x")
+    with pytest.raises(ParameterFileError, match="is a directory"):
+        load_unit(tmp_path)

@@ -20,6 +20,7 @@ from .symbolic import (
     Assumptions,
     EquivalentConstraints,
     OperatingPoint,
+    correction_factor,
     derive,
     parse_operating_point,
 )
@@ -99,9 +100,8 @@ def _derive(args: argparse.Namespace) -> int:
     ec = EquivalentConstraints(unit, assumptions, r_ur=_r_ur(args.r_ur))
     cs = ec.at(op)
     if args.plot_r_ur:
-        if ec.correction is None:
-            raise VSPSError("--plot-r-ur needs --r-ur range or pointwise")
-        save_figure(plot_correction_factor(ec.correction), args.plot_r_ur, overwrite=args.force)
+        cf = ec.correction or correction_factor(unit, assumptions)
+        save_figure(plot_correction_factor(cf), args.plot_r_ur, overwrite=args.force)
     if args.plot_region:
         save_figure(plot_feasible_region(ec, op), args.plot_region, overwrite=args.force)
     if args.json:
@@ -147,8 +147,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into a command that stopped reading (head)
         sys.stdout = open(os.devnull, "w")  # noqa: SIM115
         return 0
-    except OSError as exc:
-        print(f"vsps {args.command}: error: {exc}", file=sys.stderr)
+    except (OSError, ValueError, ArithmeticError) as exc:
+        # not a VSPSError: a case our validation did not foresee; still one line, exit 2
+        print(f"vsps {args.command}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     return EXIT_USAGE
 

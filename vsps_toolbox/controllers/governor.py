@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from ..params import UnitParameters
 from ..models.turbine import optimal_point
+from ..params import UnitParameters
 from .base import Controller
 
 __all__ = ["FSPSGovernor", "VSPSSpeedGovernor"]

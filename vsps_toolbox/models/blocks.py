@@ -111,15 +111,15 @@ def turbine_power(q, h, gate, p: HydraulicParameters, d_t: float, domega, eta=1.
     return eta * p.a_t * h * (q - p.q_nl) - d_t * gate * domega
 
 
-def vsps_shaft(b: ModelBuilder, tag: str, p_m, p_e, p: ShaftParameters, w0: float):
-    """Rotor swing of the doubly-fed unit, torque form::
+def vsps_shaft(b: ModelBuilder, tag: str, w, p_m, p_e, p: ShaftParameters) -> None:
+    """Rotor swing of the doubly-fed unit, torque form, for a declared speed state ``w``::
 
         2 H d omega_r/dt = (P_m - P_e) / omega_r - d_f omega_r
+
+    (``w`` is declared by the caller because ``P_m`` depends on it through the efficiency.)
     """
-    w = b.state(f"omega_r{tag}", w0)
     b.ode(f"omega_r{tag}", ((p_m - p_e) / w - p.d_f * w) / (2.0 * p.h))
     b.output(f"omega_r{tag}", w)
-    return w
 
 
 def power_loop(b: ModelBuilder, tag: str, p_cmd, t_p: float, p: ConverterParameters,

@@ -22,7 +22,7 @@ from ..params.bases import SYSTEM_BASE_MVA
 from .blocks import penstock, power_loop, servo, turbine_power, vsps_shaft
 from .core import Model, ModelBuilder
 from .grid import GridParameters, add_group_response
-from .turbine import efficiency, gate_for_power, optimal_speed
+from .turbine import efficiency, optimal_speed
 
 __all__ = ["Plant", "build_plant", "InfeasibleDispatchError", "UnitOperatingPoint"]
 
@@ -202,9 +202,7 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
             p_h = hyd.a_t * heads[i] * (q[i] - hyd.q_nl)
             eta = efficiency(w_r, p_h / u.rated_power_pu, heads[i], u.turbine.k_eta)
             pm = turbine_power(q[i], heads[i], gates[i], hyd, u.turbine.d_t, w_r - 1.0, eta)
-            sh = u.shaft
-            b.ode(f"omega_r{t}", ((pm - pe) / w_r - sh.d_f * w_r) / (2.0 * sh.h))
-            b.output(f"omega_r{t}", w_r)
+            vsps_shaft(b, t, w_r, pm, pe, u.shaft)
             b.output(f"omega_r_opt{t}", optimal_speed(p_h / u.rated_power_pu, heads[i]))
         else:
             fp = u.fsps

@@ -70,6 +70,8 @@ def load_unit(path_or_name: str | os.PathLike[str]) -> UnitParameters:
 def _read(path_or_name: str | os.PathLike[str]) -> tuple[str, str]:
     name = os.fspath(path_or_name)
     path = Path(name)
+    if path.is_dir():
+        raise ParameterFileError(f"{name}: is a directory, expected a TOML unit file")
     if path.is_file():
         try:
             return path.read_text(encoding="utf-8"), str(path)
@@ -94,10 +96,15 @@ def write_atomic(path: str | os.PathLike[str], data: bytes, *, overwrite: bool =
         If the file exists and ``overwrite`` is false, or the folder cannot be written.
     """
     target = Path(path)
+    if target.is_symlink() or (target.exists() and not target.is_file()):
+        raise ParameterFileError(f"{target}: not a regular file; refusing to replace it")
     if target.exists() and not overwrite:
         raise ParameterFileError(f"{target}: exists; pass overwrite=True to replace it")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+    except OSError as exc:
+        raise ParameterFileError(f"{target}: cannot write ({exc.strerror or exc})") from None
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)

@@ -35,8 +35,8 @@ from typing import Literal
 
 import numpy as np
 
-from ..errors import AssumptionError, InfeasibleUnitError, ParameterError
-from ..params import UnitParameters
+from ..errors import AssumptionError, InfeasibleUnitError, OperatingPointError, ParameterError
+from ..params import DFIMParameters, UnitParameters, specs_of
 from .correction import CorrectionFactor, correction_factor, evaluate_grid
 from .derivation import derive
 from .dfim import Assumptions
@@ -199,6 +199,14 @@ def check_rated_range(unit: UnitParameters, assumptions: Assumptions | None = No
     d = unit.dfim
     grid = evaluate_grid(unit, np.linspace(0.0, unit.rated_power_pu, n),
                          np.linspace(d.speed_min, d.speed_max, n), assumptions)
+    bad = ~np.isfinite(grid["I_r"]) | ~np.isfinite(grid["U_r"])
+    if bad.any():
+        k = np.unravel_index(int(np.argmax(bad)), bad.shape)
+        raise InfeasibleUnitError(
+            f"unit {unit.name!r} has no steady state at P_e = {grid['P_e'][k]:.4g} pu, "
+            f"omega_r = {grid['omega_r'][k]:.4g} pu inside its rated range (the rotor circuit "
+            "cannot carry that power with its losses): lower rated_power_mw or r_r")
+    specs = specs_of(DFIMParameters)
     for key, fname, what in (("i_s_max", "I_s", "stator current"),
                              ("i_r_max", "I_r", "rotor current"),
                              ("u_r_max", "U_r", "steady rotor voltage")):
@@ -206,11 +214,15 @@ def check_rated_range(unit: UnitParameters, assumptions: Assumptions | None = No
         k = np.unravel_index(int(np.argmax(f)), f.shape)
         need = float(f[k])
         if need > getattr(d, key):
+            cap = specs[key].high
+            hint = (f"valid range: {key} >= {need:.4g} (or narrow the speed range, or lower "
+                    "rated_power_mw)" if need <= cap else
+                    f"no valid {key} exists (its range is {specs[key].range_text()}): narrow "
+                    "the speed range or lower rated_power_mw")
             raise InfeasibleUnitError(
                 f"[dfim] {key} = {getattr(d, key):g} makes the rated operating range infeasible: "
                 f"the {what} reaches {need:.4g} pu at P_e = {grid['P_e'][k]:.4g} pu, "
-                f"omega_r = {grid['omega_r'][k]:.4g} pu; valid range: {key} >= {need:.4g} "
-                "(or narrow the speed range, or lower rated_power_mw)"
+                f"omega_r = {grid['omega_r'][k]:.4g} pu; {hint}"
             )
 
 
@@ -229,8 +241,9 @@ class EquivalentConstraints:
         Derivation assumptions; default the paper's.
     r_ur : {"range", "pointwise"} or float
         ``"range"`` (default): :func:`~.correction.correction_factor` over the rated
-        range; ``"pointwise"``: ``U_r/|C_rd|`` at each operating point (the row's
-        value then equals the exact ``U_r``); a number in [0.5, 2]: that value.
+        range (available as :attr:`correction`); ``"pointwise"``: ``U_r/|C_rd|`` at each
+        operating point (the row's value then equals the exact ``U_r``; refused where the
+        ratio leaves [0.5, 2], near synchronous speed); a number in [0.5, 2]: that value.
     r_ur_threshold : float
         Threshold of the ``"range"`` characterization (fraction of ``u_r_max``).
 
@@ -257,8 +270,12 @@ class EquivalentConstraints:
                 raise ParameterError(f"r_ur = {r_ur!r}: expected 'range', 'pointwise' or a "
                                      "number in [0.5, 2]")
             self.r_ur_mode = r_ur
-            self.correction = correction_factor(unit, self.assumptions, threshold=r_ur_threshold)
-            self._r_fixed = self.correction.value
+            if r_ur == "range":
+                self.correction = correction_factor(unit, self.assumptions,
+                                                    threshold=r_ur_threshold)
+                self._r_fixed = self.correction.value
+            else:
+                self._r_fixed = math.nan
         else:
             if isinstance(r_ur, bool) or not isinstance(r_ur, int | float) \
                     or not 0.5 <= r_ur <= 2.0:
@@ -272,6 +289,8 @@ class EquivalentConstraints:
         d = unit.dfim
         self._limits = np.array([d.i_r_max, d.i_s_max, d.u_r_max, d.u_r_max,
                                  d.u_r_max, d.u_r_max, d.u_r_max, d.u_r_max])
+        self._keep = [i for i, n in enumerate(ROW_NAMES)
+                      if self._f.has_dynamic or n in _STEADY]
 
     @property
     def has_dynamic(self) -> bool:
@@ -285,14 +304,22 @@ class EquivalentConstraints:
         return dict(zip(self._f.names, (float(v) for v in out), strict=True))
 
     def _evaluate(self, P_e: float, omega_pcc: float, omega_r: float, U_s: float, Q: float):
-        v = self._f.scalar(P_e, omega_pcc, omega_r, U_s, Q, 0.0, *self._params)
+        try:
+            v = self._f.scalar(P_e, omega_pcc, omega_r, U_s, Q, 0.0, *self._params)
+        except (ValueError, ZeroDivisionError):
+            raise OperatingPointError(
+                f"no steady state at P_e = {P_e:g}, omega_pcc = {omega_pcc:g}, omega_r = "
+                f"{omega_r:g} pu under {', '.join(self.assumptions.names_on()) or 'no assumptions'}"
+                ": the rotor circuit cannot carry that power with its losses") from None
         g_ir, g_is, g_c = (np.array([v[i] for i in ix], float) for ix in self._rows_of)
         if self.r_ur_mode == "pointwise":
-            if g_c[0] == 0.0:
+            r = v[self._iU] / abs(g_c[0]) if g_c[0] != 0.0 else math.inf
+            if not 0.5 <= r <= 2.0:
                 raise AssumptionError(
-                    f"r_ur='pointwise' is undefined at synchronous speed (omega_r = {omega_r:g} "
-                    f"= omega_pcc), where C_rd = 0; use r_ur='range'")
-            r = v[self._iU] / abs(g_c[0])
+                    f"r_ur='pointwise' gives r_Ur = {r:.4g} at omega_r = {omega_r:g}, "
+                    f"omega_pcc = {omega_pcc:g} (valid range [0.5, 2]): near synchronous speed "
+                    "C_rd -> 0 and the ratio U_r/|C_rd| is meaningless; use r_ur='range' or a "
+                    "number")
         else:
             r = self._r_fixed
         U0, s = v[self._iU], (1.0 if v[self._iurd] >= 0.0 else -1.0)
@@ -315,11 +342,19 @@ class EquivalentConstraints:
                  Q: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Fast path: ``(A, b)`` of all rows of :data:`ROW_NAMES`, ``A dx <= b``.
 
-        No validation and no objects: for a controller that calls it every step.
-        Without the dynamic model the last columns' rows hold NaN.
+        No validation and no objects: for a controller that calls it every step. The rows
+        are those of :attr:`row_names` (without the dynamic model, the steady rows only), the
+        same as :meth:`at` gives.
         """
         A, b, _, _ = self._evaluate(P_e, omega_pcc, omega_r, U_s, Q)
+        if not self.has_dynamic:
+            return A[self._keep], b[self._keep]
         return A, b
+
+    @property
+    def row_names(self) -> tuple[str, ...]:
+        """Names of the rows of :meth:`matrices` and :meth:`at`, in order."""
+        return tuple(ROW_NAMES[i] for i in self._keep)
 
     def at(self, P_e: float | OperatingPoint, omega_r: float | None = None,
            omega_pcc: float = 1.0, U_s: float = 1.0, Q: float = 0.0) -> ConstraintSet:
@@ -342,11 +377,9 @@ class EquivalentConstraints:
                                   "is on; switch it off to linearize at Q != 0")
         A, b, val, r = self._evaluate(op.P_e, op.omega_pcc, op.omega_r, op.U_s, op.Q)
         notes = []
-        names = ROW_NAMES
+        names = self.row_names
         if not self.has_dynamic:
-            keep = [i for i, n in enumerate(ROW_NAMES) if n in _STEADY]
-            names = tuple(ROW_NAMES[i] for i in keep)
-            A, b, val = A[keep], b[keep], val[keep]
+            A, b, val = A[self._keep], b[self._keep], val[self._keep]
             notes.append("dynamic rows (14) left out: " + derive_note(self.assumptions))
         limits = dict(zip(ROW_NAMES, self._limits, strict=True))
         rows = tuple(

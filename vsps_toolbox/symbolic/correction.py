@@ -129,7 +129,8 @@ def correction_factor(unit: UnitParameters, assumptions: Assumptions | None = No
         raise ParameterError(
             f"[dfim] u_r_max = {d.u_r_max:g}: the rotor voltage never reaches {threshold:g} of "
             f"its limit over the speed range [{d.speed_min:g}, {d.speed_max:g}], so r_Ur cannot be "
-            "characterized; lower threshold or give r_ur explicitly"
+            "characterized; give r_Ur explicitly (--r-ur VALUE or pointwise; in Python r_ur=VALUE or "
+            "a lower r_ur_threshold)"
         )
     with np.errstate(divide="ignore", invalid="ignore"):
         inv = np.where(region, 1.0 / ratio, -np.inf)
