@@ -7,14 +7,19 @@ nothing the user gave is overwritten without ``--force``.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from . import __version__
 from .errors import VSPSError
-from .params import load_unit, stock_units
+from .cases import ieee24
+from .params import load_unit, stock_units, write_atomic
 from .plotting import plot_correction_factor, plot_feasible_region, save_figure
+from .simulation import simulate
+from .simulation.metrics import frequency_metrics, limit_utilization
 from .symbolic import (
     ASSUMPTION_TEXT,
     Assumptions,
@@ -65,6 +70,25 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument("--plot-region", metavar="PNG",
                    help="write the feasible region, exact versus linearized limits")
     d.add_argument("--force", action="store_true", help="overwrite existing figure files")
+
+    sim = sub.add_parser("simulate", help="simulate a test system in closed loop",
+                         description="Simulate the modified IEEE 24-bus system with two 250 MW "
+                         "pumped-storage units at bus 13 after +100 MW at each of buses 5, 8, 14.")
+    sim.add_argument("case", choices=["ieee24"], help="test system")
+    sim.add_argument("--units", choices=["fsps", "vsps"], default="vsps",
+                     help="fixed-speed (governor) or variable-speed (constant power, speed "
+                     "governor, feedforward) units")
+    sim.add_argument("--plant", choices=["reduced"], default="reduced",
+                     help="plant model of the units (the detailed DFIM plant is not built yet)")
+    sim.add_argument("--unit", default="paper-250MW", metavar="UNIT",
+                     help="unit parameter file or stock name (default paper-250MW)")
+    sim.add_argument("--duration", type=float, default=20.0, help="simulated time, s")
+    sim.add_argument("--dispatch", type=float, default=200.0,
+                     help="each unit's output before the step, MW")
+    sim.add_argument("--out", metavar="DIR", help="write results (.npz + .json) and plots here")
+    sim.add_argument("--json", metavar="FILE", help="write the metrics as JSON")
+    sim.add_argument("--force", action="store_true", help="overwrite existing output files")
+    sim.add_argument("--quiet", action="store_true", help="no progress bar")
 
     sub.add_parser("units", help="list the stock unit parameter sets")
     return p
@@ -127,6 +151,38 @@ def _derive(args: argparse.Namespace) -> int:
     return 0
 
 
+def _simulate(args: argparse.Namespace) -> int:
+    if not 0.5 <= args.duration <= 3600:
+        raise VSPSError(f"--duration {args.duration:g}: valid range [0.5, 3600] s")
+    unit = load_unit(args.unit)
+    case = ieee24(args.units, unit, dispatch_mw=args.dispatch)
+    res = simulate(case.plant, case.controllers, case.scenario, args.duration,
+                   progress=False if args.quiet else None)
+    fm = frequency_metrics(res)
+    report = {"case": args.case, "units": args.units, "plant": args.plant,
+              "duration_s": args.duration,
+              "metrics": fm, "limits": limit_utilization(res, case.plant.units, args.units),
+              "wall_time_s": res.meta["wall_time_s"],
+              "realtime_factor": res.meta["realtime_factor"],
+              "scenario": case.scenario.name, "unit": unit.name,
+              "dispatch_mw": args.dispatch}
+    if args.out:
+        out = Path(args.out)
+        res.save(out / f"{args.case}-{args.units}", overwrite=args.force)
+        save_figure(res.plot(), out / f"{args.case}-{args.units}.png", overwrite=args.force)
+    if args.json:
+        write_atomic(args.json, json.dumps(report, indent=2).encode(), overwrite=args.force)
+    print(f"{case.name}: {case.scenario.name}, {args.duration:g} s simulated in "
+          f"{res.meta['wall_time_s']:.2f} s (real-time factor {res.meta['realtime_factor']:.1f})")
+    print(f"max frequency deviation {fm['max_deviation_hz']:.4f} Hz "
+          f"({fm['max_deviation_pu']:.5f} pu) at t = {fm['time_s']:.2f} s; RoCoF "
+          f"{fm['rocof_hz_s']:.3f} Hz/s ({fm['rocof_window_s']:g} s window); quasi-steady "
+          f"{fm['quasi_steady_deviation_hz']:+.4f} Hz")
+    for name, lim in report["limits"].items():
+        print(f"{name}: " + ", ".join(f"{k} {v:.3f}" for k, v in lim.items()))
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``vsps`` command; returns the exit status."""
     parser = _parser()
@@ -134,6 +190,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "derive":
             return _derive(args)
+        if args.command == "simulate":
+            return _simulate(args)
         if args.command == "units":
             for name in stock_units():
                 u = load_unit(name)

@@ -89,11 +89,24 @@ class GenerationGroup:
         return self.kind not in ("battery", "wind", "solar")
 
     @property
-    def droop_share(self) -> float:
-        """``S_j / delta_j`` on the system base (0 without frequency response)."""
+    def power_droop(self) -> float:
+        """Permanent droop in power terms, ``-domega / dP`` in pu of capacity (inf: none).
+
+        For HYGOV the droop ``r`` acts on the gate, and ``P_m = a_t h (q - q_nl)`` makes the
+        power droop ``r / a_t``; the other kinds' droop acts on power directly.
+        """
         if self.kind in ("wind", "solar"):
-            return 0.0
-        return self.capacity_mw / SYSTEM_BASE_MVA / self.value("r")
+            return float("inf")
+        if self.kind == "hydro":
+            return self.value("r") / self.value("a_t")
+        if self.kind == "low_order_reheat":
+            return self.value("r") / self.value("k_m")
+        return self.value("r")
+
+    @property
+    def droop_share(self) -> float:
+        """``S_j / delta_j`` on the system base (0 without frequency response), eq. (1)."""
+        return self.capacity_mw / SYSTEM_BASE_MVA / self.power_droop
 
 
 @dataclass(frozen=True)

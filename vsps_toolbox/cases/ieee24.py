@@ -1,0 +1,154 @@
+"""The modified IEEE 24-bus (RTS-24) test system of the paper's case study.
+
+Bus, load and generator data come from ``pypower.case24_ieee_rts`` (not typed in). The
+generation *mix* is modified as the paper describes (its Fig. 6 is lost, so the exact mix is
+ours, documented in ``docs/test_system.md``): bus capacities, their distribution and the loads
+stay as in the RTS; the types change so that wind and solar (at MPPT, no frequency response) and
+a droop battery replace about half of the synchronous kinetic energy, and two 250 MW
+pumped-storage units (FSPS or VSPS) stand at bus 13 beside 91 MW of solar.
+
+Without the bus-13 plant the grid holds H_sys0 = 54.39 s and D_sys0 = 0.2 pu on 100 MVA: the
+hydro group's inertia constant is the one free number, computed so that H_sys0 is met
+(3.49 s against RTS-96's 3.5 s).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+
+import numpy as np
+from pypower.case24_ieee_rts import case24_ieee_rts
+
+from ..controllers import Controller, FSPSGovernor, VSPSSpeedGovernor
+from ..errors import ParameterError
+from ..models.grid import GenerationGroup, GridParameters
+from ..models.plant import Plant, build_plant
+from ..params import UnitParameters, load_unit
+from ..params.bases import SYSTEM_BASE_MVA
+from ..simulation.events import LoadStep, Scenario
+
+__all__ = ["Case", "ieee24", "ieee24_grid", "mix_table", "H_SYS0", "D_SYS0", "PLANT_BUS"]
+
+H_SYS0 = 54.39
+D_SYS0 = 0.2
+PLANT_BUS = 13
+#: RTS-96 inertia constants (s, on the unit's capacity) of the kinds kept synchronous.
+H_RTS96 = {"nuclear": 5.0, "combustion": 2.8, "oil": 2.8}
+
+#: (bus, P_max MW) of an RTS unit -> (group name, kind) in the modified system.
+MIX = {
+    (1, 20.0): ("combustion", "steam"), (2, 20.0): ("combustion", "steam"),
+    (1, 76.0): ("wind", "wind"), (2, 76.0): ("wind", "wind"),
+    (7, 100.0): ("battery", "battery"),
+    (15, 12.0): ("oil", "steam"),
+    (15, 155.0): ("solar", "solar"), (16, 155.0): ("solar", "solar"),
+    (18, 400.0): ("nuclear", "steam_reheat"), (21, 400.0): ("nuclear", "steam_reheat"),
+    (22, 50.0): ("hydro", "hydro"),
+    (23, 155.0): ("wind", "wind"), (23, 350.0): ("wind", "wind"),
+}
+
+
+@dataclass
+class Case:
+    """A case: a plant, its controllers and a scenario (what the simulator needs)."""
+
+    name: str
+    plant: Plant
+    controllers: list[Controller]
+    scenario: Scenario
+
+
+def _rts_units():
+    c = case24_ieee_rts()
+    return [(int(g[0]), float(g[8]), float(g[1])) for g in c["gen"] if g[8] > 0], c
+
+
+def ieee24_grid(plant_dispatch_mw: float = 400.0, n_units: int = 2,
+                unit_mw: float = 250.0) -> GridParameters:
+    """The modified RTS-24 grid without the bus-13 plant, dispatched for the plant's output.
+
+    Wind and solar run at MPPT with their full rating available; the battery idles at 0; the
+    synchronous groups share the rest of the RTS load (2850 MW) in proportion to capacity.
+    """
+    units, case = _rts_units()
+    cap: dict[str, float] = defaultdict(float)
+    kinds: dict[str, str] = {}
+    buses: dict[str, set] = defaultdict(set)
+    bus13 = 0.0
+    for bus, pmax, _ in units:
+        if bus == PLANT_BUS:
+            bus13 += pmax
+            continue
+        name, kind = MIX[(bus, pmax)]
+        cap[name] += pmax
+        kinds[name] = kind
+        buses[name].add(bus)
+    solar13 = bus13 - n_units * unit_mw
+    if solar13 < 0:
+        raise ParameterError(f"{n_units} x {unit_mw:g} MW exceed bus {PLANT_BUS}'s "
+                             f"{bus13:g} MW")
+    cap["solar"] += solar13
+    buses["solar"].add(PLANT_BUS)
+    load = float(np.sum(case["bus"][:, 2]))
+    renewable = cap["wind"] + cap["solar"]
+    sync = [n for n in cap if kinds[n] not in ("wind", "solar", "battery")]
+    rest = load - renewable - plant_dispatch_mw
+    sync_cap = sum(cap[n] for n in sync)
+    if not 0 <= rest <= sync_cap:
+        raise ParameterError(f"the synchronous groups cannot cover {rest:.1f} MW "
+                             f"(capacity {sync_cap:g} MW)")
+    share = rest / sync_cap
+    fixed = sum(H_RTS96[n] * cap[n] for n in sync if n in H_RTS96)
+    h_hydro = (H_SYS0 * SYSTEM_BASE_MVA - fixed) / cap["hydro"]
+    groups = []
+    for name in cap:
+        kind = kinds[name]
+        disp = cap[name] if kind in ("wind", "solar") else (0.0 if kind == "battery"
+                                                            else share * cap[name])
+        h = H_RTS96.get(name, h_hydro if name == "hydro" else 0.0)
+        groups.append(GenerationGroup(name, kind, cap[name], disp, h, tuple(sorted(buses[name]))))
+    return GridParameters(tuple(groups), d_sys=D_SYS0)
+
+
+def mix_table(grid: GridParameters) -> list[dict]:
+    """The generation mix as rows (for the docs and reports)."""
+    return [{"group": g.name, "kind": g.kind, "buses": ",".join(map(str, g.buses)),
+             "capacity_mw": g.capacity_mw, "dispatch_mw": round(g.dispatch_mw, 1),
+             "h_s": round(g.h_s, 4), "droop": (g.value("r") if g.kind not in ("wind", "solar")
+                                               else None)}
+            for g in grid.groups]
+
+
+def ieee24(units: str = "vsps", unit: UnitParameters | None = None,
+           dispatch_mw: float = 200.0, load_step_mw: float = 100.0,
+           sample_time: float = 0.01) -> Case:
+    """The paper's case: +100 MW at each of buses 5, 8 and 14 at t = 0.
+
+    Parameters
+    ----------
+    units : {"vsps", "fsps"}
+        Variable-speed units (constant power command, speed governor, feedforward) or
+        fixed-speed units (PID governor with droop).
+    unit : UnitParameters, optional
+        The pumped-storage unit (default: the stock ``paper-250MW``).
+    dispatch_mw : float
+        Each unit's output before the disturbance.
+    load_step_mw : float
+        The load step at each of buses 5, 8 and 14.
+    sample_time : float
+        Controllers' sample time, s.
+    """
+    if units not in ("vsps", "fsps"):
+        raise ParameterError(f"units = {units!r}: expected 'vsps' or 'fsps'")
+    unit = unit or load_unit("paper-250MW")
+    grid = ieee24_grid(2 * dispatch_mw, 2, unit.unit.rated_power_mw)
+    plant = build_plant(grid, [unit, unit], [dispatch_mw, dispatch_mw], units)
+    if units == "fsps":
+        ctrl: list[Controller] = [FSPSGovernor(unit, i + 1, sample_time) for i in range(2)]
+    else:
+        ctrl = [VSPSSpeedGovernor(unit, i + 1, plant.unit_ops[i].P_e, sample_time)
+                for i in range(2)]
+    scenario = Scenario(f"+{load_step_mw:g} MW at buses 5, 8, 14 at t = 0",
+                        tuple(LoadStep(0.0, load_step_mw, bus) for bus in (5, 8, 14)))
+    return Case(f"ieee24-{units}", plant, ctrl, scenario)

@@ -1,0 +1,77 @@
+"""Frequency and limit metrics of a simulation result.
+
+Definitions (stated once, used by the CLI and the reports):
+
+* maximum frequency deviation: the largest ``|omega_pcc - 1|`` over the run, in pu and in Hz
+  (times the rated frequency), with its time;
+* RoCoF: the largest ``|d f/dt|`` of the frequency averaged over a sliding window of
+  ``rocof_window_s`` (default 0.5 s, a common grid-code window), Hz/s;
+* quasi-steady deviation: the mean of ``omega_pcc - 1`` over the last ``tail_s`` seconds
+  (default 2 s), Hz;
+* settling time: the last time ``|omega_pcc - 1 - quasi-steady|`` exceeds ``band`` (default
+  5 %) of the maximum deviation;
+* per unit: peak utilization of each limit, as a fraction of it: ``I_r/i_r_max``,
+  ``I_s/i_s_max``, ``U_r/u_r_max`` (exact steady expressions of the derivation, evaluated on
+  the trajectory), rotor-speed extremes (pu), guide-vane position range and rate as a fraction
+  of the rate limit.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..symbolic.numeric import numeric_functions, parameter_values
+from .results import SimulationResult
+
+__all__ = ["frequency_metrics", "limit_utilization"]
+
+
+def frequency_metrics(res: SimulationResult, *, rocof_window_s: float = 0.5,
+                      tail_s: float = 2.0, band: float = 0.05) -> dict[str, float]:
+    """Frequency metrics of a run (see the module docstring for the definitions)."""
+    t = res.t
+    dw = res["omega_pcc"] - 1.0
+    f0 = float(res.meta.get("frequency_hz", 60.0))
+    if t[-1] - t[0] < rocof_window_s:
+        raise ParameterError(f"rocof_window_s = {rocof_window_s:g} s is longer than the run")
+    k = int(np.argmax(np.abs(dw)))
+    f = dw * f0
+    tw = t + rocof_window_s
+    fw = np.interp(tw, t, f)
+    valid = tw <= t[-1]
+    rocof = float(np.max(np.abs((fw[valid] - f[valid]) / rocof_window_s)))
+    tail = t >= t[-1] - tail_s
+    qs = float(np.mean(dw[tail]))
+    out_of_band = np.abs(dw - qs) > band * abs(dw[k])
+    settle = float(t[np.nonzero(out_of_band)[0][-1]]) if out_of_band.any() else float(t[0])
+    return {"max_deviation_hz": float(abs(dw[k]) * f0), "max_deviation_pu": float(abs(dw[k])),
+            "time_s": float(t[k]), "rocof_hz_s": rocof, "rocof_window_s": rocof_window_s,
+            "quasi_steady_deviation_hz": qs * f0, "settling_time_s": settle,
+            "settling_band": band}
+
+
+def limit_utilization(res: SimulationResult, units, kind: str) -> dict[str, dict[str, float]]:
+    """Peak utilization of every limit of every unit (fractions of the limit; speeds in pu)."""
+    out: dict[str, dict[str, float]] = {}
+    f = numeric_functions()
+    for i, u in enumerate(units):
+        tag = f"[{i + 1}]"
+        w = res[f"omega_r{tag}"]
+        g = res[f"G{tag}"]
+        d = {"omega_r_min": float(w.min()), "omega_r_max": float(w.max()),
+             "G_min": float(g.min()), "G_max": float(g.max()),
+             "G_rate": float(np.max(np.abs(res[f"G_rate{tag}"]))) / u.servo.rate_max}
+        if kind == "vsps":
+            pe = np.maximum(res[f"P_e{tag}"], 1e-6)
+            wp = res["omega_pcc"]
+            one, zero = np.ones_like(pe), np.zeros_like(pe)
+            v = f.vector(pe, wp, w, one, zero, zero, *parameter_values(u))
+            dm = u.dfim
+            d.update({"i_r": float(np.max(v[f.index["I_r"]])) / dm.i_r_max,
+                      "i_s": float(np.max(v[f.index["I_s"]])) / dm.i_s_max,
+                      "u_r": float(np.max(v[f.index["U_r"]])) / dm.u_r_max,
+                      "speed_range": float(max((w.max() - 1.0) / (dm.speed_max - 1.0),
+                                               (1.0 - w.min()) / (1.0 - dm.speed_min)))})
+        out[f"unit{i + 1}"] = d
+    return out
