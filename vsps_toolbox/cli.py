@@ -14,8 +14,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__
-from .errors import VSPSError
 from .cases import ieee24
+from .errors import VSPSError
 from .params import load_unit, stock_units, write_atomic
 from .plotting import plot_correction_factor, plot_feasible_region, save_figure
 from .simulation import simulate

@@ -41,7 +41,7 @@ class VSPSSpeedGovernor(Controller):
     """Constant power command, speed governor and optimizer feedforward (paper ref. [6])::
 
         P*    = P_set (+ dP* from an outer controller, e.g. VIC; 0 here)
-        w*    = optimal-point law (P*, h)          G*_ff = gate for P* at head h
+        w*    = optimal-point law (P*, h_s)        G*_ff = gate for P* at head h_s
         G_ref = G*_ff - k_p (omega_r - w*) - (k_p / t_i) int (omega_r - w*) dt
     """
 
@@ -52,10 +52,13 @@ class VSPSSpeedGovernor(Controller):
         self.p_set = float(p_set)
         self.tag = f"[{index}]"
         self.outputs = (f"P_ref{self.tag}", f"G_ref{self.tag}")
-        self.measurements = (f"omega_r{self.tag}", f"h{self.tag}")
+        self.measurements = (f"omega_r{self.tag}",)
+        # the optimizer works with the static head h_s (paper, section I): the net head at the
+        # turbine swings with the water hammer, and a feedforward on it would feed that back
+        self.h_s = unit.hydraulics.h_0
 
     def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
-        g_ff = self._feedforward(self.p_set, y0[f"h{self.tag}"])
+        g_ff = self._feedforward(self.p_set, self.h_s)
         # the integrator starts where the plant's steady gate needs it
         self.integral = u0[f"G_ref{self.tag}"] - g_ff
         self.last = {f"P_ref{self.tag}": self.p_set, f"G_ref{self.tag}": u0[f"G_ref{self.tag}"]}
@@ -72,7 +75,7 @@ class VSPSSpeedGovernor(Controller):
     def command(self, t: float, y: Mapping[str, float], dp: float = 0.0) -> dict[str, float]:
         """The outputs for an extra power command ``dp`` (used by VIC)."""
         p_cmd = self.p_set + dp
-        w_opt, g_ff = self._optimum(p_cmd, y[f"h{self.tag}"])
+        w_opt, g_ff = self._optimum(p_cmd, self.h_s)
         err = y[f"omega_r{self.tag}"] - w_opt
         g = self.unit.speed_governor
         self.integral -= (g.k_p / g.t_i) * err * self.sample_time

@@ -22,7 +22,7 @@ from ..params.bases import SYSTEM_BASE_MVA
 from .blocks import penstock, power_loop, servo, turbine_power, vsps_shaft
 from .core import Model, ModelBuilder
 from .grid import GridParameters, add_group_response
-from .turbine import efficiency, optimal_speed
+from .turbine import efficiency, optimal_point, optimal_speed
 
 __all__ = ["Plant", "build_plant", "InfeasibleDispatchError", "UnitOperatingPoint"]
 
@@ -96,7 +96,7 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
                 f"unit {u.name!r}: dispatch P_e = {p:.4g} pu is outside the converter's power "
                 f"range [{conv.p_min:g}, {conv.p_max:g}] pu")
 
-    def hydraulics(pm):
+    def hydraulics(pm):  # flows and net heads that deliver the hydraulic powers pm
         def res(q):
             tot = sum(q)
             return [hyd.a_t * (hyd.h_0 - hyd.f_pc * tot**2 - hyd.f_p * q[i] ** 2)
@@ -109,20 +109,27 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
         tot = sum(q)
         return q, [hyd.h_0 - hyd.f_pc * tot**2 - hyd.f_p * q[i] ** 2 for i in range(n)]
 
-    # VSPS: the speed sits on the optimal-point law at the unit's hydraulic power and net
-    # head, which depend on the speed through the friction loss: a fixed point.
-    w = [1.0] * n
-    pm = list(dispatch_pu)
-    for _ in range(50):
-        pm = [p + (u.shaft.d_f * wi**2 if kind == "vsps" else 0.0)
-              for p, u, wi in zip(dispatch_pu, units, w, strict=True)]
-        q, heads = hydraulics(pm)
+    # VSPS: the speed is the optimizer's omega_r* for the dispatch at the static head h_s
+    # (what the speed governor holds); the efficiency at that speed and the net head then
+    # sets the hydraulic power: a fixed point in the flows, solved by iteration.
+    if kind == "vsps":
+        opt = [optimal_point(p, hyd.h_0, rated_power_pu=u.rated_power_pu, d_f=u.shaft.d_f,
+                             a_t=hyd.a_t, q_nl=hyd.q_nl)
+               for u, p in zip(units, dispatch_pu, strict=True)]
+        w = [o[0] for o in opt]
+        pm = [o[2] for o in opt]
+    else:
+        w, pm = [1.0] * n, list(dispatch_pu)
+    eta = [1.0] * n
+    for _ in range(100):
+        q, heads = hydraulics([pm[i] / eta[i] for i in range(n)])
         if kind == "fsps":
             break
-        w_new = [optimal_speed(pm[i] / units[i].rated_power_pu, heads[i]) for i in range(n)]
-        if max(abs(a - c) for a, c in zip(w, w_new, strict=True)) < 1e-14:
+        new = [efficiency(w[i], hyd.a_t * heads[i] * (q[i] - hyd.q_nl) / units[i].rated_power_pu,
+                          heads[i], units[i].turbine.k_eta) for i in range(n)]
+        if max(abs(a - c) for a, c in zip(eta, new, strict=True)) < 1e-15:
             break
-        w = w_new
+        eta = new
     if kind == "vsps":
         for u, p, wi in zip(units, dispatch_pu, w, strict=True):
             d = u.dfim

@@ -5,7 +5,7 @@ toolbox uses an **assumed** smooth efficiency surface whose optimum lies on the 
 optimal-point law (Sandia SAND2022-12375)::
 
     omega_r*(P, H) = 1 + 1.25 (P - 0.8) - 0.25 (H - 0.8) - 0.05
-    eta(omega_r, P, H) = 1 - k_eta (omega_r - omega_r*(P, H))^2
+    eta(omega_r, P, H) = max(1 - k_eta (omega_r - omega_r*(P, H))^2, 0.5)
 
 with ``P`` the hydraulic power in pu of the unit's *rated active power* and ``H`` the head in
 pu. The guide-vane feedforward ``G*`` is the opening that delivers ``P`` at head ``H`` through
@@ -27,9 +27,14 @@ def optimal_speed(p_rated_pu, head):
     return 1.0 + 1.25 * (p_rated_pu - 0.8) - 0.25 * (head - 0.8) - 0.05
 
 
+#: Floor of the relative efficiency: the quadratic surface is only meant near the optimum.
+ETA_MIN = 0.5
+
+
 def efficiency(omega_r, p_rated_pu, head, k_eta: float):
-    """Relative efficiency, 1 on the optimal-point law."""
-    return 1.0 - k_eta * (omega_r - optimal_speed(p_rated_pu, head)) ** 2
+    """Relative efficiency, 1 on the optimal-point law, floored at :data:`ETA_MIN`."""
+    eta = 1.0 - k_eta * (omega_r - optimal_speed(p_rated_pu, head)) ** 2
+    return ca.fmax(eta, ETA_MIN) if isinstance(eta, ca.SX | ca.MX) else max(eta, ETA_MIN)
 
 
 def gate_for_power(p_machine_pu: float, head: float, a_t: float, q_nl: float = 0.0) -> float:

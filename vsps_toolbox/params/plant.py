@@ -81,11 +81,17 @@ class ConverterParameters:
 
 @dataclass(frozen=True)
 class SpeedGovernorParameters:
-    """VSPS speed governor: PI on ``omega_r - omega_r*`` plus the optimizer's G* feedforward
-    (Sandia: K_p = 0.001, T_i = 0.01)."""
+    """VSPS speed governor: PI on ``omega_r - omega_r*`` plus the optimizer's G* feedforward.
 
-    k_p: float = param(Spec("pu/pu", "proportional gain", 0.0, 1e3, low_open=False), 0.001)
-    t_i: float = param(_pos("s", "integral time"), 0.01)
+    Sandia's values (K_p = 0.001, T_i = 0.01) act as an almost pure integrator on the shaft's
+    double integrator with the water column's non-minimum-phase zero, which is unstable in this
+    model. The defaults follow the classical hydro-governor rule for a unit without
+    self-regulation (transient droop r_t = 2.6 T_w / T_m, reset time T_r = 5 T_w) with the
+    water starting time of both units moving together, T_w = t_w + 2 t_wc = 2.15 s, and
+    T_m = 2H = 5.4 s: k_p = 1/r_t ~ 0.97, rounded down to 0.8; t_i = T_r ~ 10.75, to 10 s."""
+
+    k_p: float = param(Spec("pu/pu", "proportional gain", 0.0, 1e3, low_open=False), 0.8)
+    t_i: float = param(_pos("s", "integral time"), 10.0)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,182 @@
+"""Plant models, the sampled-data simulator and the IEEE 24-bus case."""
+
+import json
+import math
+import subprocess
+import sys
+
+import control
+import numpy as np
+import pytest
+
+from vsps_toolbox.cases import ieee24, ieee24_grid
+from vsps_toolbox.cases.ieee24 import D_SYS0, H_SYS0
+from vsps_toolbox.models import GenerationGroup, GridParameters, InfeasibleDispatchError, build_plant
+from vsps_toolbox.models.turbine import efficiency, optimal_point
+from vsps_toolbox.simulation import InputStep, LoadStep, Scenario, SimulationResult, simulate
+from vsps_toolbox.simulation.metrics import frequency_metrics
+
+
+def am_closed_form(t, dp, R=0.05, H=4.0, K_m=0.95, F_H=0.3, T_R=8.0, D=1.0):
+    """Anderson & Mirheydar (1990), eq. for the frequency after a load step ``dp`` (pu)."""
+    wn2 = (D * R + K_m) / (2 * H * R * T_R)
+    wn = math.sqrt(wn2)
+    zeta = (2 * H * R + (D * R + K_m * F_H) * T_R) / (2 * (D * R + K_m)) * wn
+    wr = wn * math.sqrt(1 - zeta**2)
+    alpha = math.sqrt((1 - 2 * T_R * zeta * wn + T_R**2 * wn2) / (1 - zeta**2))
+    phi = math.atan2(wr * T_R, 1 - zeta * wn * T_R) - math.atan2(math.sqrt(1 - zeta**2), -zeta)
+    return -(R * dp / (D * R + K_m)) * (1 + alpha * np.exp(-zeta * wn * t) * np.sin(wr * t + phi))
+
+
+def test_anderson_mirheydar_reheat_model_matches_its_closed_form(stock):
+    """The engine, on a grid of one low-order reheat group (H = 4, D = 1, 100 MVA), with the
+    plant's VSPS units holding constant power, reproduces the SFR model's step response."""
+    grid = GridParameters((GenerationGroup("sfr", "low_order_reheat", 100.0, 50.0, 4.0),),
+                          d_sys=1.0)
+    plant = build_plant(grid, [stock], [200.0], "vsps")
+    dp = 0.05
+    res = simulate(plant, [], Scenario("step", (LoadStep(0.0, dp * 100.0),)), 30.0,
+                   progress=False, record_dt=0.005)
+    sim = res["omega_pcc"] - 1.0
+    ref = am_closed_form(res.t, dp)
+    assert np.min(sim) == pytest.approx(np.min(ref), rel=0.005)  # nadir within 0.5 %
+    assert res.t[np.argmin(sim)] == pytest.approx(res.t[np.argmin(ref)], abs=0.02)
+    np.testing.assert_allclose(sim, ref, atol=2e-5 * 1.0)
+    # and python-control's step response of the same transfer function agrees
+    R, H, K_m, F_H, T_R, D = 0.05, 4.0, 0.95, 0.3, 8.0, 1.0
+    s = control.tf("s")
+    G = 1 / (2 * H * s + D)
+    gov = (K_m / R) * (1 + F_H * T_R * s) / (1 + T_R * s)
+    y = control.step_response(-dp * G / (1 + G * gov), T=res.t).outputs
+    np.testing.assert_allclose(ref, y, atol=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["vsps", "fsps"])
+@pytest.mark.parametrize("n", [1, 2, 5, 8])
+def test_steady_states_balance_power(stock, kind, n):
+    grid = ieee24_grid()
+    plant = build_plant(grid, [stock] * n, [200.0 + 5 * i for i in range(n)], kind)
+    assert plant.residual() < 1e-10
+    y = plant.outputs_at(plant.x0, plant.u0)
+    hyd = stock.hydraulics
+    q = np.array([y[f"q[{i + 1}]"] for i in range(n)])
+    for i, _op in enumerate(plant.unit_ops):
+        tag = f"[{i + 1}]"
+        # turbine power (with the efficiency at the held speed), shaft balance, head
+        eta = 1.0
+        if kind == "vsps":
+            p_h = hyd.a_t * y[f"h{tag}"] * q[i]
+            eta = efficiency(y[f"omega_r{tag}"], p_h / stock.rated_power_pu, y[f"h{tag}"],
+                             stock.turbine.k_eta)
+            assert 0.9999 < eta <= 1.0  # the optimizer's speed is near the optimum
+            w_opt = optimal_point(y[f"P_e{tag}"], hyd.h_0, rated_power_pu=stock.rated_power_pu,
+                                  d_f=stock.shaft.d_f, a_t=hyd.a_t)[0]
+            assert y[f"omega_r{tag}"] == pytest.approx(w_opt, rel=1e-12)
+        assert y[f"P_m{tag}"] == pytest.approx(eta * hyd.a_t * y[f"h{tag}"] * q[i], rel=1e-12)
+        loss = stock.shaft.d_f * y[f"omega_r{tag}"] ** 2 if kind == "vsps" else 0.0
+        assert y[f"P_m{tag}"] - y[f"P_e{tag}"] == pytest.approx(loss, abs=1e-12)
+        assert y[f"h{tag}"] == pytest.approx(hyd.h_0 - hyd.f_pc * q.sum() ** 2
+                                             - hyd.f_p * q[i] ** 2, rel=1e-12)
+        assert y[f"P_e{tag}"] == pytest.approx((200.0 + 5 * i) / 277.8, rel=1e-12)
+    assert y["omega_pcc"] == 1.0
+
+
+def test_infeasible_dispatch_is_a_clear_error(stock):
+    import dataclasses
+
+    from vsps_toolbox.params.plant import ServoParameters
+
+    grid = ieee24_grid()
+    with pytest.raises(InfeasibleDispatchError, match=r"optimal speed .* omega_r\* = 0.5.*outside "
+                       r"the speed range \[0.85, 1.15\]"):
+        build_plant(grid, [stock, stock], [120.0, 200.0], "vsps")
+    with pytest.raises(InfeasibleDispatchError, match="outside the converter's power range"):
+        build_plant(grid, [stock], [10.0], "vsps")
+    small = dataclasses.replace(stock, servo=ServoParameters(g_max=0.5))
+    with pytest.raises(InfeasibleDispatchError, match=r"gate opening G = 0.73.* outside the "
+                       r"servo's travel \[0.075, 0.5\]"):
+        build_plant(grid, [small], [200.0], "fsps")
+
+
+def test_events_fire_at_their_times(stock):
+    grid = GridParameters((GenerationGroup("sfr", "low_order_reheat", 1000.0, 500.0, 4.0),))
+    plant = build_plant(grid, [stock], [200.0], "vsps")
+    p0 = plant.unit_ops[0].P_e
+    res = simulate(plant, [], Scenario("p step", (InputStep(1.234, "P_ref[1]", p0 + 0.05),
+                                                  LoadStep(2.5, 20.0))), 4.0,
+                   progress=False)
+    pe, _w = res["P_e[1]"], res["omega_pcc"]
+    assert 1.234 in np.round(res.t, 9)
+    before, after = res.t <= 1.234 + 1e-9, res.t > 1.234 + 1e-9
+    assert np.all(pe[before] == pytest.approx(p0, abs=1e-12))
+    assert np.all(pe[after] > p0)
+    # the power loop is 1/(t_p s + 1): 63.2 % after one time constant
+    for k in np.nonzero(after & (res.t < 2.0))[0]:
+        tau = (res.t[k] - 1.234) / stock.dfim.t_p
+        # abs 1e-4 of the step: the integrator's rtol 1e-7 on P_e ~ 0.77 pu
+        assert (pe[k] - p0) / 0.05 == pytest.approx(1 - math.exp(-tau), abs=1e-4)
+    assert res["P_load"][res.t < 2.5].max() == 0.0
+    assert res["P_load"][-1] == pytest.approx(0.2)
+
+
+def test_quasi_steady_sharing_equals_droop_sharing():
+    """After a small load step (no limit reached), eq. (1): domega = -dP/(sum S_j/delta_j + D),
+    and each group carries S_j/delta_j of it."""
+    case = ieee24("vsps", load_step_mw=10.0)  # VSPS at constant power: no share
+    res = simulate(case.plant, case.controllers, case.scenario, 300.0, progress=False,
+                   record_dt=0.1)
+    grid = case.plant.grid
+    dp = 0.3  # 3 x 10 MW on 100 MVA
+    expected = -dp / (grid.droop_sum + grid.d_sys)
+    dw = res["omega_pcc"][-1] - 1.0
+    assert dw == pytest.approx(expected, rel=0.01)
+    for g in grid.groups:
+        if g.droop_share and g.kind != "battery":
+            share = res[f"dP[{g.name}]"][-1]
+            assert share == pytest.approx(-g.droop_share * dw, rel=0.02), g.name
+
+
+def test_the_ieee24_case_meets_the_papers_inertia_and_damping():
+    grid = ieee24_grid()
+    assert grid.h_sys == pytest.approx(H_SYS0, abs=1e-9)
+    assert grid.d_sys == D_SYS0
+    total = sum(g.capacity_mw for g in grid.groups) + 500.0
+    assert total == pytest.approx(3405.0)  # RTS-24 capacity kept
+    disp = sum(g.dispatch_mw for g in grid.groups) + 400.0
+    assert disp == pytest.approx(2850.0)  # RTS-24 load
+
+
+def test_fsps_and_vsps_runs_and_result_round_trip(tmp_path):
+    out = {}
+    for kind in ("fsps", "vsps"):
+        case = ieee24(kind)
+        res = simulate(case.plant, case.controllers, case.scenario, 10.0, progress=False)
+        out[kind] = frequency_metrics(res)
+    # FSPS units respond through their governors; VSPS at constant power does not
+    assert out["fsps"]["max_deviation_hz"] < out["vsps"]["max_deviation_hz"]
+    assert 0.5 < out["fsps"]["max_deviation_hz"] < 1.5
+    p = res.save(tmp_path / "r")
+    back = SimulationResult.load(p)
+    np.testing.assert_array_equal(back["omega_pcc"], res["omega_pcc"])
+    assert back.meta["kind"] == "vsps"
+    with pytest.raises(Exception, match="exists"):
+        res.save(tmp_path / "r")
+
+
+def test_cli_simulate_json_and_errors(tmp_path):
+    f = tmp_path / "m.json"
+    p = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "ieee24",
+                        "--units", "fsps", "--duration", "5", "--json", str(f), "--out",
+                        str(tmp_path / "o"), "--quiet"], capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr
+    doc = json.loads(f.read_text())
+    assert {"case", "units", "plant", "duration_s", "metrics", "limits", "wall_time_s",
+            "realtime_factor"} <= set(doc)
+    assert set(doc["metrics"]) >= {"max_deviation_hz", "max_deviation_pu", "time_s",
+                                   "rocof_hz_s", "quasi_steady_deviation_hz"}
+    assert set(doc["limits"]) == {"unit1", "unit2"}
+    assert (tmp_path / "o" / "ieee24-fsps.png").exists()
+    bad = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "ieee24",
+                          "--units", "xyz"], capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
