@@ -180,3 +180,33 @@ def test_cli_simulate_json_and_errors(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "ieee24",
                           "--units", "xyz"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_unit_trip_and_renewable_ramp(stock):
+    from vsps_toolbox.simulation import RenewableRamp, UnitTrip
+
+    case = ieee24("fsps")
+    res = simulate(case.plant, case.controllers,
+                   Scenario("trip", (UnitTrip(1.0, 2),)), 3.0, progress=False)
+    pe2 = res["P_e[2]"]
+    assert np.all(pe2[res.t > 1.0 + 1e-9] == 0.0) and pe2[0] > 0.7
+    assert res["omega_r[2]"][-1] > 1.0  # load rejection: the tripped unit overspeeds
+    assert res["omega_pcc"][-1] < 1.0   # and the grid loses 200 MW
+    ramp = Scenario("ramp", (RenewableRamp(0.5, 1.5, -50.0, steps=10),))
+    assert len(ramp.events) == 10 and sum(e.mw for e in ramp.events) == pytest.approx(50.0)
+    res = simulate(case.plant, case.controllers, ramp, 2.0, progress=False)
+    assert res["P_load"][-1] == pytest.approx(0.5)
+    k = np.argmin(np.abs(res.t - 1.0))
+    assert res["P_load"][k] == pytest.approx(0.25)  # half-way up the staircase
+
+
+def test_plant_limit_outputs_are_the_derivations(stock):
+    from vsps_toolbox import EquivalentConstraints
+    from vsps_toolbox.symbolic import OperatingPoint
+
+    case = ieee24("vsps")
+    y = case.plant.outputs_at(case.plant.x0, case.plant.u0)
+    op = case.plant.unit_ops[0]
+    ex = EquivalentConstraints(stock).exact(OperatingPoint(op.P_e, op.omega_r))
+    for name in ("I_r", "I_s", "U_r"):
+        assert y[f"{name}[1]"] == pytest.approx(ex[name], rel=1e-12)

@@ -128,9 +128,7 @@ def power_loop(b: ModelBuilder, tag: str, p_cmd, t_p: float, p: ConverterParamet
 
         P* -> [clip p_min..p_max] -> [ 1/(t_p s+1) ] -> P_e
     """
-    pe = lag(b, f"P_e{tag}", clip(p_cmd, p.p_min, p.p_max), t_p, p0)
-    b.output(f"P_e{tag}", pe)
-    return pe
+    return lag(b, f"P_e{tag}", clip(p_cmd, p.p_min, p.p_max), t_p, p0)
 
 
 def low_order_reheat(b: ModelBuilder, tag: str, domega, r: float, k_m: float, f_h: float,

@@ -19,6 +19,7 @@ from scipy.optimize import fsolve
 from ..errors import ParameterError, VSPSError
 from ..params import UnitParameters
 from ..params.bases import SYSTEM_BASE_MVA
+from ..symbolic.numeric import casadi_limits
 from .blocks import penstock, power_loop, servo, turbine_power, vsps_shaft
 from .core import Model, ModelBuilder
 from .grid import GridParameters, add_group_response
@@ -203,19 +204,24 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
     injection = 0.0
     for i, (t, u, op) in enumerate(zip(tags, units, ops, strict=True)):
         hyd = u.hydraulics
+        online = b.input(f"online{t}", 1.0)  # 0 after a trip: the breaker is open
         if kind == "vsps":
-            pe = power_loop(b, t, b.input(f"P_ref{t}", op.P_e), u.dfim.t_p, u.converter, op.P_e)
+            pe = online * power_loop(b, t, b.input(f"P_ref{t}", op.P_e), u.dfim.t_p,
+                                     u.converter, op.P_e)
+            b.output(f"P_e{t}", pe)
             w_r = b.state(f"omega_r{t}", op.omega_r)
             p_h = hyd.a_t * heads[i] * (q[i] - hyd.q_nl)
             eta = efficiency(w_r, p_h / u.rated_power_pu, heads[i], u.turbine.k_eta)
             pm = turbine_power(q[i], heads[i], gates[i], hyd, u.turbine.d_t, w_r - 1.0, eta)
             vsps_shaft(b, t, w_r, pm, pe, u.shaft)
+            for name, expr in casadi_limits()(pe, w_pcc, w_r, 1.0, 0.0, u).items():
+                b.output(f"{name}{t}", expr)
             b.output(f"omega_r_opt{t}", optimal_speed(p_h / u.rated_power_pu, heads[i]))
         else:
             fp = u.fsps
             w_r = b.state(f"omega_r{t}", 1.0)
             delta = b.state(f"delta{t}", op.delta)
-            pe = fp.p_max_sync * ca.sin(delta)
+            pe = online * fp.p_max_sync * ca.sin(delta)
             pm = turbine_power(q[i], heads[i], gates[i], hyd, u.turbine.d_t, w_r - 1.0)
             b.ode(f"delta{t}", u.omega_b * (w_r - w_pcc))
             b.ode(f"omega_r{t}", ((pm - pe) / w_r - fp.d * (w_r - w_pcc)) / (2.0 * fp.h))

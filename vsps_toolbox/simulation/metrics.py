@@ -21,7 +21,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError
-from ..symbolic.numeric import numeric_functions, parameter_values
 from .results import SimulationResult
 
 __all__ = ["frequency_metrics", "limit_utilization"]
@@ -52,9 +51,12 @@ def frequency_metrics(res: SimulationResult, *, rocof_window_s: float = 0.5,
 
 
 def limit_utilization(res: SimulationResult, units, kind: str) -> dict[str, dict[str, float]]:
-    """Peak utilization of every limit of every unit (fractions of the limit; speeds in pu)."""
+    """Peak utilization of every limit of every unit (fractions of the limit; speeds in pu).
+
+    ``I_r[i]``, ``I_s[i]``, ``U_r[i]`` are the plant's outputs, generated from the derivation's
+    exact expressions (:func:`vsps_toolbox.symbolic.numeric.casadi_limits`).
+    """
     out: dict[str, dict[str, float]] = {}
-    f = numeric_functions()
     for i, u in enumerate(units):
         tag = f"[{i + 1}]"
         w = res[f"omega_r{tag}"]
@@ -63,14 +65,10 @@ def limit_utilization(res: SimulationResult, units, kind: str) -> dict[str, dict
              "G_min": float(g.min()), "G_max": float(g.max()),
              "G_rate": float(np.max(np.abs(res[f"G_rate{tag}"]))) / u.servo.rate_max}
         if kind == "vsps":
-            pe = np.maximum(res[f"P_e{tag}"], 1e-6)
-            wp = res["omega_pcc"]
-            one, zero = np.ones_like(pe), np.zeros_like(pe)
-            v = f.vector(pe, wp, w, one, zero, zero, *parameter_values(u))
             dm = u.dfim
-            d.update({"i_r": float(np.max(v[f.index["I_r"]])) / dm.i_r_max,
-                      "i_s": float(np.max(v[f.index["I_s"]])) / dm.i_s_max,
-                      "u_r": float(np.max(v[f.index["U_r"]])) / dm.u_r_max,
+            d.update({"i_r": float(np.max(res[f"I_r{tag}"])) / dm.i_r_max,
+                      "i_s": float(np.max(res[f"I_s{tag}"])) / dm.i_s_max,
+                      "u_r": float(np.max(res[f"U_r{tag}"])) / dm.u_r_max,
                       "speed_range": float(max((w.max() - 1.0) / (dm.speed_max - 1.0),
                                                (1.0 - w.min()) / (1.0 - dm.speed_min)))})
         out[f"unit{i + 1}"] = d

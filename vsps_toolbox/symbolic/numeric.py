@@ -15,13 +15,14 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import casadi as ca
 import sympy as sp
 
 from . import symbols as S
 from .derivation import LIMITS, derive, inductance_substitution
 from .dfim import Assumptions
 
-__all__ = ["NumericFunctions", "numeric_functions", "X", "ARGS"]
+__all__ = ["NumericFunctions", "numeric_functions", "casadi_limits", "X", "ARGS"]
 
 #: The variables of the linearization.
 X = (S.P_e, S.omega_pcc, S.omega_r)
@@ -79,3 +80,33 @@ def parameter_values(unit) -> tuple[float, ...]:
     """The values of :data:`~.symbols.PARAMS` for a unit, in order."""
     p = unit.dfim
     return (p.r_s, p.r_r, p.l_ls, p.l_lr, p.l_m, 2.0 * math.pi * unit.unit.frequency_hz, p.t_p)
+
+
+#: SymPy functions in CasADi, for :func:`casadi_limits`.
+_CASADI = {"sqrt": ca.sqrt, "Abs": ca.fabs, "Max": ca.fmax, "Min": ca.fmin, "sin": ca.sin,
+           "cos": ca.cos, "sign": ca.sign}
+
+
+def casadi_limits(assumptions: Assumptions | None = None,
+                  names: tuple[str, ...] = ("I_r", "I_s", "U_r")) -> Callable[..., dict]:
+    """The exact limit functions as a generator of CasADi expressions.
+
+    Returns ``f(P_e, omega_pcc, omega_r, U_s, Q, unit) -> {name: SX}``: the same SymPy
+    expressions as the rows, printed once into code that builds CasADi graphs, so the plant
+    model's ``I_r[i]``, ``I_s[i]``, ``U_r[i]`` outputs are the derivation's, not a copy.
+    """
+    return _casadi_limits(assumptions or Assumptions(), names)
+
+
+@functools.lru_cache(maxsize=8)
+def _casadi_limits(assumptions: Assumptions, names: tuple[str, ...]):
+    d = derive(assumptions)
+    ind = inductance_substitution()
+    exprs = [d.limits[n].subs(ind) for n in names]
+    fn = sp.lambdify(ARGS, exprs, modules=[_CASADI, "math"], cse=True)
+
+    def build(P_e, omega_pcc, omega_r, U_s, Q, unit) -> dict:
+        out = fn(P_e, omega_pcc, omega_r, U_s, Q, 0.0, *parameter_values(unit))
+        return dict(zip(names, out, strict=True))
+
+    return build
