@@ -176,7 +176,7 @@ def test_cli_simulate_json_and_errors(tmp_path):
     assert set(doc["metrics"]) >= {"max_deviation_hz", "max_deviation_pu", "time_s",
                                    "rocof_hz_s", "quasi_steady_deviation_hz"}
     assert set(doc["limits"]) == {"unit1", "unit2"}
-    assert (tmp_path / "o" / "ieee24-fsps.png").exists()
+    assert (tmp_path / "o" / "ieee24-fsps-reduced.png").exists()
     bad = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "ieee24",
                           "--units", "xyz"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
@@ -210,3 +210,33 @@ def test_plant_limit_outputs_are_the_derivations(stock):
     ex = EquivalentConstraints(stock).exact(OperatingPoint(op.P_e, op.omega_r))
     for name in ("I_r", "I_s", "U_r"):
         assert y[f"{name}[1]"] == pytest.approx(ex[name], rel=1e-12)
+
+
+def test_detailed_and_reduced_vsps_agree_for_a_small_power_step(stock):
+    """The detailed dq DFIM with vector control against the reduced power loop: a 0.05 pu
+    power-command step on unit 1, no governor (both shafts decelerate alike)."""
+    grid = ieee24_grid()
+    out = {}
+    for plant in ("reduced", "detailed"):
+        p = build_plant(grid, [stock, stock], [200.0, 200.0], "vsps", plant)
+        assert p.residual() < 1e-10
+        p_ref = p.u0[p.model.index("input", "P_ref[1]")]
+        r = simulate(p, [], Scenario("dp", (InputStep(0.5, "P_ref[1]", p_ref + 0.05),)), 3.0,
+                     progress=False, record_dt=0.005)
+        out[plant] = {k: r[k] - r[k][0] for k in ("P_e[1]", "I_r[1]", "U_r[1]", "omega_r[1]")}
+    red, det = out["reduced"], out["detailed"]
+    # measured: P_e within 0.0024 pu (4.8 % of the step), I_r within 0.0021 pu (2.6 % of its
+    # change), omega_r within 3.2e-4 pu; the detailed machine's stator-power loop gives up its
+    # rotor copper loss, so its P_e settles 2 % low
+    assert np.max(np.abs(red["P_e[1]"] - det["P_e[1]"])) < 0.003
+    assert np.max(np.abs(red["I_r[1]"] - det["I_r[1]"])) < 0.003
+    assert np.max(np.abs(red["U_r[1]"] - det["U_r[1]"])) < 0.001
+    assert np.max(np.abs(red["omega_r[1]"] - det["omega_r[1]"])) < 5e-4
+    assert det["P_e[1]"][-1] == pytest.approx(0.05, rel=0.03)
+
+
+def test_detailed_plant_runs_the_case(stock):
+    case = ieee24("vsps", plant="detailed")
+    res = simulate(case.plant, case.controllers, case.scenario, 2.0, progress=False)
+    assert np.all(np.isfinite(res["U_r[1]"]))
+    assert res["U_r[1]"].max() <= stock.dfim.u_r_max + 1e-9  # the converter saturates at u_r_max

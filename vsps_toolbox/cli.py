@@ -78,8 +78,9 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--units", choices=["fsps", "vsps"], default="vsps",
                      help="fixed-speed (governor) or variable-speed (constant power, speed "
                      "governor, feedforward) units")
-    sim.add_argument("--plant", choices=["reduced"], default="reduced",
-                     help="plant model of the units (the detailed DFIM plant is not built yet)")
+    sim.add_argument("--plant", choices=["reduced", "detailed"], default="reduced",
+                     help="VSPS unit model: reduced power loop, or the detailed dq DFIM with "
+                     "rotor-side vector control (the verification plant)")
     sim.add_argument("--unit", default="paper-250MW", metavar="UNIT",
                      help="unit parameter file or stock name (default paper-250MW)")
     sim.add_argument("--duration", type=float, default=20.0, help="simulated time, s")
@@ -155,7 +156,9 @@ def _simulate(args: argparse.Namespace) -> int:
     if not 0.5 <= args.duration <= 3600:
         raise VSPSError(f"--duration {args.duration:g}: valid range [0.5, 3600] s")
     unit = load_unit(args.unit)
-    case = ieee24(args.units, unit, dispatch_mw=args.dispatch)
+    if args.plant == "detailed" and args.units != "vsps":
+        raise VSPSError("--plant detailed is the doubly-fed machine: it needs --units vsps")
+    case = ieee24(args.units, unit, dispatch_mw=args.dispatch, plant=args.plant)
     res = simulate(case.plant, case.controllers, case.scenario, args.duration,
                    progress=False if args.quiet else None)
     fm = frequency_metrics(res)
@@ -168,8 +171,9 @@ def _simulate(args: argparse.Namespace) -> int:
               "dispatch_mw": args.dispatch}
     if args.out:
         out = Path(args.out)
-        res.save(out / f"{args.case}-{args.units}", overwrite=args.force)
-        save_figure(res.plot(), out / f"{args.case}-{args.units}.png", overwrite=args.force)
+        stem = f"{args.case}-{args.units}-{args.plant}"
+        res.save(out / stem, overwrite=args.force)
+        save_figure(res.plot(), out / f"{stem}.png", overwrite=args.force)
     if args.json:
         write_atomic(args.json, json.dumps(report, indent=2).encode(), overwrite=args.force)
     print(f"{case.name}: {case.scenario.name}, {args.duration:g} s simulated in "

@@ -122,7 +122,7 @@ def mix_table(grid: GridParameters) -> list[dict]:
 
 def ieee24(units: str = "vsps", unit: UnitParameters | None = None,
            dispatch_mw: float = 200.0, load_step_mw: float = 100.0,
-           sample_time: float = 0.01) -> Case:
+           sample_time: float = 0.01, plant: str = "reduced") -> Case:
     """The paper's case: +100 MW at each of buses 5, 8 and 14 at t = 0.
 
     Parameters
@@ -138,17 +138,19 @@ def ieee24(units: str = "vsps", unit: UnitParameters | None = None,
         The load step at each of buses 5, 8 and 14.
     sample_time : float
         Controllers' sample time, s.
+    plant : {"reduced", "detailed"}
+        VSPS unit model: reduced power loop, or the detailed DFIM with vector control.
     """
     if units not in ("vsps", "fsps"):
         raise ParameterError(f"units = {units!r}: expected 'vsps' or 'fsps'")
     unit = unit or load_unit("paper-250MW")
     grid = ieee24_grid(2 * dispatch_mw, 2, unit.unit.rated_power_mw)
-    plant = build_plant(grid, [unit, unit], [dispatch_mw, dispatch_mw], units)
+    model = build_plant(grid, [unit, unit], [dispatch_mw, dispatch_mw], units, plant)
     if units == "fsps":
         ctrl: list[Controller] = [FSPSGovernor(unit, i + 1, sample_time) for i in range(2)]
     else:
-        ctrl = [VSPSSpeedGovernor(unit, i + 1, plant.unit_ops[i].P_e, sample_time)
-                for i in range(2)]
+        ctrl = [VSPSSpeedGovernor(unit, i + 1, dispatch_mw / unit.unit.rated_apparent_power_mva,
+                                  sample_time) for i in range(2)]
     scenario = Scenario(f"+{load_step_mw:g} MW at buses 5, 8, 14 at t = 0",
                         tuple(LoadStep(0.0, load_step_mw, bus) for bus in (5, 8, 14)))
-    return Case(f"ieee24-{units}", plant, ctrl, scenario)
+    return Case(f"ieee24-{units}-{plant}", model, ctrl, scenario)

@@ -22,6 +22,7 @@ from ..params.bases import SYSTEM_BASE_MVA
 from ..symbolic.numeric import casadi_limits
 from .blocks import penstock, power_loop, servo, turbine_power, vsps_shaft
 from .core import Model, ModelBuilder
+from .dfim_detailed import detailed_dfim
 from .grid import GridParameters, add_group_response
 from .turbine import efficiency, optimal_point, optimal_speed
 
@@ -163,7 +164,8 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
 
 
 def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: list[float],
-                kind: UnitKind = "vsps") -> Plant:
+                kind: UnitKind = "vsps", plant: Literal["reduced", "detailed"] = "reduced"
+                ) -> Plant:
     """Build the grid-plus-plant model and its steady state for a dispatch.
 
     Parameters
@@ -175,7 +177,11 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
     dispatch_mw : list of float
         Each unit's output before the disturbance, MW.
     kind : {"vsps", "fsps"}
-        Variable-speed (doubly-fed, reduced model) or fixed-speed (synchronous) units.
+        Variable-speed (doubly-fed) or fixed-speed (synchronous) units.
+    plant : {"reduced", "detailed"}
+        For VSPS units: the reduced power loop ``1/(t_p s + 1)`` (the prediction model's
+        level) or the detailed dq electromagnetic DFIM with vector control
+        (:mod:`.dfim_detailed`), the verification plant.
 
     Raises
     ------
@@ -185,6 +191,10 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
     """
     if kind not in ("vsps", "fsps"):
         raise ParameterError(f"kind = {kind!r}: expected 'vsps' or 'fsps'")
+    if plant not in ("reduced", "detailed"):
+        raise ParameterError(f"plant = {plant!r}: expected 'reduced' or 'detailed'")
+    if plant == "detailed" and kind != "vsps":
+        raise ParameterError("plant = 'detailed' is the doubly-fed machine: it needs kind='vsps'")
     if not 1 <= len(units) <= 8:
         raise ParameterError(f"number of units = {len(units)} outside [1, 8]")
     if len(dispatch_mw) != len(units):
@@ -206,16 +216,26 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
         hyd = u.hydraulics
         online = b.input(f"online{t}", 1.0)  # 0 after a trip: the breaker is open
         if kind == "vsps":
-            pe = online * power_loop(b, t, b.input(f"P_ref{t}", op.P_e), u.dfim.t_p,
-                                     u.converter, op.P_e)
-            b.output(f"P_e{t}", pe)
             w_r = b.state(f"omega_r{t}", op.omega_r)
+            p_ref = b.input(f"P_ref{t}", op.P_e)
             p_h = hyd.a_t * heads[i] * (q[i] - hyd.q_nl)
             eta = efficiency(w_r, p_h / u.rated_power_pu, heads[i], u.turbine.k_eta)
             pm = turbine_power(q[i], heads[i], gates[i], hyd, u.turbine.d_t, w_r - 1.0, eta)
-            vsps_shaft(b, t, w_r, pm, pe, u.shaft)
-            for name, expr in casadi_limits()(pe, w_pcc, w_r, 1.0, 0.0, u).items():
-                b.output(f"{name}{t}", expr)
+            if plant == "reduced":
+                pe = online * power_loop(b, t, p_ref, u.dfim.t_p, u.converter, op.P_e)
+                vsps_shaft(b, t, w_r, pm, pe, u.shaft)
+                limits = casadi_limits()(pe, w_pcc, w_r, 1.0, 0.0, u)
+            else:
+                pe, t_e, limits = detailed_dfim(b, t, p_ref, w_pcc, w_r, u)
+                pe, t_e = online * pe, online * t_e
+                sh = u.shaft
+                b.ode(f"omega_r{t}", (pm / w_r - t_e - sh.d_f * w_r) / (2.0 * sh.h))
+                b.output(f"omega_r{t}", w_r)
+                for name in ("Q", "i_rd", "i_rq", "u_rd", "u_rq"):
+                    b.output(f"{name}{t}", limits[name])
+            b.output(f"P_e{t}", pe)
+            for name in ("I_r", "I_s", "U_r"):
+                b.output(f"{name}{t}", limits[name])
             b.output(f"omega_r_opt{t}", optimal_speed(p_h / u.rated_power_pu, heads[i]))
         else:
             fp = u.fsps
@@ -228,7 +248,8 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
             b.output(f"omega_r{t}", w_r)
             b.output(f"P_e{t}", pe)
         b.output(f"P_m{t}", pm)
-        injection = injection + (pe - op.P_e) * u.unit.rated_apparent_power_mva / SYSTEM_BASE_MVA
+        pe0 = b.param(f"P_e0{t}", op.P_e)  # the dispatch the grid was balanced for
+        injection = injection + (pe - pe0) * u.unit.rated_apparent_power_mva / SYSTEM_BASE_MVA
     response = sum((add_group_response(b, g, dw) for g in grid.groups), start=ca.SX(0))
     h_sys = grid.h_sys
     if h_sys <= 0:
@@ -238,9 +259,96 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
     model = b.build()
     x0 = model.x0.copy()
     u0 = model.u0.copy()
-    plant = Plant(model, x0, u0, list(units), kind, grid, ops)
-    res = plant.residual()
+    if plant == "detailed":
+        x0, u0, ops = _detailed_steady(model, x0, u0, units, ops, disp_pu)
+    built = Plant(model, x0, u0, list(units), kind, grid, ops)
+    res = built.residual()
     if res > 1e-8:
         raise InfeasibleDispatchError(f"the computed steady state does not balance: "
                                       f"max |dx/dt| = {res:.3g}")
-    return plant
+    return built
+
+
+def _detailed_steady(model: Model, x0, u0, units, ops, disp_pu):
+    """Steady state of the detailed plant: electrical and control states by Newton on their
+    equations (exact Jacobian) at the optimizer's speed, then the hydraulics for the resulting
+    mechanical power, then Newton once more on everything but the speeds."""
+    n = len(units)
+    x = x0.copy()
+    for i, (u, op) in enumerate(zip(units, ops, strict=True)):
+        t = f"[{i + 1}]"
+        d = u.dfim
+        i_rd = op.P_e * d.l_s / (d.l_m * op.omega_r)
+        i_rq = -1.0 / d.l_m
+        i_sd, i_sq = -d.l_m / d.l_s * i_rd, 0.0
+        guess = {"psi_sd": d.l_s * i_sd + d.l_m * i_rd, "psi_sq": d.l_s * i_sq + d.l_m * i_rq,
+                 "psi_rd": d.l_m * i_sd + d.l_r * i_rd, "psi_rq": d.l_m * i_sq + d.l_r * i_rq,
+                 "P_f": op.P_e, "x_id": d.r_r * i_rd, "x_iq": d.r_r * i_rq}
+        for k, v in guess.items():
+            x[model.index("state", f"{k}{t}")] = v
+    speeds = [model.index("state", f"omega_r[{i + 1}]") for i in range(n)]
+    fixed = {*speeds, model.index("state", "omega_pcc")}
+    free = [k for k in range(len(x)) if k not in fixed]
+    g_idx = [model.index("input", f"G_ref[{i + 1}]") for i in range(n)]
+    g_state = [model.index("state", f"G[{i + 1}]") for i in range(n)]
+    # with G_ref = G the gate's own equation holds for any G: the shaft's balance at the
+    # optimizer's speed is the equation that fixes the gate instead
+    eqs = [k for k in free if k not in g_state] + speeds
+
+    def solve(x, u):
+        def res(z):
+            xx = x.copy()
+            xx[free] = z
+            uu = u.copy()
+            uu[g_idx] = xx[g_state]  # the servo rests where its command is
+            return np.asarray(model.f(xx, uu, model.p0)).ravel()[eqs]
+
+        def jac(z):
+            xx = x.copy()
+            xx[free] = z
+            uu = u.copy()
+            uu[g_idx] = xx[g_state]
+            J = np.asarray(model.jac_x(xx, uu, model.p0))
+            return J[np.ix_(eqs, free)] + _servo_coupling(model, xx, uu, eqs, free, g_idx,
+                                                          g_state)
+
+        z, _, ier, msg = fsolve(res, x[free], fprime=jac, full_output=True, xtol=1e-13)
+        if max(abs(res(z))) > 1e-9:
+            raise InfeasibleDispatchError(f"no steady state of the detailed plant: {msg}")
+        xx = x.copy()
+        xx[free] = z
+        uu = u.copy()
+        uu[g_idx] = xx[g_state]
+        return xx, uu
+
+    x, u0 = solve(x, u0)
+    y = model.outputs_of(x, u0)
+    for i in range(n):  # the grid is balanced for the detailed machine's own output
+        model.p0[model.index("param", f"P_e0[{i + 1}]")] = y[f"P_e[{i + 1}]"]
+    new_ops = []
+    for i, op in enumerate(ops):
+        t = f"[{i + 1}]"
+        y = model.outputs_of(x, u0)
+        new_ops.append(UnitOperatingPoint(y[f"P_e{t}"], y[f"P_m{t}"], op.omega_r, y[f"G{t}"],
+                                          y[f"q{t}"], y[f"h{t}"]))
+    return x, u0, new_ops
+
+
+def _servo_coupling(model: Model, x, u, eqs, free, g_idx, g_state):
+    """d f/d G_ref moved onto the gate states (G_ref = G in the steady-state search)."""
+    Ju = np.asarray(_jac_u(model)(x, u, model.p0))
+    out = np.zeros((len(eqs), len(free)))
+    pos = {k: j for j, k in enumerate(free)}
+    for gi, gs in zip(g_idx, g_state, strict=True):
+        out[:, pos[gs]] += Ju[np.ix_(eqs, [gi])].ravel()
+    return out
+
+
+_JAC_U: dict[int, ca.Function] = {}
+
+
+def _jac_u(model: Model) -> ca.Function:
+    if id(model) not in _JAC_U:
+        _JAC_U[id(model)] = ca.Function("jac_u", [model.x, model.u, model.p],
+                                        [ca.jacobian(model.xdot, model.u)])
+    return _JAC_U[id(model)]
