@@ -240,3 +240,51 @@ def test_detailed_plant_runs_the_case(stock):
     res = simulate(case.plant, case.controllers, case.scenario, 2.0, progress=False)
     assert np.all(np.isfinite(res["U_r[1]"]))
     assert res["U_r[1]"].max() <= stock.dfim.u_r_max + 1e-9  # the converter saturates at u_r_max
+
+
+def _write_chart(path, k_eta=1.5):
+    from vsps_toolbox.models.turbine import efficiency
+
+    rows = ["power,head,omega_r,eta"]
+    for w in np.linspace(0.7, 1.3, 25):
+        for h in np.linspace(0.8, 1.2, 9):
+            for p in np.linspace(0.3, 1.3, 21):
+                rows.append(f"{p},{h},{w},{0.93 * efficiency(w, p, h, k_eta)}")
+    path.write_text("\n".join(rows))
+    return path
+
+
+def test_a_tabulated_hill_chart_replaces_the_surface(tmp_path, stock):
+    from vsps_toolbox import load_unit, save_unit
+    from vsps_toolbox.models.turbine import HillChart, optimal_speed
+
+    chart = HillChart.from_csv(_write_chart(tmp_path / "chart.csv"))
+    for p, h in ((0.8, 1.0), (0.9, 0.95), (0.7, 1.1)):
+        # interpolation on the chart finds the law's optimum (to the 0.00075 speed grid)
+        assert chart.optimal_speed(p, h) == pytest.approx(optimal_speed(p, h), abs=2e-3)
+        assert chart.eta(optimal_speed(p, h), p, h) == pytest.approx(1.0, abs=1e-3)
+    unit_file = save_unit(stock.replace(hill_chart="chart.csv"), tmp_path / "u.toml")
+    unit = load_unit(unit_file)
+    a = build_plant(ieee24_grid(), [stock], [200.0], "vsps")
+    b = build_plant(ieee24_grid(), [unit], [200.0], "vsps")
+    assert b.residual() < 1e-10
+    assert b.unit_ops[0].omega_r == pytest.approx(a.unit_ops[0].omega_r, abs=2e-3)
+    (tmp_path / "bad.csv").write_text("power,head\n1,2\n")
+    with pytest.raises(Exception, match="expected the columns power, head, omega_r, eta"):
+        HillChart.from_csv(tmp_path / "bad.csv")
+
+
+def test_noise_and_computation_delay(stock):
+    from vsps_toolbox.controllers import VSPSSpeedGovernor
+    from vsps_toolbox.simulation import Noise
+
+    case = ieee24("vsps")
+    ctrl = [VSPSSpeedGovernor(stock, i + 1, 200.0 / 277.8, sample_time=0.02, delay=0.01)
+            for i in range(2)]
+    res = simulate(case.plant, ctrl, case.scenario, 3.0, progress=False,
+                   noise=Noise({"omega_r[1]": 1e-4}, seed=3))
+    g1, g2 = res["G_ref[1]"], res["G_ref[2]"]
+    assert np.std(np.diff(g1)) > 10 * np.std(np.diff(g2))  # only unit 1 reads a noisy speed
+    # the delayed output reaches the plant 0.01 s after each 0.02 s sample
+    changes = res.t[1:][np.abs(np.diff(g1)) > 0]
+    assert np.allclose(np.round(changes / 0.01) % 2, 1)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
-from ..models.turbine import optimal_point
+from ..models.turbine import hill_chart_of, optimal_point
 from ..params import UnitParameters
 from .base import Controller
 
@@ -66,7 +66,8 @@ class VSPSSpeedGovernor(Controller):
     def _optimum(self, p_cmd: float, head: float) -> tuple[float, float]:
         u = self.unit
         w, g, _ = optimal_point(p_cmd, head, rated_power_pu=u.rated_power_pu, d_f=u.shaft.d_f,
-                                a_t=u.hydraulics.a_t, q_nl=u.hydraulics.q_nl)
+                                a_t=u.hydraulics.a_t, q_nl=u.hydraulics.q_nl,
+                                chart=hill_chart_of(u))
         return w, g
 
     def _feedforward(self, p_cmd: float, head: float) -> float:

@@ -24,7 +24,7 @@ from .blocks import penstock, power_loop, servo, turbine_power, vsps_shaft
 from .core import Model, ModelBuilder
 from .dfim_detailed import detailed_dfim
 from .grid import GridParameters, add_group_response
-from .turbine import efficiency, optimal_point, optimal_speed
+from .turbine import hill_chart_of, optimal_point
 
 __all__ = ["Plant", "build_plant", "InfeasibleDispatchError", "UnitOperatingPoint"]
 
@@ -116,7 +116,7 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
     # sets the hydraulic power: a fixed point in the flows, solved by iteration.
     if kind == "vsps":
         opt = [optimal_point(p, hyd.h_0, rated_power_pu=u.rated_power_pu, d_f=u.shaft.d_f,
-                             a_t=hyd.a_t, q_nl=hyd.q_nl)
+                             a_t=hyd.a_t, q_nl=hyd.q_nl, chart=hill_chart_of(u))
                for u, p in zip(units, dispatch_pu, strict=True)]
         w = [o[0] for o in opt]
         pm = [o[2] for o in opt]
@@ -127,8 +127,9 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
         q, heads = hydraulics([pm[i] / eta[i] for i in range(n)])
         if kind == "fsps":
             break
-        new = [efficiency(w[i], hyd.a_t * heads[i] * (q[i] - hyd.q_nl) / units[i].rated_power_pu,
-                          heads[i], units[i].turbine.k_eta) for i in range(n)]
+        new = [hill_chart_of(units[i]).eta(
+            w[i], hyd.a_t * heads[i] * (q[i] - hyd.q_nl) / units[i].rated_power_pu, heads[i])
+            for i in range(n)]
         if max(abs(a - c) for a, c in zip(eta, new, strict=True)) < 1e-15:
             break
         eta = new
@@ -219,7 +220,8 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
             w_r = b.state(f"omega_r{t}", op.omega_r)
             p_ref = b.input(f"P_ref{t}", op.P_e)
             p_h = hyd.a_t * heads[i] * (q[i] - hyd.q_nl)
-            eta = efficiency(w_r, p_h / u.rated_power_pu, heads[i], u.turbine.k_eta)
+            chart = hill_chart_of(u)
+            eta = chart.eta(w_r, p_h / u.rated_power_pu, heads[i])
             pm = turbine_power(q[i], heads[i], gates[i], hyd, u.turbine.d_t, w_r - 1.0, eta)
             if plant == "reduced":
                 pe = online * power_loop(b, t, p_ref, u.dfim.t_p, u.converter, op.P_e)
@@ -236,7 +238,7 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
             b.output(f"P_e{t}", pe)
             for name in ("I_r", "I_s", "U_r"):
                 b.output(f"{name}{t}", limits[name])
-            b.output(f"omega_r_opt{t}", optimal_speed(p_h / u.rated_power_pu, heads[i]))
+            b.output(f"omega_r_opt{t}", chart.optimal_speed(p_h / u.rated_power_pu, heads[i]))
         else:
             fp = u.fsps
             w_r = b.state(f"omega_r{t}", 1.0)

@@ -8,18 +8,27 @@ optimal-point law (Sandia SAND2022-12375)::
     eta(omega_r, P, H) = max(1 - k_eta (omega_r - omega_r*(P, H))^2, 0.5)
 
 with ``P`` the hydraulic power in pu of the unit's *rated active power* and ``H`` the head in
-pu. The guide-vane feedforward ``G*`` is the opening that delivers ``P`` at head ``H`` through
+pu. A user's tabulated chart replaces the surface (:class:`HillChart`, ``[turbine] hill_chart``
+= a CSV file); the optimal speed is then found by interpolation on the chart, as the paper
+does. The guide-vane feedforward ``G*`` is the opening that delivers ``P`` at head ``H`` through
 the turbine model itself (``P = a_t H q``, ``q = a_t G sqrt(H)``), so that the feedforward and the
 plant agree in steady state.
 """
 
 from __future__ import annotations
 
+import csv
+import functools
 import math
+from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
-__all__ = ["optimal_speed", "efficiency", "gate_for_power", "optimal_point"]
+from ..errors import ParameterError, ParameterFileError
+
+__all__ = ["optimal_speed", "efficiency", "gate_for_power", "optimal_point", "HillChart",
+           "hill_chart_of"]
 
 
 def optimal_speed(p_rated_pu, head):
@@ -49,17 +58,109 @@ def gate_for_power_ca(p_machine_pu, head, a_t: float, q_nl: float = 0.0):
     return q / (a_t * ca.sqrt(head))
 
 
+class HillChart:
+    """Relative efficiency ``eta(omega_r, P, H)`` and the optimal speed ``omega_r*(P, H)``.
+
+    ``P`` is the hydraulic power in pu of the rated active power, ``H`` the head in pu. Build
+    with :meth:`analytic` (the assumed surface) or :meth:`from_csv` (a tabulated chart:
+    columns ``power, head, omega_r, eta`` on a full regular grid; ``eta`` is normalized by its
+    maximum, B-spline interpolated; the optimal speed at each (power, head) node is the
+    maximizer over a fine speed grid, linearly interpolated).
+    """
+
+    def __init__(self, eta, opt, name: str) -> None:
+        self._eta, self._opt, self.name = eta, opt, name
+
+    @classmethod
+    def analytic(cls, k_eta: float) -> HillChart:
+        """The assumed quadratic surface with its optimum on the optimal-point law."""
+        return cls(lambda w, p, h: efficiency(w, p, h, k_eta), optimal_speed,
+                   f"analytic (k_eta = {k_eta:g})")
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> HillChart:
+        """Read a tabulated chart; raise ``ParameterFileError`` on a malformed file."""
+        path = Path(path)
+        try:
+            with path.open(newline="", encoding="utf-8") as fh:
+                rows = list(csv.DictReader(fh))
+        except OSError as exc:
+            raise ParameterFileError(f"hill chart {path}: cannot read ({exc.strerror})") from None
+        cols = ("power", "head", "omega_r", "eta")
+        if not rows or any(c not in rows[0] for c in cols):
+            raise ParameterFileError(f"hill chart {path}: expected the columns {', '.join(cols)}")
+        try:
+            data = np.array([[float(r[c]) for c in cols] for r in rows])
+        except ValueError as exc:
+            raise ParameterFileError(f"hill chart {path}: {exc}") from None
+        axes = [np.unique(data[:, k]) for k in range(3)]
+        if len(data) != np.prod([len(a) for a in axes]) or min(len(a) for a in axes) < 4:
+            raise ParameterFileError(f"hill chart {path}: the points must form a full regular "
+                                     "grid of at least 4 values per axis")
+        if np.any(data[:, 3] <= 0) or not np.all(np.isfinite(data)):
+            raise ParameterError(f"hill chart {path}: eta must be positive and finite")
+        order = np.lexsort((data[:, 0], data[:, 1], data[:, 2]))  # power fastest
+        eta = data[order, 3] / data[:, 3].max()
+        f = ca.interpolant("eta", "bspline", axes, eta)
+        fine = np.linspace(axes[2][0], axes[2][-1], 801)
+        best = np.empty((len(axes[0]), len(axes[1])))
+        for i, p in enumerate(axes[0]):
+            for j, h in enumerate(axes[1]):
+                vals = np.asarray(f(np.vstack([np.full_like(fine, p), np.full_like(fine, h),
+                                               fine]))).ravel()
+                best[i, j] = fine[int(np.argmax(vals))]
+        g = ca.interpolant("omega_opt", "linear", axes[:2], best.ravel(order="F"))
+
+        def eta_fn(w, p, h):
+            out = f(ca.vertcat(p, h, w))
+            return float(out) if not isinstance(w, ca.SX | ca.MX) else out
+
+        def opt_fn(p, h):
+            out = g(ca.vertcat(p, h))
+            return float(out) if not isinstance(p, ca.SX | ca.MX) else out
+
+        return cls(eta_fn, opt_fn, f"tabulated ({path.name})")
+
+    def eta(self, omega_r, p_rated_pu, head):
+        """Relative efficiency (1 at the chart's best point)."""
+        return self._eta(omega_r, p_rated_pu, head)
+
+    def optimal_speed(self, p_rated_pu, head):
+        """The speed of best efficiency for a power and head."""
+        return self._opt(p_rated_pu, head)
+
+
+@functools.lru_cache(maxsize=16)
+def _chart(k_eta: float, csv_path: str) -> HillChart:
+    return HillChart.from_csv(csv_path) if csv_path else HillChart.analytic(k_eta)
+
+
+def hill_chart_of(unit) -> HillChart:
+    """The unit's hill chart: ``[turbine] hill_chart`` (relative to the unit file) or the
+    analytic surface."""
+    t = unit.turbine
+    path = ""
+    if t.hill_chart:
+        path = Path(t.hill_chart)
+        if not path.is_absolute() and unit.source and not unit.source.startswith("stock:"):
+            path = Path(unit.source).parent / path
+        path = str(path)
+    return _chart(t.k_eta, path)
+
+
 def optimal_point(p_e: float, head: float, *, rated_power_pu: float, d_f: float, a_t: float,
-                  q_nl: float = 0.0) -> tuple[float, float, float]:
+                  q_nl: float = 0.0, chart: HillChart | None = None
+                  ) -> tuple[float, float, float]:
     """``(omega_r*, G*, P_m)`` for an electrical power ``p_e`` (pu machine base) at a head.
 
     The law is evaluated at the hydraulic power ``P_m = p_e + d_f omega_r*^2`` (the friction
     loss depends on the speed): a fixed point, solved by iteration (a contraction:
     ``d_f`` is small).
     """
-    w = optimal_speed(p_e / rated_power_pu, head)
+    law = chart.optimal_speed if chart is not None else optimal_speed
+    w = law(p_e / rated_power_pu, head)
     for _ in range(60):
-        w_new = optimal_speed((p_e + d_f * w**2) / rated_power_pu, head)
+        w_new = law((p_e + d_f * w**2) / rated_power_pu, head)
         if abs(w_new - w) < 1e-15:
             break
         w = w_new

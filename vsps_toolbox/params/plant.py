@@ -60,6 +60,9 @@ class TurbineParameters:
                             low_open=False, high_open=False), 0.0)
     k_eta: float = param(Spec("1/pu^2", "efficiency loss per squared speed error from optimum",
                               0.0, 50.0, low_open=False, high_open=False), 1.5)
+    hill_chart: str = param(Spec("", "tabulated hill chart, CSV with columns power,head,omega_r,"
+                                 "eta (path relative to the unit file); empty: the analytic "
+                                 "surface", kind=str, empty_ok=True), "")
 
 
 @dataclass(frozen=True)

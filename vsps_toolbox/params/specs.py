@@ -47,11 +47,12 @@ class Spec:
     low_open: bool = True
     high_open: bool = True
     kind: type = float
+    empty_ok: bool = False
 
     def range_text(self) -> str:
         """The valid range in interval notation, with the unit."""
         if self.kind is str:
-            return "a non-empty string"
+            return "a string" if self.empty_ok else "a non-empty string"
         lo = "(" if self.low_open else "["
         hi = ")" if self.high_open else "]"
         unit = f" {self.unit}" if self.unit else ""
@@ -61,7 +62,7 @@ class Spec:
         """Return ``value`` converted to the declared kind, or raise."""
         where = f"[{table}] {key}"
         if self.kind is str:
-            if not isinstance(value, str) or not value.strip():
+            if not isinstance(value, str) or not (value.strip() or self.empty_ok):
                 raise ParameterError(f"{where} = {value!r}: expected {self.range_text()}")
             return value
         if isinstance(value, bool) or not isinstance(value, int | float):
