@@ -48,6 +48,49 @@ def main(out: str) -> None:
            f"$U_r \\geq {c.threshold:g}\\,u_{{r,max}}$ (the paper reports 0.95-1 for its unit), "
            f"and the largest $U_r/|C_{{rd}}|$ is at $P_e$ = {c.worst['P_e']:.3f} pu, "
            f"$\\omega_r$ = {c.worst['omega_r']:.3f} pu.\n")
+    simulation_outputs(out)
+
+
+def simulation_outputs(out: str) -> None:
+    """The test system's mix table and the 300 MW step with FSPS and VSPS units, from the code."""
+    from matplotlib.figure import Figure
+
+    from vsps_toolbox.cases import ieee24, ieee24_grid, mix_table
+    from vsps_toolbox.simulation import simulate
+    from vsps_toolbox.simulation.metrics import frequency_metrics
+
+    grid = ieee24_grid()
+    lines = ["| group | kind | buses | capacity (MW) | dispatch (MW) | H (s, own base) | droop |",
+             "|---|---|---|---|---|---|---|"]
+    for r in mix_table(grid):
+        droop = "-" if r["droop"] is None else f"{r['droop']:g}"
+        lines.append(f"| {r['group']} | {r['kind']} | {r['buses']} | {r['capacity_mw']:g} | "
+                     f"{r['dispatch_mw']:g} | {r['h_s']:g} | {droop} |")
+    lines.append("| pumped storage | 2 x 250 MW FSPS or VSPS | 13 | 500 | 400 | 2.7 (VSPS) / "
+                 "3.5 (FSPS) | 0.05 (FSPS) |")
+    lines += ["", f"Without the bus-13 plant: $H_{{sys0}}$ = {grid.h_sys:.2f} s and "
+              f"$D_{{sys0}}$ = {grid.d_sys:g} pu on 100 MVA; "
+              rf"$\sum_j S_j/\delta_j$ = {grid.droop_sum:.1f} pu."]
+    _write(os.path.join(out, "mix.md"), "\n".join(lines) + "\n")
+    fig = Figure(figsize=(8, 4), layout="constrained")
+    ax = fig.subplots()
+    rows = []
+    for units, plant in (("fsps", "reduced"), ("vsps", "reduced"), ("vsps", "detailed")):
+        case = ieee24(units, plant=plant)
+        res = simulate(case.plant, case.controllers, case.scenario, 20.0, progress=False)
+        m = frequency_metrics(res)
+        ax.plot(res.t, 60.0 * (res["omega_pcc"] - 1.0), label=f"{units}, {plant}")
+        rows.append(f"| {units} | {plant} | {m['max_deviation_hz']:.4f} | {m['time_s']:.2f} | "
+                    f"{m['rocof_hz_s']:.3f} | {m['quasi_steady_deviation_hz']:+.4f} | "
+                    f"{res.meta['realtime_factor']:.1f} |")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("frequency deviation at the PCC (Hz)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    save_figure(fig, os.path.join(out, "ieee24_step.png"), overwrite=True, dpi=90)
+    head = ["| units | plant | max deviation (Hz) | at (s) | RoCoF (Hz/s, 0.5 s) | "
+            "quasi-steady at 20 s (Hz) | real-time factor |", "|---|---|---|---|---|---|---|"]
+    _write(os.path.join(out, "ieee24_metrics.md"), "\n".join(head + rows) + "\n")
 
 
 def _write(path: str, text: str) -> None:

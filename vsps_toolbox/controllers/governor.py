@@ -12,7 +12,9 @@ __all__ = ["FSPSGovernor", "VSPSSpeedGovernor"]
 
 
 class FSPSGovernor(Controller):
-    """PID governor with permanent droop on the gate position (MATLAB hydraulic governor form)::
+    """PID governor with permanent droop on the gate position (MATLAB hydraulic governor form).
+
+    Block diagram::
 
         e = -(omega_r - 1) - r_p (G - G_0) ;  G_ref = G_0 + k_p e + k_i int e dt
 
@@ -38,7 +40,9 @@ class FSPSGovernor(Controller):
 
 
 class VSPSSpeedGovernor(Controller):
-    """Constant power command, speed governor and optimizer feedforward (paper ref. [6])::
+    """Constant power command, speed governor and optimizer feedforward (paper ref. [6]).
+
+    Block diagram::
 
         P*    = P_set (+ dP* from an outer controller, e.g. VIC; 0 here)
         w*    = optimal-point law (P*, h_s)        G*_ff = gate for P* at head h_s

@@ -49,7 +49,9 @@ def stop(rate, x, lo=None, hi=None):
 
 
 def lag(b: ModelBuilder, name: str, u, t: float | ca.SX, x0: float = 0.0, lo=None, hi=None):
-    """First-order lag ``1/(t s + 1)`` with an optional non-windup state limit::
+    """First-order lag ``1/(t s + 1)`` with an optional non-windup state limit.
+
+    Block diagram::
 
         u --> [ 1/(t s+1) ] --> x      (x held in [lo, hi]; it never winds up beyond)
     """
@@ -59,7 +61,9 @@ def lag(b: ModelBuilder, name: str, u, t: float | ca.SX, x0: float = 0.0, lo=Non
 
 
 def servo(b: ModelBuilder, tag: str, g_cmd, p: ServoParameters, g0: float):
-    """Guide-vane servo with rate and position limits (anti-windup)::
+    """Guide-vane servo with rate and position limits (anti-windup).
+
+    Block diagram::
 
         G_cmd -(+)-> [ k_a/(t_a s+1) ] -> v -> [rate limit] -> [1/s, travel limit] -> G
                 ^-------------------------------------------------------------|
@@ -82,7 +86,9 @@ def servo(b: ModelBuilder, tag: str, g_cmd, p: ServoParameters, g0: float):
 
 def penstock(b: ModelBuilder, tags: Sequence[str], gates, p: HydraulicParameters,
              q0: Sequence[float]):
-    """Rigid water columns of ``n`` units on one shared conduit::
+    """Rigid water columns of ``n`` units on one shared conduit.
+
+    Block diagram::
 
         T_W dq/dt = h_0 1 - f_pc (sum q)^2 1 - f_p q^2 - h,    h_i = (q_i / (a_t G_i))^2
         T_W = t_w I + t_wc 1 1^T
@@ -112,7 +118,9 @@ def turbine_power(q, h, gate, p: HydraulicParameters, d_t: float, domega, eta=1.
 
 
 def vsps_shaft(b: ModelBuilder, tag: str, w, p_m, p_e, p: ShaftParameters) -> None:
-    """Rotor swing of the doubly-fed unit, torque form, for a declared speed state ``w``::
+    """Rotor swing of the doubly-fed unit, torque form, for a declared speed state ``w``.
+
+    Block diagram::
 
         2 H d omega_r/dt = (P_m - P_e) / omega_r - d_f omega_r
 
@@ -124,7 +132,9 @@ def vsps_shaft(b: ModelBuilder, tag: str, w, p_m, p_e, p: ShaftParameters) -> No
 
 def power_loop(b: ModelBuilder, tag: str, p_cmd, t_p: float, p: ConverterParameters,
                p0: float):
-    """Closed power loop of the converter-fed machine with the converter's limits::
+    """Closed power loop of the converter-fed machine with the converter's limits.
+
+    Block diagram::
 
         P* -> [clip p_min..p_max] -> [ 1/(t_p s+1) ] -> P_e
     """
@@ -133,7 +143,9 @@ def power_loop(b: ModelBuilder, tag: str, p_cmd, t_p: float, p: ConverterParamet
 
 def low_order_reheat(b: ModelBuilder, tag: str, domega, r: float, k_m: float, f_h: float,
                      t_r: float):
-    """Anderson-Mirheydar low-order reheat turbine-governor, deviation form::
+    """Anderson-Mirheydar low-order reheat turbine-governor, deviation form.
+
+    Block diagram::
 
         dP_m = -(k_m / r) (1 + f_h t_r s) / (1 + t_r s) domega
     """
@@ -144,7 +156,9 @@ def low_order_reheat(b: ModelBuilder, tag: str, domega, r: float, k_m: float, f_
 
 def tgov1(b: ModelBuilder, tag: str, domega, r: float, t1: float, t2: float, t3: float,
           dv_min: float, dv_max: float):
-    """TGOV1 steam governor, deviation form (valve limits as deviations from the dispatch)::
+    """TGOV1 steam governor, deviation form (valve limits as deviations from the dispatch).
+
+    Block diagram::
 
         -domega/r -> [ 1/(t1 s+1), limited ] -> dP_v -> [ (1+t2 s)/(1+t3 s) ] -> dP_m
     """
@@ -156,7 +170,9 @@ def tgov1(b: ModelBuilder, tag: str, domega, r: float, t1: float, t2: float, t3:
 def hygov(b: ModelBuilder, tag: str, domega, *, r: float, r_t: float, t_r: float, t_f: float,
           t_g: float, velm: float, g_max: float, g_min: float, t_w: float, a_t: float,
           d_turb: float, q_nl: float, p0: float):
-    """HYGOV hydro governor and turbine (absolute form, per unit of the group's capacity)::
+    """HYGOV hydro governor and turbine (absolute form, per unit of the group's capacity).
+
+    Block diagram::
 
         e = -domega - r c ; t_f de_f/dt = e - e_f ; c = x_i + e_f / r_t ; dx_i/dt = e_f/(r_t t_r)
         t_g dg/dt = c - g (rate velm, travel [g_min, g_max]) ; t_w dq/dt = 1 - (q/g)^2
@@ -184,7 +200,9 @@ def hygov(b: ModelBuilder, tag: str, domega, *, r: float, r_t: float, t_r: float
 
 
 def battery(b: ModelBuilder, tag: str, domega, r_b: float, t_b: float, p_lim: float):
-    """Battery with droop and a converter lag, deviation form::
+    """Battery with droop and a converter lag, deviation form.
+
+    Block diagram::
 
         dP_b = -(1/r_b) domega / (1 + t_b s),  |dP_b| <= p_lim
     """
