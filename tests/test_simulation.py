@@ -155,6 +155,8 @@ def test_fsps_and_vsps_runs_and_result_round_trip(tmp_path):
     # FSPS units respond through their governors; VSPS at constant power does not
     assert out["fsps"]["max_deviation_hz"] < out["vsps"]["max_deviation_hz"]
     assert 0.5 < out["fsps"]["max_deviation_hz"] < 1.5
+    df = res.to_pandas()
+    assert df.index.name == "t_s" and "omega_pcc" in df and len(df) == len(res.t)
     p = res.save(tmp_path / "r")
     back = SimulationResult.load(p)
     np.testing.assert_array_equal(back["omega_pcc"], res["omega_pcc"])

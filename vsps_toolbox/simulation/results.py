@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import ParameterError, ParameterFileError
@@ -56,8 +57,7 @@ class SimulationResult:
         return list(self.signals)
 
     def to_pandas(self):
-        """A ``pandas.DataFrame`` indexed by time (needs pandas)."""
-        import pandas as pd  # noqa: PLC0415  (optional dependency)
+        """A ``pandas.DataFrame`` of every signal, indexed by time (``t_s``)."""
 
         return pd.DataFrame(self.signals, index=pd.Index(self.t, name="t_s"))
 

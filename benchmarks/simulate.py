@@ -1,0 +1,76 @@
+"""Benchmark of the sampled-data simulator: real-time factors of the reduced and detailed plants
+for the paper's 300 MW step, against a baseline in the same run.
+
+Baseline: the same plant, controllers and breakpoints integrated by SciPy's ``solve_ivp`` (BDF)
+with the same CasADi right-hand side and exact Jacobian, so the ratio isolates the integrator
+(CasADi's CVODES against SciPy's BDF), not the model.
+
+Run: python benchmarks/simulate.py [--duration 20] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from vsps_toolbox.cases import ieee24
+from vsps_toolbox.simulation import simulate
+
+
+def scipy_baseline(case, duration: float, dt: float = 0.01) -> tuple[float, np.ndarray]:
+    """Wall time and final state of the same closed loop integrated by solve_ivp (BDF)."""
+    plant = case.plant
+    m = plant.model
+    x = plant.x0.copy()
+    u = dict(zip(m.inputs, plant.u0.tolist(), strict=True))
+    for c in case.controllers:
+        c.reset(plant.outputs_at(x, plant.u0), u)
+    for e in case.scenario.events:
+        e.apply(u)
+    t0 = time.perf_counter()
+    for t in np.arange(0.0, duration - 1e-9, dt):
+        uvec = np.array([u[n] for n in m.inputs])
+        y = plant.outputs_at(x, uvec)
+        for c in case.controllers:
+            u.update(c.step(float(t), y))
+        uvec = np.array([u[n] for n in m.inputs])
+        sol = solve_ivp(lambda _t, xx, uu=uvec: np.asarray(m.f(xx, uu, m.p0)).ravel(),
+                        (t, t + dt), x, method="BDF", rtol=1e-7, atol=1e-9,
+                        jac=lambda _t, xx, uu=uvec: np.asarray(m.jac_x(xx, uu, m.p0)))
+        x = sol.y[:, -1]
+    return time.perf_counter() - t0, x
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    out = {}
+    for units, plant in (("fsps", "reduced"), ("vsps", "reduced"), ("vsps", "detailed")):
+        case = ieee24(units, plant=plant)
+        res = simulate(case.plant, case.controllers, case.scenario, args.duration,
+                       progress=False)
+        wall = res.meta["wall_time_s"]
+        case = ieee24(units, plant=plant)  # fresh controllers for the baseline
+        base_wall, x_end = scipy_baseline(case, args.duration)
+        x_ours = np.array([res[n][-1] for n in case.plant.model.states])
+        key = f"{units}-{plant}"
+        out[key] = {"realtime_factor": args.duration / wall,
+                    "scipy_bdf_realtime_factor": args.duration / base_wall,
+                    "speedup_vs_scipy_bdf": base_wall / wall,
+                    "final_state_max_diff": float(np.max(np.abs(x_end - x_ours)))}
+        print(f"{key:16s} real-time factor {args.duration / wall:7.1f}   SciPy BDF "
+              f"{args.duration / base_wall:6.1f}   ratio {base_wall / wall:5.1f} x   "
+              f"(final states agree to {out[key]['final_state_max_diff']:.1e})")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump(out, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()
