@@ -48,7 +48,25 @@ def main(out: str) -> None:
            f"$U_r \\geq {c.threshold:g}\\,u_{{r,max}}$ (the paper reports 0.95-1 for its unit), "
            f"and the largest $U_r/|C_{{rd}}|$ is at $P_e$ = {c.worst['P_e']:.3f} pu, "
            f"$\\omega_r$ = {c.worst['omega_r']:.3f} pu.\n")
+    parameter_tables(out)
     simulation_outputs(out)
+
+
+def parameter_tables(out: str) -> None:
+    """Every plant table's keys, units, ranges, defaults and meanings, from the specs."""
+    import dataclasses
+
+    from vsps_toolbox.params.plant import PLANT_TABLES
+    from vsps_toolbox.params.specs import specs_of
+
+    lines = ["| table | key | unit | valid range | default | meaning |", "|---|---|---|---|---|---|"]
+    for table, cls in PLANT_TABLES.items():
+        defaults = {f.name: f.default for f in dataclasses.fields(cls)}
+        for key, spec in specs_of(cls).items():
+            d = defaults[key]
+            lines.append(f"| {table} | `{key}` | {spec.unit} | {spec.range_text()} | "
+                         f"`{d!r}` | {spec.meaning} |")
+    _write(os.path.join(out, "plant_tables.md"), "\n".join(lines) + "\n")
 
 
 def simulation_outputs(out: str) -> None:

@@ -290,3 +290,15 @@ def test_noise_and_computation_delay(stock):
     # the delayed output reaches the plant 0.01 s after each 0.02 s sample
     changes = res.t[1:][np.abs(np.diff(g1)) > 0]
     assert np.allclose(np.round(changes / 0.01) % 2, 1)
+
+
+def test_grid_round_trips_through_toml(tmp_path):
+    from vsps_toolbox.errors import ParameterError
+
+    grid = ieee24_grid()
+    path = grid.to_toml(tmp_path / "grid.toml")
+    back = GridParameters.from_toml(path)
+    assert back == grid and back.h_sys == pytest.approx(H_SYS0)
+    path.write_text(path.read_text().replace('kind = "hydro"', 'kind = "fusion"'))
+    with pytest.raises(ParameterError, match="kind = 'fusion'; valid: steam_reheat"):
+        GridParameters.from_toml(path)

@@ -10,10 +10,16 @@ droop), scaled from the group's capacity to the system base; wind and solar at M
 
 from __future__ import annotations
 
+import os
+import tomllib
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal
 
-from ..errors import ParameterError
+import tomli_w
+
+from ..errors import ParameterError, ParameterFileError
+from ..params import write_atomic
 from ..params.bases import SYSTEM_BASE_MVA
 from .blocks import battery, hygov, low_order_reheat, tgov1
 from .core import ModelBuilder
@@ -127,6 +133,45 @@ class GridParameters:
     def droop_sum(self) -> float:
         """``sum_j S_j/delta_j`` of the grid's groups, system base."""
         return sum(g.droop_share for g in self.groups)
+
+    def to_toml(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
+        """Write the grid as TOML (``d_sys``, ``h_extra`` and a ``[[group]]`` array), atomically."""
+        doc = {"d_sys": self.d_sys, "h_extra": self.h_extra,
+               "group": [{"name": g.name, "kind": g.kind, "capacity_mw": g.capacity_mw,
+                          "dispatch_mw": g.dispatch_mw, "h_s": g.h_s, "buses": list(g.buses),
+                          "params": dict(g.params)} for g in self.groups]}
+        return write_atomic(path, tomli_w.dumps(doc).encode(), overwrite=overwrite)
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike[str]) -> GridParameters:
+        """Read a grid written by :meth:`to_toml` (or by hand), validating every group."""
+        try:
+            doc = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ParameterFileError(f"{path}: cannot read a grid ({exc})") from None
+        unknown = set(doc) - {"d_sys", "h_extra", "group"}
+        if unknown:
+            raise ParameterError(f"{path}: unknown key {sorted(unknown)[0]!r}; valid: d_sys, "
+                                 "h_extra, [[group]]")
+        groups = []
+        keys = {"name", "kind", "capacity_mw", "dispatch_mw", "h_s", "buses", "params"}
+        for k, g in enumerate(doc.get("group", [])):
+            bad = set(g) - keys
+            if bad:
+                raise ParameterError(f"{path}: [[group]] {k + 1} has unknown key "
+                                     f"{sorted(bad)[0]!r}; valid: {', '.join(sorted(keys))}")
+            try:
+                groups.append(GenerationGroup(
+                    g["name"], g["kind"], float(g["capacity_mw"]), float(g["dispatch_mw"]),
+                    float(g.get("h_s", 0.0)), tuple(g.get("buses", ())), dict(g.get("params", {}))))
+            except KeyError as exc:
+                raise ParameterError(f"{path}: [[group]] {k + 1} is missing {exc}") from None
+        if not groups:
+            raise ParameterError(f"{path}: a grid needs at least one [[group]]")
+        d_sys = float(doc.get("d_sys", 0.2))
+        if d_sys < 0:
+            raise ParameterError(f"{path}: d_sys = {d_sys:g} must be >= 0")
+        return cls(tuple(groups), d_sys=d_sys, h_extra=float(doc.get("h_extra", 0.0)))
 
 
 def add_group_response(b: ModelBuilder, g: GenerationGroup, domega):
