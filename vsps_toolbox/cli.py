@@ -8,16 +8,28 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+import numpy as np
 
 from . import __version__
 from .cases import ieee24
 from .errors import VSPSError
+from .linear import grid_points, sweep
 from .params import load_unit, stock_units, write_atomic
-from .plotting import plot_correction_factor, plot_feasible_region, save_figure
+from .plotting import (
+    plot_bode_family,
+    plot_correction_factor,
+    plot_feasible_region,
+    plot_margin_map,
+    plot_pole_migration,
+    save_figure,
+)
 from .simulation import simulate
 from .simulation.metrics import frequency_metrics, limit_utilization
 from .symbolic import (
@@ -90,6 +102,25 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", metavar="FILE", help="write the metrics as JSON")
     sim.add_argument("--force", action="store_true", help="overwrite existing output files")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
+
+    an = sub.add_parser("analyze", help="linear analysis over a grid of operating points",
+                        description="Linearize the plant (two units on the shared penstock of "
+                        "the modified IEEE 24-bus system) over a grid of operating points and "
+                        "report modes and loop margins: tables (CSV, markdown), figures (PNG).")
+    an.add_argument("unit", metavar="UNIT", help="unit parameter file or stock name")
+    an.add_argument("--power", default="0.7:1.0:4", metavar="START:STOP:N",
+                    help="each unit's power, pu of rated active power (default 0.7:1.0:4)")
+    an.add_argument("--speed", default=None, metavar="START:STOP:N",
+                    help="rotor speeds to hold, pu (VSPS; default: the optimizer's speed)")
+    an.add_argument("--units", choices=["fsps", "vsps"], default="vsps")
+    an.add_argument("--head", type=float, default=1.0, help="static head, pu")
+    an.add_argument("--units-online", type=int, default=2, help="units on the penstock, 1-8")
+    an.add_argument("--vic", metavar="K_VI[,K_D]", help="add a VIC loop on unit 1 (VSPS)")
+    an.add_argument("--workers", type=int, default=1, help="processes (default 1: serial)")
+    an.add_argument("--out", metavar="DIR", help="write the report here")
+    an.add_argument("--json", metavar="FILE", help="write every point's modes and margins")
+    an.add_argument("--force", action="store_true", help="overwrite existing output files")
+    an.add_argument("--quiet", action="store_true", help="no progress bar")
 
     sub.add_parser("units", help="list the stock unit parameter sets")
     return p
@@ -187,6 +218,81 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _range(text: str, name: str) -> list[float]:
+    parts = text.split(":")
+    try:
+        if len(parts) == 1:
+            return [float(parts[0])]
+        a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except (ValueError, IndexError):
+        raise VSPSError(f"{name} {text!r}: expected START:STOP:N or one value") from None
+    if not 1 <= n <= 200 or not all(map(math.isfinite, (a, b))):
+        raise VSPSError(f"{name} {text!r}: N must be in [1, 200] and the ends finite")
+    return [float(v) for v in np.linspace(a, b, n)]
+
+
+def _analyze(args: argparse.Namespace) -> int:
+    unit = load_unit(args.unit)
+    power = _range(args.power, "--power")
+    speeds = [None] if args.speed is None else _range(args.speed, "--speed")
+    if args.units == "fsps" and args.speed is not None:
+        raise VSPSError("--speed holds a VSPS rotor speed; fixed-speed units run at 1 pu")
+    if not 1 <= args.units_online <= 8:
+        raise VSPSError(f"--units-online {args.units_online}: valid range [1, 8]")
+    if not args.workers >= 1:
+        raise VSPSError(f"--workers {args.workers}: must be >= 1")
+    gains = {}
+    if args.vic:
+        vals = args.vic.split(",")
+        try:
+            gains["k_vi"] = float(vals[0])
+            gains["k_d"] = float(vals[1]) if len(vals) > 1 else 0.0
+        except ValueError:
+            raise VSPSError(f"--vic {args.vic!r}: expected K_VI or K_VI,K_D") from None
+        if args.units != "vsps":
+            raise VSPSError("--vic acts on the power command of a VSPS unit: use --units vsps")
+    points = grid_points(power, speeds, head=args.head, units_online=args.units_online,
+                         kind=args.units, gains=gains)
+    if args.workers > 1:
+        with ProcessPoolExecutor(args.workers) as ex:
+            res = sweep(unit, points, executor=ex, progress=False if args.quiet else None)
+    else:
+        res = sweep(unit, points, progress=False if args.quiet else None)
+    table = res.table
+    if args.out:
+        out = Path(args.out)
+        write_atomic(out / "points.csv", table.to_csv(index=False).encode(), overwrite=args.force)
+        write_atomic(out / "points.md", table.to_markdown(index=False).encode()
+                     if _has_tabulate() else table.to_string(index=False).encode(),
+                     overwrite=args.force)
+        save_figure(plot_pole_migration(res), out / "poles.png", overwrite=args.force)
+        save_figure(plot_bode_family(res), out / "bode.png", overwrite=args.force)
+        if args.speed is not None:
+            for loop in res.results[0].get("margins", {}) or next(
+                    (r["margins"] for r in res.results if r["ok"]), {}):
+                for metric in ("pm_deg", "gm_db", "disk"):
+                    save_figure(plot_margin_map(res, loop, metric),
+                                out / f"margins_{loop}_{metric}.png", overwrite=args.force)
+    if args.json:
+        write_atomic(args.json, res.to_json().encode(), overwrite=args.force)
+    ok = int(table["ok"].sum())
+    print(f"{unit.name}: {len(points)} operating points ({ok} with a steady state), "
+          f"{args.units}, head {args.head:g} pu, {args.units_online} units online")
+    cols = [c for c in table.columns if c in ("power", "omega_r", "min_damping", "min_damping_hz",
+                                              "max_real") or c.endswith((".pm_deg", ".gm_db",
+                                                                         ".disk"))]
+    print(table[cols].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    return 0
+
+
+def _has_tabulate() -> bool:
+    try:
+        import tabulate  # noqa: F401, PLC0415
+    except ImportError:
+        return False
+    return True
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``vsps`` command; returns the exit status."""
     parser = _parser()
@@ -196,6 +302,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _derive(args)
         if args.command == "simulate":
             return _simulate(args)
+        if args.command == "analyze":
+            return _analyze(args)
         if args.command == "units":
             for name in stock_units():
                 u = load_unit(name)

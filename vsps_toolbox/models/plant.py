@@ -87,7 +87,7 @@ class Plant:
 
 
 def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: UnitKind,
-                 ) -> list[UnitOperatingPoint]:
+                 speeds: list[float] | None = None) -> list[UnitOperatingPoint]:
     """Steady state of all units on the shared penstock for a dispatch (pu machine base)."""
     hyd = units[0].hydraulics
     n = len(units)
@@ -118,21 +118,28 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
         opt = [optimal_point(p, hyd.h_0, rated_power_pu=u.rated_power_pu, d_f=u.shaft.d_f,
                              a_t=hyd.a_t, q_nl=hyd.q_nl, chart=hill_chart_of(u))
                for u, p in zip(units, dispatch_pu, strict=True)]
-        w = [o[0] for o in opt]
-        pm = [o[2] for o in opt]
+        w = [o[0] for o in opt] if speeds is None else [float(v) for v in speeds]
+        pm = [p + u.shaft.d_f * wi**2 for p, u, wi in zip(dispatch_pu, units, w, strict=True)]
     else:
         w, pm = [1.0] * n, list(dispatch_pu)
-    eta = [1.0] * n
-    for _ in range(100):
+    def eta_of(eta):  # the efficiencies the hydraulics give for assumed efficiencies
         q, heads = hydraulics([pm[i] / eta[i] for i in range(n)])
-        if kind == "fsps":
-            break
-        new = [hill_chart_of(units[i]).eta(
+        return np.array([hill_chart_of(units[i]).eta(
             w[i], hyd.a_t * heads[i] * (q[i] - hyd.q_nl) / units[i].rated_power_pu, heads[i])
-            for i in range(n)]
-        if max(abs(a - c) for a, c in zip(eta, new, strict=True)) < 1e-15:
-            break
-        eta = new
+            for i in range(n)]), q, heads
+
+    eta = np.ones(n)
+    if kind == "vsps":
+        # the efficiency and the hydraulic power depend on each other (through the optimal
+        # speed of the chart); the fixed point nearest full efficiency, by Newton
+        eta, *_ = fsolve(lambda e: e - eta_of(e)[0], eta, full_output=True,
+                         xtol=1e-14)
+        if np.max(np.abs(eta - eta_of(eta)[0])) > 1e-10:
+            raise InfeasibleDispatchError(
+                f"no steady state at omega_r = {', '.join(f'{v:.4g}' for v in w)} pu: so far "
+                "from the hill chart's optimal speed the turbine cannot deliver the dispatch "
+                "(its efficiency falls faster than the flow can make up)")
+    _, q, heads = eta_of(eta)
     if kind == "vsps":
         for u, p, wi in zip(units, dispatch_pu, w, strict=True):
             d = u.dfim
@@ -165,8 +172,8 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
 
 
 def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: list[float],
-                kind: UnitKind = "vsps", plant: Literal["reduced", "detailed"] = "reduced"
-                ) -> Plant:
+                kind: UnitKind = "vsps", plant: Literal["reduced", "detailed"] = "reduced",
+                speeds: list[float] | None = None) -> Plant:
     """Build the grid-plus-plant model and its steady state for a dispatch.
 
     Parameters
@@ -183,6 +190,9 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
         For VSPS units: the reduced power loop ``1/(t_p s + 1)`` (the prediction model's
         level) or the detailed dq electromagnetic DFIM with vector control
         (:mod:`.dfim_detailed`), the verification plant.
+    speeds : list of float, optional
+        VSPS rotor speeds to hold instead of the optimizer's (for analysis across the speed
+        range); the efficiency is then that of the hill chart at those speeds.
 
     Raises
     ------
@@ -202,7 +212,9 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
         raise ParameterError(f"{len(dispatch_mw)} dispatch values for {len(units)} units")
     disp_pu = [p / u.unit.rated_apparent_power_mva for p, u in zip(dispatch_mw, units,
                                                                    strict=True)]
-    ops = _unit_steady(units, disp_pu, kind)
+    if speeds is not None and (kind != "vsps" or len(speeds) != len(units)):
+        raise ParameterError("speeds: one per unit, and only for VSPS units")
+    ops = _unit_steady(units, disp_pu, kind, speeds)
     b = ModelBuilder(f"ieee-plant-{kind}")
     w_pcc = b.state("omega_pcc", 1.0)
     b.output("omega_pcc", w_pcc)
@@ -265,7 +277,7 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
         x0, u0, ops = _detailed_steady(model, x0, u0, units, ops, disp_pu)
     built = Plant(model, x0, u0, list(units), kind, grid, ops)
     res = built.residual()
-    if res > 1e-8:
+    if res > 1e-7:  # fixed-point and Newton tolerances; the states are O(1)
         raise InfeasibleDispatchError(f"the computed steady state does not balance: "
                                       f"max |dx/dt| = {res:.3g}")
     return built

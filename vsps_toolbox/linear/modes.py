@@ -1,0 +1,105 @@
+"""Modal analysis: eigenvalues, frequencies, damping, participation factors, mode tracking."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+from scipy.linalg import eig
+from scipy.optimize import linear_sum_assignment
+
+__all__ = ["Mode", "modes", "track_modes"]
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One eigenvalue with its frequency, damping and the states that participate most.
+
+    Attributes
+    ----------
+    eigenvalue : complex
+    frequency_hz : float
+        ``|imag| / (2 pi)``.
+    damping : float
+        ``-real / |eigenvalue|`` (1 for a real stable pole, 0 for a pure oscillation).
+    participation : dict of str to float
+        Normalized participation factor of each state (they sum to 1).
+    """
+
+    eigenvalue: complex
+    frequency_hz: float
+    damping: float
+    participation: dict[str, float]
+
+    @property
+    def real(self) -> float:
+        """Real part, 1/s."""
+        return float(self.eigenvalue.real)
+
+    @property
+    def imag(self) -> float:
+        """Imaginary part, rad/s."""
+        return float(self.eigenvalue.imag)
+
+    def dominant_states(self, n: int = 3, threshold: float = 0.05) -> list[str]:
+        """The ``n`` states with the largest participation above ``threshold``."""
+        ranked = sorted(self.participation.items(), key=lambda kv: -kv[1])
+        return [k for k, v in ranked[:n] if v >= threshold] or [ranked[0][0]]
+
+    def to_dict(self) -> dict:
+        """JSON shape: ``real``, ``imag``, ``frequency_hz``, ``damping``, ``dominant_states``."""
+        return {"real": self.real, "imag": self.imag, "frequency_hz": self.frequency_hz,
+                "damping": self.damping, "dominant_states": self.dominant_states()}
+
+
+def modes(sys: control.StateSpace, *, upper_half: bool = True) -> list[Mode]:
+    """The modes of ``sys``, sorted by real part (least damped first).
+
+    Participation factors ``p_ki = |l_ki r_ki| / sum_k |l_ki r_ki|`` from the left and right
+    eigenvectors (``l_i^T r_i = 1``). With ``upper_half``, of a complex pair only the member with
+    positive imaginary part is listed.
+    """
+    w, vl, vr = eig(sys.A, left=True, right=True)
+    names = list(sys.state_labels)
+    out = []
+    for i, lam in enumerate(w):
+        if upper_half and lam.imag < -1e-12:
+            continue
+        r, lft = vr[:, i], vl[:, i].conj()
+        scale = lft @ r
+        p = np.abs(lft * r / scale) if abs(scale) > 0 else np.abs(r)
+        p = p / p.sum()
+        mag = abs(lam)
+        out.append(Mode(complex(lam), abs(lam.imag) / (2 * np.pi),
+                        float(-lam.real / mag) if mag > 0 else 1.0,
+                        dict(zip(names, p.tolist(), strict=True))))
+    return sorted(out, key=lambda m: -m.real)
+
+
+def track_modes(mode_lists: list[list[Mode]]) -> np.ndarray:
+    """Follow modes across a sweep: ``order[k, j]`` is the index, in ``mode_lists[k]``, of the
+    mode that continues mode ``j`` of the first point.
+
+    Consecutive points are matched by a linear assignment on a distance mixing the eigenvalue
+    shift (relative) and the change of participation vector, so that crossing modes keep their
+    identity. All lists must have the same length.
+    """
+    n = len(mode_lists[0])
+    if any(len(ml) != n for ml in mode_lists):
+        raise ValueError("every point of a sweep must have the same number of modes")
+    order = np.zeros((len(mode_lists), n), dtype=int)
+    order[0] = np.arange(n)
+    for k in range(1, len(mode_lists)):
+        prev = [mode_lists[k - 1][j] for j in order[k - 1]]
+        cur = mode_lists[k]
+        keys = list(prev[0].participation)
+        P0 = np.array([[m.participation[s] for s in keys] for m in prev])
+        P1 = np.array([[m.participation[s] for s in keys] for m in cur])
+        L0 = np.array([m.eigenvalue for m in prev])
+        L1 = np.array([m.eigenvalue for m in cur])
+        dl = np.abs(L0[:, None] - L1[None, :]) / (np.abs(L0)[:, None] + np.abs(L1)[None, :] + 1e-9)
+        dp = np.abs(P0[:, None, :] - P1[None, :, :]).sum(axis=2)
+        rows, cols = linear_sum_assignment(dl + dp)
+        order[k, rows] = cols
+    return order

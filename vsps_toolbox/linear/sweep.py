@@ -1,0 +1,207 @@
+"""Analysis across the operating range: one point at a time, or a sweep on any executor.
+
+:func:`analyze_point` builds the plant at an operating point, linearizes it, closes the loops
+and returns modes and margins as plain data; :func:`sweep` maps it over a grid of points,
+serially or through any ``concurrent.futures``-style executor (a process pool, or a Dask
+``distributed.Client``), with a progress bar.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import control
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from ..cases.ieee24 import ieee24_grid
+from ..errors import ParameterError, VSPSError
+from ..models.plant import build_plant
+from ..params import UnitParameters
+from .linearize import linearize
+from .loops import closed_loop, loop_margins, loop_transfer, vic
+from .modes import modes
+from .transfer import unit_controllers
+
+__all__ = ["AnalysisPoint", "analyze_point", "sweep", "SweepResult", "grid_points",
+           "BODE_OMEGA"]
+
+#: Frequencies (rad/s) of the stored load-to-frequency responses.
+BODE_OMEGA = np.logspace(-3, 2, 120)
+
+
+@dataclass(frozen=True)
+class AnalysisPoint:
+    """One operating point of the plant.
+
+    Parameters
+    ----------
+    power : float
+        Each unit's output, pu of its rated active power.
+    omega_r : float, optional
+        Rotor speed to hold (VSPS), pu; default the optimizer's speed for the power and head.
+    head : float
+        Static head, pu.
+    units_online : int
+        Units on the shared penstock, 1 to 8.
+    kind : {"vsps", "fsps"}
+    gains : dict
+        Overrides of ``[speed_governor]`` (``k_p``, ``t_i``) or ``[fsps]`` (``k_p``, ``k_i``,
+        ``r_p``) keys, and ``k_vi``, ``k_d`` to add a VIC loop on unit 1.
+    """
+
+    power: float
+    omega_r: float | None = None
+    head: float = 1.0
+    units_online: int = 2
+    kind: str = "vsps"
+    gains: dict = field(default_factory=dict)
+
+    def coordinates(self) -> dict:
+        """The point as flat data."""
+        return {"power": self.power, "omega_r": self.omega_r, "head": self.head,
+                "units_online": self.units_online, "kind": self.kind, **self.gains}
+
+
+def _unit_for(unit: UnitParameters, point: AnalysisPoint) -> UnitParameters:
+    hyd = dataclasses.replace(unit.hydraulics, h_0=point.head)
+    g = {k: v for k, v in point.gains.items() if k not in ("k_vi", "k_d")}
+    out = dataclasses.replace(unit, hydraulics=hyd)
+    if point.kind == "vsps":
+        out = dataclasses.replace(out, speed_governor=dataclasses.replace(out.speed_governor, **g))
+    else:
+        out = dataclasses.replace(out, fsps=dataclasses.replace(out.fsps, **g))
+    return out
+
+
+def analyze_point(unit: UnitParameters, point: AnalysisPoint) -> dict:
+    """Modes and loop margins at one operating point (plain data, picklable).
+
+    Returns a dict with the point's coordinates, ``ok`` (False, with ``error``, if no steady
+    state exists there), ``modes`` (each ``real``, ``imag``, ``frequency_hz``, ``damping``,
+    ``dominant_states``), ``margins`` by loop (``gm_db``, ``pm_deg``, ``sm``, ``disk``) and
+    ``bode`` (magnitude and phase of ``P_load -> omega_pcc`` on :data:`BODE_OMEGA`).
+    """
+    out: dict = {"point": point.coordinates(), "ok": False}
+    n = point.units_online
+    try:
+        u = _unit_for(unit, point)
+        speeds = None if point.omega_r is None else [point.omega_r] * n
+        plant = build_plant(ieee24_grid(), [u] * n, [point.power * u.unit.rated_power_mw] * n,
+                            point.kind, speeds=speeds)
+    except VSPSError as exc:
+        out["error"] = str(exc)
+        return out
+    lin = linearize(plant)
+    ctr = unit_controllers(plant)
+    loops = {f"{'fsps_governor' if point.kind == 'fsps' else 'speed_governor'}": ctr[0]}
+    if "k_vi" in point.gains and point.kind == "vsps":
+        v = vic(1, point.gains["k_vi"], point.gains.get("k_d", 0.0))
+        ctr = [*ctr, v]
+        loops["vic"] = v
+    cl = closed_loop(lin, ctr, ["P_load"], ["omega_pcc"])
+    out["modes"] = [m.to_dict() for m in modes(cl)]
+    out["margins"] = {name: loop_margins(loop_transfer(lin, ctr, c)).to_dict()
+                      for name, c in loops.items()}
+    fr = control.frequency_response(cl, BODE_OMEGA)
+    out["bode"] = {"mag": np.abs(np.asarray(fr.complex).ravel()).tolist(),
+                   "phase_deg": np.degrees(np.unwrap(np.angle(np.asarray(fr.complex).ravel())))
+                   .tolist()}
+    out["dcgain"] = float(np.real(control.dcgain(cl)))
+    # margins only mean something for a stable closed loop: say so with every point
+    out["closed_loop_stable"] = bool(max(m["real"] for m in out["modes"]) < 0.0)
+    out["ok"] = True
+    return out
+
+
+def grid_points(power: Sequence[float], omega_r: Sequence[float | None] = (None,),
+                **common) -> list[AnalysisPoint]:
+    """The Cartesian grid ``power x omega_r`` of points sharing ``common`` settings."""
+    return [AnalysisPoint(power=p, omega_r=w, **common)
+            for p, w in itertools.product(power, omega_r)]
+
+
+@dataclass
+class SweepResult:
+    """The results of a sweep: one dict per point, a table, and the figures' data."""
+
+    results: list[dict]
+
+    @property
+    def table(self) -> pd.DataFrame:
+        """One row per point: coordinates, least-damped mode, margins of each loop."""
+        rows = []
+        for r in self.results:
+            row = dict(r["point"])
+            row["ok"] = r["ok"]
+            if r["ok"]:
+                osc = [m for m in r["modes"] if m["imag"] > 1e-6] or r["modes"]
+                least = min(osc, key=lambda m: m["damping"])
+                row.update({"min_damping": least["damping"],
+                            "min_damping_hz": least["frequency_hz"],
+                            "min_damping_states": " ".join(least["dominant_states"]),
+                            "max_real": max(m["real"] for m in r["modes"]),
+                            "closed_loop_stable": r["closed_loop_stable"],
+                            "dcgain": r["dcgain"]})
+                for loop, m in r["margins"].items():
+                    row.update({f"{loop}.{k}": v for k, v in m.items()})
+            else:
+                row["error"] = r.get("error", "")
+            rows.append(row)
+        return pd.DataFrame(rows)
+
+    def to_json(self) -> str:
+        """Every point with its coordinates, modes and margins (no Bode data)."""
+        def clean(v):
+            if isinstance(v, float) and not math.isfinite(v):
+                return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+            return v
+
+        doc = []
+        for r in self.results:
+            d = {k: v for k, v in r.items() if k != "bode"}
+            if r["ok"]:
+                d["margins"] = {lp: {k: clean(v) for k, v in m.items()}
+                                for lp, m in r["margins"].items()}
+            doc.append(d)
+        return json.dumps(doc, indent=2, default=float)
+
+
+def sweep(unit: UnitParameters, points: Iterable[AnalysisPoint], *, executor=None,
+          progress: bool | None = None) -> SweepResult:
+    """Analyze every point, in order.
+
+    Parameters
+    ----------
+    unit : UnitParameters
+    points : iterable of AnalysisPoint
+    executor : optional
+        Anything with ``submit(fn, *args)`` returning futures with ``result()``: a
+        ``concurrent.futures.ProcessPoolExecutor``, or a Dask ``distributed.Client`` for a
+        cluster. Default: serial, in this process.
+    progress : bool, optional
+        Progress bar (default: when stderr is a terminal).
+    """
+    pts = list(points)
+    if not pts:
+        raise ParameterError("sweep: no points")
+    show = None if progress is None else not progress
+    bar = tqdm(total=len(pts), desc="analyze", unit="point", disable=show)
+    results = []
+    if executor is None:
+        for p in pts:
+            results.append(analyze_point(unit, p))
+            bar.update()
+    else:
+        futures = [executor.submit(analyze_point, unit, p) for p in pts]
+        for f in futures:
+            results.append(f.result())
+            bar.update()
+    bar.close()
+    return SweepResult(results)

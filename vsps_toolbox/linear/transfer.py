@@ -1,0 +1,78 @@
+"""The transfer functions users ask for, as python-control systems with poles, zeros, DC gains."""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+
+from ..cases.ieee24 import ieee24_grid
+from ..models.plant import Plant, build_plant
+from ..params import UnitParameters
+from ..symbolic import EquivalentConstraints, OperatingPoint
+from .linearize import as_inputs, linearize
+from .loops import closed_loop, fsps_governor, vsps_speed_governor
+
+__all__ = ["describe", "rotor_voltage_to_power", "power_command_to_power", "gate_to_power",
+           "load_to_frequency", "unit_controllers"]
+
+
+def describe(sys) -> dict:
+    """Poles, zeros (SISO) and DC gain of a system, as plain numbers."""
+    poles = np.sort_complex(control.poles(sys))
+    out = {"poles": poles, "dcgain": np.asarray(control.dcgain(sys))}
+    if sys.ninputs == 1 and sys.noutputs == 1:
+        out["zeros"] = np.sort_complex(control.zeros(sys))
+    return out
+
+
+def rotor_voltage_to_power(unit: UnitParameters, P_e: float, omega_r: float,
+                           omega_pcc: float = 1.0) -> control.TransferFunction:
+    """Eq. (12), derived: ``dP_e/du_rd = K_Ur2P / (T_r s + 1)`` at an operating point."""
+    ex = EquivalentConstraints(unit, r_ur=1.0).exact(OperatingPoint(P_e, omega_r, omega_pcc))
+    return control.tf([ex["K_Ur2P"]], [ex["T_r"], 1.0], inputs="u_rd", outputs="P_e",
+                      name="eq12")
+
+
+def power_command_to_power(unit: UnitParameters, dispatch_mw: float = 200.0,
+                           omega_r: float | None = None) -> control.StateSpace:
+    """``P_ref[1] -> P_e[1]`` of the detailed DFIM with vector control (the closed power loop),
+    linearized at a dispatch (and optionally a held speed). The rotor speeds and the grid
+    frequency are cut out as held inputs: without its governor the shaft integrates any power
+    mismatch, and the electrical loop is what this transfer function is about."""
+    speeds = None if omega_r is None else [omega_r, omega_r]
+    plant = build_plant(ieee24_grid(2 * dispatch_mw), [unit, unit], [dispatch_mw, dispatch_mw],
+                        "vsps", "detailed", speeds=speeds)
+    lin = linearize(plant, outputs=["P_e[1]"])
+    held = as_inputs(lin, ["omega_r[1]", "omega_r[2]", "omega_pcc"])
+    k = held.input_labels.index("P_ref[1]")
+    return control.ss(held.A, held.B[:, [k]], held.C, held.D[:, [k]],
+                      states=list(held.state_labels), inputs=["P_ref[1]"], outputs=["P_e[1]"],
+                      name="power_loop")
+
+
+def gate_to_power(plant: Plant) -> control.StateSpace:
+    """Gate positions ``G[i]`` to mechanical powers ``P_m[j]`` of the hydraulics alone (the servo
+    cut out), with the coupling between units on the shared penstock; the speeds are held by
+    cutting them out too, so this is the water column and turbine (non-minimum phase)."""
+    n = plant.n_units
+    lin = linearize(plant, outputs=[f"P_m[{i + 1}]" for i in range(n)])
+    cut = [f"G[{i + 1}]" for i in range(n)]
+    sys = as_inputs(lin, cut + [f"omega_r[{i + 1}]" for i in range(n)] + ["omega_pcc"])
+    keep_in = [sys.input_labels.index(c) for c in cut]
+    hyd = [k for k, s in enumerate(sys.state_labels) if s.startswith("q[")]
+    return control.ss(sys.A[np.ix_(hyd, hyd)], sys.B[np.ix_(hyd, keep_in)], sys.C[:, hyd],
+                      sys.D[:, keep_in], states=[sys.state_labels[k] for k in hyd],
+                      inputs=cut, outputs=list(sys.output_labels), name="gate_to_power")
+
+
+def unit_controllers(plant: Plant) -> list[control.StateSpace]:
+    """The baseline controllers' linear equivalents for the plant's kind."""
+    make = fsps_governor if plant.kind == "fsps" else vsps_speed_governor
+    return [make(u, i + 1) for i, u in enumerate(plant.units)]
+
+
+def load_to_frequency(plant: Plant, controllers: list[control.StateSpace] | None = None
+                      ) -> control.StateSpace:
+    """``P_load -> omega_pcc`` in closed loop with ``controllers`` (default: the baseline)."""
+    ctr = unit_controllers(plant) if controllers is None else controllers
+    return closed_loop(linearize(plant), ctr, ["P_load"], ["omega_pcc"])
