@@ -104,7 +104,7 @@ def test_events_fire_at_their_times(stock):
     p0 = plant.unit_ops[0].P_e
     res = simulate(plant, [], Scenario("p step", (InputStep(1.234, "P_ref[1]", p0 + 0.05),
                                                   LoadStep(2.5, 20.0))), 4.0,
-                   progress=False)
+                   progress=False, record_dt=0.001)
     pe, _w = res["P_e[1]"], res["omega_pcc"]
     assert 1.234 in np.round(res.t, 9)
     before, after = res.t <= 1.234 + 1e-9, res.t > 1.234 + 1e-9
@@ -113,8 +113,9 @@ def test_events_fire_at_their_times(stock):
     # the power loop is 1/(t_p s + 1): 63.2 % after one time constant
     for k in np.nonzero(after & (res.t < 2.0))[0]:
         tau = (res.t[k] - 1.234) / stock.dfim.t_p
-        # abs 1e-4 of the step: the integrator's rtol 1e-7 on P_e ~ 0.77 pu
-        assert (pe[k] - p0) / 0.05 == pytest.approx(1 - math.exp(-tau), abs=1e-4)
+        # 5e-4 of the step (2.5e-5 pu): CVODES restarts at every 1 ms breakpoint here, each
+        # with its own first-step error at rtol 1e-7
+        assert (pe[k] - p0) / 0.05 == pytest.approx(1 - math.exp(-tau), abs=5e-4)
     assert res["P_load"][res.t < 2.5].max() == 0.0
     assert res["P_load"][-1] == pytest.approx(0.2)
 
@@ -302,3 +303,30 @@ def test_grid_round_trips_through_toml(tmp_path):
     path.write_text(path.read_text().replace('kind = "hydro"', 'kind = "fusion"'))
     with pytest.raises(ParameterError, match="kind = 'fusion'; valid: steam_reheat"):
         GridParameters.from_toml(path)
+
+
+def test_long_runs_keep_the_sample_grid_and_bad_events_fail_early(stock):
+    from vsps_toolbox.controllers import Controller
+    from vsps_toolbox.errors import ParameterError
+
+    class Clock(Controller):
+        outputs, measurements = (), ("omega_pcc",)
+
+        def reset(self, y0, u0):
+            self.times = []
+
+        def step(self, t, y):
+            self.times.append(t)
+            return {}
+
+    case = ieee24("vsps")
+    clock = Clock(0.05)
+    res = simulate(case.plant, [clock], Scenario("none"), 3000.0, progress=False, record_dt=1.0)
+    k = np.arange(len(clock.times))
+    # 60001 samples, each on its own instant k * 0.05 s: no drift into the next grid step
+    assert len(clock.times) == 60001
+    np.testing.assert_allclose(clock.times, k * 0.05, atol=1e-9)
+    assert np.allclose(np.diff(res.t), 1.0)
+    with pytest.raises(ParameterError, match=r"no input 'Pref\[1\]'"):
+        simulate(case.plant, [], Scenario("typo", (InputStep(1.0, "Pref[1]", 0.5),)), 2.0,
+                 progress=False)

@@ -184,12 +184,25 @@ def _derive(args: argparse.Namespace) -> int:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    if not 0.5 <= args.duration <= 3600:
+    if not (math.isfinite(args.duration) and 0.5 <= args.duration <= 3600):
         raise VSPSError(f"--duration {args.duration:g}: valid range [0.5, 3600] s")
     unit = load_unit(args.unit)
     if args.plant == "detailed" and args.units != "vsps":
         raise VSPSError("--plant detailed is the doubly-fed machine: it needs --units vsps")
-    case = ieee24(args.units, unit, dispatch_mw=args.dispatch, plant=args.plant)
+    targets = []
+    stem = None
+    if args.out:
+        stem = Path(args.out) / f"{args.case}-{args.units}-{args.plant}"
+        targets += [stem.with_name(stem.name + e) for e in (".npz", ".json", ".png")]
+        if Path(args.out).exists() and not Path(args.out).is_dir():
+            raise VSPSError(f"--out {args.out}: not a directory")
+    if args.json:
+        targets.append(Path(args.json))
+    _check_targets(targets, args.force)
+    try:
+        case = ieee24(args.units, unit, dispatch_mw=args.dispatch, plant=args.plant)
+    except VSPSError as exc:
+        raise VSPSError(f"--dispatch {args.dispatch:g}: {exc}") from None
     res = simulate(case.plant, case.controllers, case.scenario, args.duration,
                    progress=False if args.quiet else None)
     fm = frequency_metrics(res)
@@ -200,13 +213,11 @@ def _simulate(args: argparse.Namespace) -> int:
               "realtime_factor": res.meta["realtime_factor"],
               "scenario": case.scenario.name, "unit": unit.name,
               "dispatch_mw": args.dispatch}
-    if args.out:
-        out = Path(args.out)
-        stem = f"{args.case}-{args.units}-{args.plant}"
-        res.save(out / stem, overwrite=args.force)
-        save_figure(res.plot(), out / f"{stem}.png", overwrite=args.force)
+    if stem is not None:
+        res.save(stem, overwrite=True)  # the targets were checked before the run
+        save_figure(res.plot(), stem.with_name(stem.name + ".png"), overwrite=True)
     if args.json:
-        write_atomic(args.json, json.dumps(report, indent=2).encode(), overwrite=args.force)
+        write_atomic(args.json, json.dumps(report, indent=2).encode(), overwrite=True)
     print(f"{case.name}: {case.scenario.name}, {args.duration:g} s simulated in "
           f"{res.meta['wall_time_s']:.2f} s (real-time factor {res.meta['realtime_factor']:.1f})")
     print(f"max frequency deviation {fm['max_deviation_hz']:.4f} Hz "
@@ -216,6 +227,13 @@ def _simulate(args: argparse.Namespace) -> int:
     for name, lim in report["limits"].items():
         print(f"{name}: " + ", ".join(f"{k} {v:.3f}" for k, v in lim.items()))
     return 0
+
+
+def _check_targets(paths: list[Path], force: bool) -> None:
+    """Refuse, before any work, to replace existing files without ``--force``."""
+    for p in paths:
+        if p.exists() and not force:
+            raise VSPSError(f"{p}: exists; pass --force to replace it")
 
 
 def _range(text: str, name: str) -> list[float]:

@@ -23,7 +23,7 @@ from pypower.case24_ieee_rts import case24_ieee_rts
 from ..controllers import Controller, FSPSGovernor, VSPSSpeedGovernor
 from ..errors import ParameterError
 from ..models.grid import GenerationGroup, GridParameters
-from ..models.plant import Plant, build_plant
+from ..models.plant import InfeasibleDispatchError, Plant, build_plant
 from ..params import UnitParameters, load_unit
 from ..params.bases import SYSTEM_BASE_MVA
 from ..simulation.events import LoadStep, Scenario
@@ -96,8 +96,12 @@ def ieee24_grid(plant_dispatch_mw: float = 400.0, n_units: int = 2,
     rest = load - renewable - plant_dispatch_mw
     sync_cap = sum(cap[n] for n in sync)
     if not 0 <= rest <= sync_cap:
-        raise ParameterError(f"the synchronous groups cannot cover {rest:.1f} MW "
-                             f"(capacity {sync_cap:g} MW)")
+        lo = (load - renewable - sync_cap) / n_units
+        hi = min((load - renewable) / n_units, unit_mw)
+        raise InfeasibleDispatchError(
+            f"a plant dispatch of {plant_dispatch_mw:g} MW leaves {rest:.1f} MW for the "
+            f"synchronous groups (capacity {sync_cap:g} MW): each of the {n_units} units must "
+            f"dispatch between {lo:.1f} and {hi:.1f} MW")
     share = rest / sync_cap
     fixed = sum(H_RTS96[n] * cap[n] for n in sync if n in H_RTS96)
     h_hydro = (H_SYS0 * SYSTEM_BASE_MVA - fixed) / cap["hydro"]
@@ -144,6 +148,9 @@ def ieee24(units: str = "vsps", unit: UnitParameters | None = None,
     if units not in ("vsps", "fsps"):
         raise ParameterError(f"units = {units!r}: expected 'vsps' or 'fsps'")
     unit = unit or load_unit("paper-250MW")
+    if not (np.isfinite(dispatch_mw) and 0.0 < dispatch_mw <= unit.unit.rated_power_mw):
+        raise InfeasibleDispatchError(f"dispatch = {dispatch_mw!r} MW is outside the unit's "
+                                      f"rating (0, {unit.unit.rated_power_mw:g}] MW")
     grid = ieee24_grid(2 * dispatch_mw, 2, unit.unit.rated_power_mw)
     model = build_plant(grid, [unit, unit], [dispatch_mw, dispatch_mw], units, plant)
     if units == "fsps":

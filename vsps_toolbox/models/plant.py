@@ -210,6 +210,14 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
         raise ParameterError(f"number of units = {len(units)} outside [1, 8]")
     if len(dispatch_mw) != len(units):
         raise ParameterError(f"{len(dispatch_mw)} dispatch values for {len(units)} units")
+    for u, p in zip(units, dispatch_mw, strict=True):
+        if not (np.isfinite(p) and 0.0 < p <= u.unit.rated_power_mw):
+            raise InfeasibleDispatchError(
+                f"unit {u.name!r}: dispatch = {p!r} MW is outside its rating (0, "
+                f"{u.unit.rated_power_mw:g}] MW")
+    if any(u.hydraulics != units[0].hydraulics for u in units):
+        raise ParameterError("units on one penstock must share their [hydraulics] table "
+                             "(the conduit, head and turbine constants are common)")
     disp_pu = [p / u.unit.rated_apparent_power_mva for p, u in zip(dispatch_mw, units,
                                                                    strict=True)]
     if speeds is not None and (kind != "vsps" or len(speeds) != len(units)):
@@ -234,7 +242,10 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
             p_h = hyd.a_t * heads[i] * (q[i] - hyd.q_nl)
             chart = hill_chart_of(u)
             eta = chart.eta(w_r, p_h / u.rated_power_pu, heads[i])
-            pm = turbine_power(q[i], heads[i], gates[i], hyd, u.turbine.d_t, w_r - 1.0, eta)
+            # turbine damping acts on the deviation from the steady speed (a VSPS runs off
+            # synchronous speed; its speed dependence is otherwise the hill chart's)
+            w0 = b.param(f"omega_r0{t}", op.omega_r)
+            pm = turbine_power(q[i], heads[i], gates[i], hyd, u.turbine.d_t, w_r - w0, eta)
             if plant == "reduced":
                 pe = online * power_loop(b, t, p_ref, u.dfim.t_p, u.converter, op.P_e)
                 vsps_shaft(b, t, w_r, pm, pe, u.shaft)

@@ -1,8 +1,8 @@
 """Sampled-data simulator, scenarios, results and metrics."""
 
-from .engine import Noise, simulate
+from .engine import Noise, SimulationError, simulate
 from .events import InputStep, LoadStep, RenewableRamp, Scenario, UnitTrip
 from .results import SimulationResult
 
-__all__ = ["Noise", "simulate", "InputStep", "LoadStep", "RenewableRamp", "Scenario",
+__all__ = ["Noise", "SimulationError", "simulate", "InputStep", "LoadStep", "RenewableRamp", "Scenario",
            "UnitTrip", "SimulationResult"]

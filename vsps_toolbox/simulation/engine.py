@@ -17,12 +17,16 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ..controllers.base import Controller
-from ..errors import ParameterError
+from ..errors import ParameterError, VSPSError
 from ..models.plant import Plant
 from .events import Scenario
 from .results import SimulationResult
 
-__all__ = ["simulate", "Noise"]
+__all__ = ["simulate", "Noise", "SimulationError"]
+
+
+class SimulationError(VSPSError):
+    """The integration failed (an unstable closed loop, a chattering limit)."""
 
 
 class Noise:
@@ -46,7 +50,8 @@ def _integrator(plant: Plant, rtol: float, atol: float) -> ca.Function:
     T = ca.SX.sym("T")
     dae = {"x": m.x, "u": m.u, "p": ca.vertcat(m.p, T), "ode": T * m.xdot}
     return ca.integrator("plant", "cvodes", dae, 0.0, 1.0,
-                         {"abstol": atol, "reltol": rtol, "max_num_steps": 100000})
+                         {"abstol": atol, "reltol": rtol, "max_num_steps": 100000,
+                          "disable_internal_warnings": True})
 
 
 def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario,
@@ -93,6 +98,9 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
             if name not in m.outputs:
                 raise ParameterError(f"controller {type(c).__name__} reads unknown signal "
                                      f"{name!r}")
+    for e in scenario.events:  # every event's target must exist before the run starts
+        for name in getattr(e, "targets", lambda: [])():
+            m.index("input", name)
     dt_rec = record_dt or min([c.sample_time for c in controllers] + [0.01])
     # breakpoints
     pts = [np.arange(0.0, duration + 1e-12, dt_rec)]
@@ -111,7 +119,7 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
         c.reset(y0, u)
     events = sorted(scenario.events, key=lambda e: e.t)
     pending: list[tuple[float, dict[str, float]]] = []
-    next_sample = {id(c): 0.0 for c in controllers}
+    n_samples = {id(c): 0 for c in controllers}  # integer counts: no drift in long runs
     rec_t, rec_x, rec_u = [], [], []
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=float(duration), disable=not show, unit="s", desc=f"simulate {m.name}",
@@ -124,22 +132,30 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
             ie += 1
         uvec = np.array([u[n] for n in m.inputs])
         for c in controllers:
-            if t + 1e-9 >= next_sample[id(c)]:
+            if t + 1e-9 >= n_samples[id(c)] * c.sample_time:
                 y = plant.outputs_at(x, uvec)
                 out = c.step(float(t), noise(y) if noise else y)
                 pending.append((t + c.delay, out))
-                next_sample[id(c)] += c.sample_time
+                n_samples[id(c)] += 1
         due = [p for p in pending if p[0] <= t + 1e-9]
         pending = [p for p in pending if p[0] > t + 1e-9]
         for _, out in due:
             u.update(out)
         uvec = np.array([u[n] for n in m.inputs])
-        rec_t.append(float(t))
-        rec_x.append(x.copy())
-        rec_u.append(uvec.copy())
+        if abs(t / dt_rec - round(t / dt_rec)) < 1e-6 or k + 1 == len(grid):
+            rec_t.append(float(t))
+            rec_x.append(x.copy())
+            rec_u.append(uvec.copy())
         if k + 1 < len(grid):
             h = float(grid[k + 1] - t)
-            res = F(x0=x, u=uvec, p=np.concatenate([m.p0, [h]]))
+            try:
+                res = F(x0=x, u=uvec, p=np.concatenate([m.p0, [h]]))
+            except RuntimeError as exc:
+                bar.close()
+                raise SimulationError(
+                    f"the integrator failed between t = {t:.6g} and {t + h:.6g} s "
+                    f"({str(exc).splitlines()[-1].strip()}); the closed loop is probably "
+                    "unstable or a limit chatters") from None
             x = np.asarray(res["xf"]).ravel()
             bar.update(h)
     bar.close()

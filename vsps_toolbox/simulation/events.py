@@ -21,6 +21,10 @@ class LoadStep:
     def apply(self, inputs: dict[str, float]) -> None:
         inputs["P_load"] = inputs.get("P_load", 0.0) + self.mw / SYSTEM_BASE_MVA
 
+    def targets(self) -> list[str]:
+        """The plant inputs this event sets."""
+        return ["P_load"]
+
 
 @dataclass(frozen=True)
 class InputStep:
@@ -32,6 +36,10 @@ class InputStep:
 
     def apply(self, inputs: dict[str, float]) -> None:
         inputs[self.name] = self.value
+
+    def targets(self) -> list[str]:
+        """The plant inputs this event sets."""
+        return [self.name]
 
 
 @dataclass(frozen=True)
@@ -47,6 +55,10 @@ class UnitTrip:
         if key not in inputs:
             raise ParameterError(f"UnitTrip: no unit {self.unit} in the plant")
         inputs[key] = 0.0
+
+    def targets(self) -> list[str]:
+        """The plant inputs this event sets."""
+        return [f"online[{self.unit}]"]
 
 
 @dataclass(frozen=True)

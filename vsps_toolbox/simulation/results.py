@@ -87,8 +87,8 @@ class SimulationResult:
 
     def save(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
         """Save as ``PATH.npz`` (arrays) and ``PATH.json`` (metadata), atomically."""
-        base = Path(path).with_suffix("")
-        npz, meta = base.with_suffix(".npz"), base.with_suffix(".json")
+        base = _base(path)
+        npz, meta = base.parent / f"{base.name}.npz", base.parent / f"{base.name}.json"
         for f in (npz, meta):
             if f.exists() and not overwrite:
                 raise ParameterFileError(f"{f}: exists; pass overwrite=True to replace it")
@@ -103,12 +103,18 @@ class SimulationResult:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> SimulationResult:
         """Load what :meth:`save` wrote."""
-        base = Path(path).with_suffix("")
+        base = _base(path)
         try:
-            doc = json.loads(base.with_suffix(".json").read_text())
-            with np.load(base.with_suffix(".npz")) as z:
+            doc = json.loads((base.parent / f"{base.name}.json").read_text())
+            with np.load(base.parent / f"{base.name}.npz") as z:
                 t = z["t"]
                 sig = {n: z[f"s{i}"] for i, n in enumerate(doc["signals"])}
-        except (OSError, KeyError, ValueError) as exc:
+        except (OSError, KeyError, ValueError, TypeError) as exc:
             raise ParameterFileError(f"{base}: cannot load result ({exc})") from None
-        return cls(t, sig, doc["meta"])
+        return cls(t, sig, doc.get("meta", {}))
+
+
+def _base(path) -> Path:
+    """``path`` without a ``.npz``/``.json`` suffix (other dots are part of the name)."""
+    p = Path(path)
+    return p.with_suffix("") if p.suffix in (".npz", ".json") else p
