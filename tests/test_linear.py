@@ -71,7 +71,7 @@ def test_gate_to_power_couples_units_on_the_shared_penstock():
 
 
 def test_power_loop_and_eq12(stock):
-    pl = power_command_to_power(stock)
+    pl = power_command_to_power(stock, ieee24_grid())
     assert float(control.dcgain(pl)) == pytest.approx(1.0, abs=0.02)  # rotor losses ~1 %
     t = np.linspace(0, 0.4, 4001)
     y = control.step_response(pl, T=t).outputs.ravel()
@@ -139,9 +139,13 @@ def test_loop_margins_against_known_values():
 
 def test_governor_loops_have_healthy_margins(stock):
     for kind, loop_pm in (("fsps", 60.0), ("vsps", 30.0)):
-        plant = ieee24(kind).plant
+        case = ieee24(kind)
+        plant = case.plant
         lin = linearize(plant)
         ctr = unit_controllers(plant)
+        # the sampled controllers offer the same linear equivalents (the AMPC interface)
+        for c, ss in zip(case.controllers, ctr, strict=True):
+            np.testing.assert_array_equal(c.linear_equivalent(plant).D, ss.D)
         m = loop_margins(loop_transfer(lin, ctr, ctr[0]))
         assert m.pm_deg > loop_pm and m.gm_db > 6.0 and 0.3 < m.disk < 2.0
         cl = closed_loop(lin, ctr, ["P_load"], ["omega_pcc"])
@@ -150,14 +154,14 @@ def test_governor_loops_have_healthy_margins(stock):
 
 def test_sweep_serial_process_pool_and_dask_agree(stock):
     pts = grid_points([0.8, 0.9], [0.95, 1.1])
-    serial = sweep(stock, pts, progress=False)
+    serial = sweep(stock, pts, ieee24_grid(), progress=False)
     with ProcessPoolExecutor(2) as ex:
-        pooled = sweep(stock, pts, executor=ex, progress=False)
+        pooled = sweep(stock, pts, ieee24_grid(), executor=ex, progress=False)
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
-        dask = sweep(stock, pts, executor=client, progress=False)
+        dask = sweep(stock, pts, ieee24_grid(), executor=client, progress=False)
     for other in (pooled, dask):
         for a, b in zip(serial.results, other.results, strict=True):
             assert a["point"] == b["point"]
@@ -167,7 +171,7 @@ def test_sweep_serial_process_pool_and_dask_agree(stock):
 
 
 def test_infeasible_points_are_reported_not_raised(stock):
-    r = analyze_point(stock, AnalysisPoint(power=1.0, omega_r=0.85))
+    r = analyze_point(stock, AnalysisPoint(power=1.0, omega_r=0.85), ieee24_grid())
     assert r["ok"] is False and "no steady state" in r["error"] or "gate" in r["error"]
 
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__
-from .cases import ieee24
+from .cases import ieee24, ieee24_grid
 from .errors import VSPSError
 from .linear import grid_points, sweep
 from .params import load_unit, stock_units, write_atomic
@@ -273,9 +273,10 @@ def _analyze(args: argparse.Namespace) -> int:
                          kind=args.units, gains=gains)
     if args.workers > 1:
         with ProcessPoolExecutor(args.workers) as ex:
-            res = sweep(unit, points, executor=ex, progress=False if args.quiet else None)
+            res = sweep(unit, points, ieee24_grid(), executor=ex,
+                        progress=False if args.quiet else None)
     else:
-        res = sweep(unit, points, progress=False if args.quiet else None)
+        res = sweep(unit, points, ieee24_grid(), progress=False if args.quiet else None)
     table = res.table
     if args.out:
         out = Path(args.out)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 
+from ..linear.loops import fsps_governor, vsps_speed_governor
 from ..models.turbine import hill_chart_of, optimal_point
 from ..params import UnitParameters
 from .base import Controller
@@ -24,10 +25,15 @@ class FSPSGovernor(Controller):
     def __init__(self, unit: UnitParameters, index: int, sample_time: float = 0.01,
                  delay: float = 0.0) -> None:
         super().__init__(sample_time, delay)
+        self.unit, self.index = unit, index
         self.p = unit.fsps
         self.tag = f"[{index}]"
         self.outputs = (f"G_ref{self.tag}",)
         self.measurements = (f"omega_r{self.tag}", f"G{self.tag}")
+
+    def linear_equivalent(self, plant=None, x=None, u=None):
+        """The continuous linear equivalent, for :mod:`vsps_toolbox.linear`."""
+        return fsps_governor(self.unit, self.index)
 
     def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
         self.g0 = u0[f"G_ref{self.tag}"]
@@ -52,7 +58,7 @@ class VSPSSpeedGovernor(Controller):
     def __init__(self, unit: UnitParameters, index: int, p_set: float,
                  sample_time: float = 0.01, delay: float = 0.0) -> None:
         super().__init__(sample_time, delay)
-        self.unit = unit
+        self.unit, self.index = unit, index
         self.p_set = float(p_set)
         self.tag = f"[{index}]"
         self.outputs = (f"P_ref{self.tag}", f"G_ref{self.tag}")
@@ -89,3 +95,7 @@ class VSPSSpeedGovernor(Controller):
 
     def step(self, t: float, y: Mapping[str, float]) -> dict[str, float]:
         return self.command(t, y)
+
+    def linear_equivalent(self, plant=None, x=None, u=None):
+        """The continuous linear equivalent at a constant power command."""
+        return vsps_speed_governor(self.unit, self.index)

@@ -20,8 +20,8 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from ..cases.ieee24 import ieee24_grid
 from ..errors import ParameterError, VSPSError
+from ..models.grid import GridParameters
 from ..models.plant import build_plant
 from ..params import UnitParameters
 from .linearize import linearize
@@ -80,7 +80,7 @@ def _unit_for(unit: UnitParameters, point: AnalysisPoint) -> UnitParameters:
     return out
 
 
-def analyze_point(unit: UnitParameters, point: AnalysisPoint) -> dict:
+def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParameters) -> dict:
     """Modes and loop margins at one operating point (plain data, picklable).
 
     Returns a dict with the point's coordinates, ``ok`` (False, with ``error``, if no steady
@@ -93,7 +93,7 @@ def analyze_point(unit: UnitParameters, point: AnalysisPoint) -> dict:
     try:
         u = _unit_for(unit, point)
         speeds = None if point.omega_r is None else [point.omega_r] * n
-        plant = build_plant(ieee24_grid(), [u] * n, [point.power * u.unit.rated_power_mw] * n,
+        plant = build_plant(grid, [u] * n, [point.power * u.unit.rated_power_mw] * n,
                             point.kind, speeds=speeds)
     except VSPSError as exc:
         out["error"] = str(exc)
@@ -173,14 +173,16 @@ class SweepResult:
         return json.dumps(doc, indent=2, default=float)
 
 
-def sweep(unit: UnitParameters, points: Iterable[AnalysisPoint], *, executor=None,
-          progress: bool | None = None) -> SweepResult:
+def sweep(unit: UnitParameters, points: Iterable[AnalysisPoint], grid: GridParameters, *,
+          executor=None, progress: bool | None = None) -> SweepResult:
     """Analyze every point, in order.
 
     Parameters
     ----------
     unit : UnitParameters
     points : iterable of AnalysisPoint
+    grid : GridParameters
+        The grid the plant stands in (e.g. ``vsps_toolbox.cases.ieee24_grid()``).
     executor : optional
         Anything with ``submit(fn, *args)`` returning futures with ``result()``: a
         ``concurrent.futures.ProcessPoolExecutor``, or a Dask ``distributed.Client`` for a
@@ -196,10 +198,10 @@ def sweep(unit: UnitParameters, points: Iterable[AnalysisPoint], *, executor=Non
     results = []
     if executor is None:
         for p in pts:
-            results.append(analyze_point(unit, p))
+            results.append(analyze_point(unit, p, grid))
             bar.update()
     else:
-        futures = [executor.submit(analyze_point, unit, p) for p in pts]
+        futures = [executor.submit(analyze_point, unit, p, grid) for p in pts]
         for f in futures:
             results.append(f.result())
             bar.update()

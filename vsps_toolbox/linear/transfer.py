@@ -5,7 +5,7 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from ..cases.ieee24 import ieee24_grid
+from ..models.grid import GridParameters
 from ..models.plant import Plant, build_plant
 from ..params import UnitParameters
 from ..symbolic import EquivalentConstraints, OperatingPoint
@@ -33,15 +33,16 @@ def rotor_voltage_to_power(unit: UnitParameters, P_e: float, omega_r: float,
                       name="eq12")
 
 
-def power_command_to_power(unit: UnitParameters, dispatch_mw: float = 200.0,
+def power_command_to_power(unit: UnitParameters, grid: GridParameters,
+                           dispatch_mw: float = 200.0,
                            omega_r: float | None = None) -> control.StateSpace:
     """``P_ref[1] -> P_e[1]`` of the detailed DFIM with vector control (the closed power loop),
     linearized at a dispatch (and optionally a held speed). The rotor speeds and the grid
     frequency are cut out as held inputs: without its governor the shaft integrates any power
     mismatch, and the electrical loop is what this transfer function is about."""
     speeds = None if omega_r is None else [omega_r, omega_r]
-    plant = build_plant(ieee24_grid(2 * dispatch_mw), [unit, unit], [dispatch_mw, dispatch_mw],
-                        "vsps", "detailed", speeds=speeds)
+    plant = build_plant(grid, [unit, unit], [dispatch_mw, dispatch_mw], "vsps", "detailed",
+                        speeds=speeds)
     lin = linearize(plant, outputs=["P_e[1]"])
     held = as_inputs(lin, ["omega_r[1]", "omega_r[2]", "omega_pcc"])
     k = held.input_labels.index("P_ref[1]")
