@@ -29,7 +29,9 @@ class LinearEquivalent(Protocol):
 
 
 def fsps_governor(unit: UnitParameters, index: int) -> control.StateSpace:
-    """PID governor with permanent droop on the gate (continuous, deviations)::
+    """PID governor with permanent droop on the gate (continuous, deviations).
+
+    Block diagram::
 
         e = -d omega_r - r_p dG ;  dG_ref = (k_p + k_i / s) e
     """
@@ -41,7 +43,9 @@ def fsps_governor(unit: UnitParameters, index: int) -> control.StateSpace:
 
 
 def vsps_speed_governor(unit: UnitParameters, index: int) -> control.StateSpace:
-    """Speed governor of the VSPS unit at a constant power command (continuous, deviations)::
+    """Speed governor of the VSPS unit at a constant power command (continuous, deviations).
+
+    Block diagram::
 
         dG_ref = -k_p (1 + 1/(t_i s)) d omega_r
     """
@@ -53,7 +57,9 @@ def vsps_speed_governor(unit: UnitParameters, index: int) -> control.StateSpace:
 
 
 def vic(index: int, k_vi: float, k_d: float = 0.0, t_f: float = 0.03) -> control.StateSpace:
-    """Virtual inertia control with droop, filtered (paper ref. [11])::
+    """Virtual inertia control with droop, filtered (paper ref. [11]).
+
+    Block diagram::
 
         dP* = -(k_vi s + k_d) / (t_f s + 1) d omega_pcc
     """
@@ -139,15 +145,21 @@ def loop_transfer(plant_lin: control.StateSpace, controllers: list[control.State
 
 
 def loop_margins(L: control.StateSpace, omega: np.ndarray | None = None) -> LoopMargins:
-    """Gain, phase, stability and disk margins of a SISO loop gain ``L``."""
+    """Gain, phase, stability and disk margins of a SISO loop gain ``L``.
+
+    Computed from the frequency response on a dense grid (default 4000 points over
+    ``1e-4 .. 1e3`` rad/s), not from a transfer-function polynomial: a plant of some forty states
+    turned into polynomials loses its accuracy.
+    """
     if L.ninputs != 1 or L.noutputs != 1:
         raise ParameterError(f"loop gain must be SISO, got {L.noutputs}x{L.ninputs}")
-    omega = np.logspace(-4, 3, 1400) if omega is None else omega
-    gm, pm, sm, wpc, wgc, wms = control.stability_margins(L)
-    resp = np.asarray(control.frequency_response(L, omega).complex).ravel()
-    sm_grid = float(np.min(np.abs(1.0 + resp)))
+    omega = np.logspace(-4, 3, 4000) if omega is None else np.asarray(omega, float)
+    frd = control.frequency_response(L, omega)
+    resp = np.asarray(frd.complex).ravel()
+    gm, pm, _, _, wgc, _ = control.stability_margins(control.frd(resp, omega))
+    sm = float(np.min(np.abs(1.0 + resp)))
     dm = control.disk_margins(L, omega, skew=0.0)
     alpha = float(np.min(np.asarray(dm[0]))) if isinstance(dm, tuple) else float(np.min(dm))
     gm_db = 20 * np.log10(gm) if np.isfinite(gm) and gm > 0 else float("inf")
-    return LoopMargins(float(gm_db), float(pm), float(min(sm, sm_grid)), alpha,
+    return LoopMargins(float(gm_db), float(pm), sm, alpha,
                        float(wgc) if np.isfinite(wgc) else float("nan"))

@@ -26,7 +26,7 @@ from ..models.plant import build_plant
 from ..params import UnitParameters
 from .linearize import linearize
 from .loops import closed_loop, loop_margins, loop_transfer, vic
-from .modes import modes
+from .modes import Mode, modes, track_modes
 from .transfer import unit_controllers
 
 __all__ = ["AnalysisPoint", "analyze_point", "sweep", "SweepResult", "grid_points",
@@ -106,7 +106,7 @@ def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParamete
         ctr = [*ctr, v]
         loops["vic"] = v
     cl = closed_loop(lin, ctr, ["P_load"], ["omega_pcc"])
-    out["modes"] = [m.to_dict() for m in modes(cl)]
+    out["modes"] = [{**m.to_dict(), "participation": m.participation} for m in modes(cl)]
     out["margins"] = {name: loop_margins(loop_transfer(lin, ctr, c)).to_dict()
                       for name, c in loops.items()}
     fr = control.frequency_response(cl, BODE_OMEGA)
@@ -156,6 +156,22 @@ class SweepResult:
             rows.append(row)
         return pd.DataFrame(rows)
 
+    def tracked_eigenvalues(self) -> tuple[list[dict], np.ndarray]:
+        """Eigenvalues followed across the sweep's points (in order, those with a steady
+        state): ``(coordinates, lam)`` with ``lam[k, j]`` mode ``j`` at point ``k``, matched by
+        :func:`~.modes.track_modes` on eigenvalue and participation."""
+        ok = [r for r in self.results if r["ok"]]
+        if not ok:
+            raise ParameterError("no point of the sweep has a steady state")
+        lists = [[Mode(complex(m["real"], m["imag"]), m["frequency_hz"], m["damping"],
+                       m["participation"]) for m in r["modes"]] for r in ok]
+        n = min(len(x) for x in lists)
+        lists = [x[:n] for x in lists]
+        order = track_modes(lists)
+        lam = np.array([[lists[k][order[k, j]].eigenvalue for j in range(n)]
+                        for k in range(len(ok))])
+        return [r["point"] for r in ok], lam
+
     def to_json(self) -> str:
         """Every point with its coordinates, modes and margins (no Bode data)."""
         def clean(v):
@@ -165,7 +181,10 @@ class SweepResult:
 
         doc = []
         for r in self.results:
-            d = {k: v for k, v in r.items() if k != "bode"}
+            d = {k: v for k, v in r.items() if k not in ("bode", "modes")}
+            if "modes" in r:
+                d["modes"] = [{k: v for k, v in m.items() if k != "participation"}
+                              for m in r["modes"]]
             if r["ok"]:
                 d["margins"] = {lp: {k: clean(v) for k, v in m.items()}
                                 for lp, m in r["margins"].items()}
