@@ -193,3 +193,35 @@ def test_cli_analyze(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "analyze", "paper-250MW",
                           "--power", "0.8:x:2"], capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def test_unstable_points_strict_json_and_bad_points_are_rows(stock):
+    grid = ieee24_grid()
+    res = sweep(stock, [AnalysisPoint(power=1.0, omega_r=1.05), AnalysisPoint(power=0.8),
+                        AnalysisPoint(power=0.8, head=0.0), AnalysisPoint(power=0.8,
+                                                                          gains={"k_i": 1.0})],
+                grid, progress=False)
+    unstable, good, bad_head, bad_gain = res.results
+    assert unstable["ok"] and not unstable["closed_loop_stable"]
+    assert all(np.isnan(v) for v in unstable["margins"]["speed_governor"].values())
+    assert good["closed_loop_stable"] and good["margins"]["speed_governor"]["pm_deg"] > 30
+    assert not bad_head["ok"] and "h_0 = 0" in bad_head["error"]
+    assert not bad_gain["ok"] and "unknown key 'k_i'" in bad_gain["error"]
+    doc = json.loads(res.to_json())  # strict JSON: NaN and inf are null
+    assert doc[0]["margins"]["speed_governor"]["pm_deg"] is None
+    coords, lam = sweep(stock, grid_points([0.8], [0.9, 0.95, 1.0]), grid,
+                        progress=False).tracked_eigenvalues()
+    assert lam.shape[0] == 3 and lam.shape[1] == len(linearize(ieee24("vsps").plant).A) + 2
+
+
+def test_vic_acts_through_the_optimizers_feedforward(stock):
+    grid = ieee24_grid()
+    base = analyze_point(stock, AnalysisPoint(power=0.8), grid)
+    with_vic = analyze_point(stock, AnalysisPoint(power=0.8, gains={"k_vi": 2.0, "k_d": 5.0}),
+                             grid)
+    assert {"speed_governor", "vic"} <= set(with_vic["margins"])
+    # a power command that moves moves the gate and speed references too: the speed loop changes
+    assert with_vic["margins"]["speed_governor"] != base["margins"]["speed_governor"]
+    # VIC adds inertia-like response: the load-to-frequency gain at 1 rad/s drops
+    k = np.argmin(np.abs(np.logspace(-3, 2, 120) - 1.0))
+    assert with_vic["bode"]["mag"][k] < base["bode"]["mag"][k]

@@ -240,9 +240,12 @@ def _range(text: str, name: str) -> list[float]:
     parts = text.split(":")
     try:
         if len(parts) == 1:
-            return [float(parts[0])]
-        a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
-    except (ValueError, IndexError):
+            a, b, n = float(parts[0]), float(parts[0]), 1
+        elif len(parts) == 3:
+            a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+        else:
+            raise ValueError
+    except ValueError:
         raise VSPSError(f"{name} {text!r}: expected START:STOP:N or one value") from None
     if not 1 <= n <= 200 or not all(map(math.isfinite, (a, b))):
         raise VSPSError(f"{name} {text!r}: N must be in [1, 200] and the ends finite")
@@ -259,16 +262,32 @@ def _analyze(args: argparse.Namespace) -> int:
         raise VSPSError(f"--units-online {args.units_online}: valid range [1, 8]")
     if not args.workers >= 1:
         raise VSPSError(f"--workers {args.workers}: must be >= 1")
+    if not (math.isfinite(args.head) and 0.3 < args.head <= 1.5):
+        raise VSPSError(f"--head {args.head:g}: valid range (0.3, 1.5] pu")
     gains = {}
     if args.vic:
         vals = args.vic.split(",")
         try:
+            if len(vals) > 2:
+                raise ValueError
             gains["k_vi"] = float(vals[0])
             gains["k_d"] = float(vals[1]) if len(vals) > 1 else 0.0
         except ValueError:
             raise VSPSError(f"--vic {args.vic!r}: expected K_VI or K_VI,K_D") from None
+        if not all(math.isfinite(v) and v >= 0 for v in gains.values()):
+            raise VSPSError(f"--vic {args.vic!r}: gains must be finite and >= 0")
         if args.units != "vsps":
             raise VSPSError("--vic acts on the power command of a VSPS unit: use --units vsps")
+    targets = []
+    if args.out:
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise VSPSError(f"--out {args.out}: not a directory")
+        targets += [out / n for n in ("points.csv", "points.md", "poles.png", "bode.png")]
+        targets += list(out.glob("margins_*.png")) if out.is_dir() else []
+    if args.json:
+        targets.append(Path(args.json))
+    _check_targets(targets, args.force)
     points = grid_points(power, speeds, head=args.head, units_online=args.units_online,
                          kind=args.units, gains=gains)
     if args.workers > 1:
@@ -278,28 +297,30 @@ def _analyze(args: argparse.Namespace) -> int:
     else:
         res = sweep(unit, points, ieee24_grid(), progress=False if args.quiet else None)
     table = res.table
-    if args.out:
-        out = Path(args.out)
-        write_atomic(out / "points.csv", table.to_csv(index=False).encode(), overwrite=args.force)
+    if not table["ok"].any():
+        raise VSPSError("no operating point of the grid has a steady state: "
+                        + str(table["error"].iloc[0]))
+    if args.out:  # the targets were checked before the sweep
+        write_atomic(out / "points.csv", table.to_csv(index=False).encode(), overwrite=True)
         write_atomic(out / "points.md", table.to_markdown(index=False).encode()
                      if _has_tabulate() else table.to_string(index=False).encode(),
-                     overwrite=args.force)
-        save_figure(plot_pole_migration(res), out / "poles.png", overwrite=args.force)
-        save_figure(plot_bode_family(res), out / "bode.png", overwrite=args.force)
+                     overwrite=True)
+        save_figure(plot_pole_migration(res), out / "poles.png", overwrite=True)
+        save_figure(plot_bode_family(res), out / "bode.png", overwrite=True)
         if args.speed is not None:
-            for loop in res.results[0].get("margins", {}) or next(
-                    (r["margins"] for r in res.results if r["ok"]), {}):
+            loops = next(r["margins"] for r in res.results if r["ok"])
+            for loop in loops:
                 for metric in ("pm_deg", "gm_db", "disk"):
                     save_figure(plot_margin_map(res, loop, metric),
-                                out / f"margins_{loop}_{metric}.png", overwrite=args.force)
+                                out / f"margins_{loop}_{metric}.png", overwrite=True)
     if args.json:
-        write_atomic(args.json, res.to_json().encode(), overwrite=args.force)
+        write_atomic(args.json, res.to_json().encode(), overwrite=True)
     ok = int(table["ok"].sum())
     print(f"{unit.name}: {len(points)} operating points ({ok} with a steady state), "
           f"{args.units}, head {args.head:g} pu, {args.units_online} units online")
-    cols = [c for c in table.columns if c in ("power", "omega_r", "min_damping", "min_damping_hz",
-                                              "max_real") or c.endswith((".pm_deg", ".gm_db",
-                                                                         ".disk"))]
+    cols = [c for c in table.columns if c in ("power", "omega_r", "closed_loop_stable",
+                                              "min_damping", "min_damping_hz", "max_real")
+            or c.endswith((".pm_deg", ".gm_db", ".disk"))]
     print(table[cols].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     return 0
 

@@ -97,5 +97,5 @@ class VSPSSpeedGovernor(Controller):
         return self.command(t, y)
 
     def linear_equivalent(self, plant=None, x=None, u=None):
-        """The continuous linear equivalent at a constant power command."""
-        return vsps_speed_governor(self.unit, self.index)
+        """The continuous linear equivalent, with the optimizer's feedforward at ``p_set``."""
+        return vsps_speed_governor(self.unit, self.index, p0=self.p_set)

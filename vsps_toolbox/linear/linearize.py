@@ -18,18 +18,15 @@ from ..models.plant import Plant
 
 __all__ = ["linearize", "jacobians", "as_inputs"]
 
-_JAC: dict[int, ca.Function] = {}
-
-
 def jacobians(model: Model) -> ca.Function:
-    """``(x, u, p) -> (A, B, C, D)``, generated once per model."""
-    key = id(model)
-    if key not in _JAC:
-        _JAC[key] = ca.Function(
-            "abcd", [model.x, model.u, model.p],
-            [ca.jacobian(model.xdot, model.x), ca.jacobian(model.xdot, model.u),
-             ca.jacobian(model.y, model.x), ca.jacobian(model.y, model.u)])
-    return _JAC[key]
+    """``(x, u, p) -> (A, B, C, D)``, generated once per model and kept on it."""
+    fn = getattr(model, "_abcd", None)
+    if fn is None:
+        fn = ca.Function("abcd", [model.x, model.u, model.p],
+                         [ca.jacobian(model.xdot, model.x), ca.jacobian(model.xdot, model.u),
+                          ca.jacobian(model.y, model.x), ca.jacobian(model.y, model.u)])
+        model._abcd = fn
+    return fn
 
 
 def _select(names: Sequence[str], wanted: Sequence[str] | None, kind: str) -> list[int]:

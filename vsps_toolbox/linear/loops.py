@@ -15,6 +15,7 @@ import control
 import numpy as np
 
 from ..errors import ParameterError
+from ..models.turbine import hill_chart_of, optimal_point
 from ..params import UnitParameters
 
 __all__ = ["fsps_governor", "vsps_speed_governor", "vic", "LinearEquivalent", "closed_loop",
@@ -42,18 +43,38 @@ def fsps_governor(unit: UnitParameters, index: int) -> control.StateSpace:
                       states=[f"gov_int{t}"], name=f"fsps_governor{t}")
 
 
-def vsps_speed_governor(unit: UnitParameters, index: int) -> control.StateSpace:
-    """Speed governor of the VSPS unit at a constant power command (continuous, deviations).
+def vsps_speed_governor(unit: UnitParameters, index: int, p0: float | None = None,
+                        head: float | None = None) -> control.StateSpace:
+    """Speed governor of the VSPS unit (continuous, deviations).
 
     Block diagram::
 
-        dG_ref = -k_p (1 + 1/(t_i s)) d omega_r
+        dG_ref = -k_p (1 + 1/(t_i s)) (d omega_r - dw*/dP dP_ref) + dG*/dP dP_ref
+
+    With ``p0`` (the operating point's power command, pu) the optimizer's feedforward is kept:
+    ``P_ref[i]`` is an input, and the slopes of the optimal speed and gate (from
+    :func:`~vsps_toolbox.models.turbine.optimal_point`) carry a power-command change (VIC) into
+    the gate and the speed reference. Without it the power command is constant.
     """
     g = unit.speed_governor
     t = f"[{index}]"
-    return control.ss([[0.0]], [[-g.k_p / g.t_i]], [[1.0]], [[-g.k_p]],
-                      inputs=[f"omega_r{t}"], outputs=[f"G_ref{t}"], states=[f"spd_int{t}"],
-                      name=f"speed_governor{t}")
+    if p0 is None:
+        return control.ss([[0.0]], [[-g.k_p / g.t_i]], [[1.0]], [[-g.k_p]],
+                          inputs=[f"omega_r{t}"], outputs=[f"G_ref{t}"], states=[f"spd_int{t}"],
+                          name=f"speed_governor{t}")
+    h = unit.hydraulics.h_0 if head is None else head
+    step = 1e-6
+
+    def opt(p):
+        return optimal_point(p, h, rated_power_pu=unit.rated_power_pu, d_f=unit.shaft.d_f,
+                             a_t=unit.hydraulics.a_t, q_nl=unit.hydraulics.q_nl,
+                             chart=hill_chart_of(unit))
+
+    (w1, g1, _), (w0, g0, _) = opt(p0 + step), opt(p0 - step)
+    dw, dg = (w1 - w0) / (2 * step), (g1 - g0) / (2 * step)
+    return control.ss([[0.0]], [[-g.k_p / g.t_i, g.k_p / g.t_i * dw]], [[1.0]],
+                      [[-g.k_p, g.k_p * dw + dg]], inputs=[f"omega_r{t}", f"P_ref{t}"],
+                      outputs=[f"G_ref{t}"], states=[f"spd_int{t}"], name=f"speed_governor{t}")
 
 
 def vic(index: int, k_vi: float, k_d: float = 0.0, t_f: float = 0.03) -> control.StateSpace:
@@ -63,7 +84,7 @@ def vic(index: int, k_vi: float, k_d: float = 0.0, t_f: float = 0.03) -> control
 
         dP* = -(k_vi s + k_d) / (t_f s + 1) d omega_pcc
     """
-    if k_vi < 0 or k_d < 0 or t_f <= 0:
+    if not (0 <= k_vi < np.inf and 0 <= k_d < np.inf and 0 < t_f < np.inf):
         raise ParameterError(f"vic: k_vi = {k_vi:g}, k_d = {k_d:g} must be >= 0, t_f = {t_f:g} "
                              "> 0")
     t = f"[{index}]"
@@ -138,10 +159,16 @@ def loop_transfer(plant_lin: control.StateSpace, controllers: list[control.State
     closed), with the negative-feedback sign convention of python-control's margins."""
     others = [c for c in controllers if c is not broken]
     u_name = list(broken.output_labels)
-    meas = list(broken.input_labels)
+    produced = set(plant_lin.output_labels) | {o for c in others for o in c.output_labels}
+    # a measurement no one produces (a constant power command) has no deviation: drop it
+    keep = [k for k, m in enumerate(broken.input_labels) if m in produced]
+    meas = [broken.input_labels[k] for k in keep]
+    k_loop = control.ss(broken.A, broken.B[:, keep], broken.C, broken.D[:, keep],
+                        states=list(broken.state_labels), inputs=meas,
+                        outputs=u_name, name=f"{broken.name}_loop")
     inner = control.interconnect([plant_lin, *others], inplist=u_name, outlist=meas,
                                  inputs=u_name, outputs=meas, check_unused=False)
-    return -control.series(inner, broken)
+    return -control.series(inner, k_loop)
 
 
 def loop_margins(L: control.StateSpace, omega: np.ndarray | None = None) -> LoopMargins:

@@ -54,7 +54,7 @@ class Mode:
 
 
 def modes(sys: control.StateSpace, *, upper_half: bool = True) -> list[Mode]:
-    """The modes of ``sys``, sorted by real part (least damped first).
+    """The modes of ``sys``, sorted by real part, slowest (closest to instability) first.
 
     Participation factors ``p_ki = |l_ki r_ki| / sum_k |l_ki r_ki|`` from the left and right
     eigenvectors (``l_i^T r_i = 1``). With ``upper_half``, of a complex pair only the member with

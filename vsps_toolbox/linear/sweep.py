@@ -24,6 +24,8 @@ from ..errors import ParameterError, VSPSError
 from ..models.grid import GridParameters
 from ..models.plant import build_plant
 from ..params import UnitParameters
+from ..params.plant import FSPSParameters, HydraulicParameters, SpeedGovernorParameters
+from ..params.specs import table_from_mapping, table_to_mapping
 from .linearize import linearize
 from .loops import closed_loop, loop_margins, loop_transfer, vic
 from .modes import Mode, modes, track_modes
@@ -70,14 +72,17 @@ class AnalysisPoint:
 
 
 def _unit_for(unit: UnitParameters, point: AnalysisPoint) -> UnitParameters:
-    hyd = dataclasses.replace(unit.hydraulics, h_0=point.head)
+    """The unit with the point's head and gains, validated like a parameter file."""
+    hyd = table_from_mapping(HydraulicParameters, "hydraulics",
+                             {**table_to_mapping(unit.hydraulics), "h_0": point.head})
     g = {k: v for k, v in point.gains.items() if k not in ("k_vi", "k_d")}
     out = dataclasses.replace(unit, hydraulics=hyd)
     if point.kind == "vsps":
-        out = dataclasses.replace(out, speed_governor=dataclasses.replace(out.speed_governor, **g))
-    else:
-        out = dataclasses.replace(out, fsps=dataclasses.replace(out.fsps, **g))
-    return out
+        gov = table_from_mapping(SpeedGovernorParameters, "speed_governor",
+                                 {**table_to_mapping(out.speed_governor), **g})
+        return dataclasses.replace(out, speed_governor=gov)
+    gov = table_from_mapping(FSPSParameters, "fsps", {**table_to_mapping(out.fsps), **g})
+    return dataclasses.replace(out, fsps=gov)
 
 
 def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParameters) -> dict:
@@ -89,15 +94,24 @@ def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParamete
     ``bode`` (magnitude and phase of ``P_load -> omega_pcc`` on :data:`BODE_OMEGA`).
     """
     out: dict = {"point": point.coordinates(), "ok": False}
-    n = point.units_online
     try:
-        u = _unit_for(unit, point)
-        speeds = None if point.omega_r is None else [point.omega_r] * n
-        plant = build_plant(grid, [u] * n, [point.power * u.unit.rated_power_mw] * n,
-                            point.kind, speeds=speeds)
-    except VSPSError as exc:
-        out["error"] = str(exc)
+        return _analyze(unit, point, grid, out)
+    except (VSPSError, ArithmeticError, ValueError) as exc:  # a bad point is a row, not a crash
+        out.pop("modes", None)
+        out["error"] = f"{type(exc).__name__}: {exc}" if not isinstance(exc, VSPSError) \
+            else str(exc)
         return out
+
+
+def _analyze(unit: UnitParameters, point: AnalysisPoint, grid: GridParameters,
+             out: dict) -> dict:
+    n = point.units_online
+    if not (isinstance(n, int) and 1 <= n <= 8):
+        raise ParameterError(f"units_online = {n!r}: valid range [1, 8]")
+    u = _unit_for(unit, point)
+    speeds = None if point.omega_r is None else [point.omega_r] * n
+    plant = build_plant(grid, [u] * n, [point.power * u.unit.rated_power_mw] * n,
+                        point.kind, speeds=speeds)
     lin = linearize(plant)
     ctr = unit_controllers(plant)
     loops = {f"{'fsps_governor' if point.kind == 'fsps' else 'speed_governor'}": ctr[0]}
@@ -106,7 +120,10 @@ def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParamete
         ctr = [*ctr, v]
         loops["vic"] = v
     cl = closed_loop(lin, ctr, ["P_load"], ["omega_pcc"])
-    out["modes"] = [{**m.to_dict(), "participation": m.participation} for m in modes(cl)]
+    out["modes"] = [m.to_dict() for m in modes(cl)]
+    # every eigenvalue (both halves of a pair) with its participation, for mode tracking
+    out["eigen"] = [{"real": m.real, "imag": m.imag, "participation": m.participation}
+                    for m in modes(cl, upper_half=False)]
     out["margins"] = {name: loop_margins(loop_transfer(lin, ctr, c)).to_dict()
                       for name, c in loops.items()}
     fr = control.frequency_response(cl, BODE_OMEGA)
@@ -114,8 +131,10 @@ def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParamete
                    "phase_deg": np.degrees(np.unwrap(np.angle(np.asarray(fr.complex).ravel())))
                    .tolist()}
     out["dcgain"] = float(np.real(control.dcgain(cl)))
-    # margins only mean something for a stable closed loop: say so with every point
+    # margins only mean something for a stable closed loop: NaN where it is unstable
     out["closed_loop_stable"] = bool(max(m["real"] for m in out["modes"]) < 0.0)
+    if not out["closed_loop_stable"]:
+        out["margins"] = {k: dict.fromkeys(v, float("nan")) for k, v in out["margins"].items()}
     out["ok"] = True
     return out
 
@@ -163,33 +182,34 @@ class SweepResult:
         ok = [r for r in self.results if r["ok"]]
         if not ok:
             raise ParameterError("no point of the sweep has a steady state")
-        lists = [[Mode(complex(m["real"], m["imag"]), m["frequency_hz"], m["damping"],
-                       m["participation"]) for m in r["modes"]] for r in ok]
-        n = min(len(x) for x in lists)
-        lists = [x[:n] for x in lists]
+        lists = [[Mode(complex(m["real"], m["imag"]), 0.0, 0.0, m["participation"])
+                  for m in r["eigen"]] for r in ok]
+        if len({len(x) for x in lists}) != 1:
+            raise ParameterError("the points of the sweep have different numbers of states "
+                                 "(units online changed): track them separately")
+        n = len(lists[0])
         order = track_modes(lists)
         lam = np.array([[lists[k][order[k, j]].eigenvalue for j in range(n)]
                         for k in range(len(ok))])
         return [r["point"] for r in ok], lam
 
     def to_json(self) -> str:
-        """Every point with its coordinates, modes and margins (no Bode data)."""
+        """Every point with its coordinates, modes and margins, as strict JSON (no Bode data,
+        no participation vectors); non-finite numbers are ``null``."""
         def clean(v):
+            if isinstance(v, dict):
+                return {k: clean(x) for k, x in v.items()}
+            if isinstance(v, list | tuple):
+                return [clean(x) for x in v]
+            if isinstance(v, np.generic):
+                v = v.item()
             if isinstance(v, float) and not math.isfinite(v):
-                return None if math.isnan(v) else ("inf" if v > 0 else "-inf")
+                return None
             return v
 
-        doc = []
-        for r in self.results:
-            d = {k: v for k, v in r.items() if k not in ("bode", "modes")}
-            if "modes" in r:
-                d["modes"] = [{k: v for k, v in m.items() if k != "participation"}
-                              for m in r["modes"]]
-            if r["ok"]:
-                d["margins"] = {lp: {k: clean(v) for k, v in m.items()}
-                                for lp, m in r["margins"].items()}
-            doc.append(d)
-        return json.dumps(doc, indent=2, default=float)
+        doc = [clean({k: v for k, v in r.items() if k not in ("bode", "eigen")})
+               for r in self.results]
+        return json.dumps(doc, indent=2, allow_nan=False)
 
 
 def sweep(unit: UnitParameters, points: Iterable[AnalysisPoint], grid: GridParameters, *,

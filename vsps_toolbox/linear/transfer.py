@@ -68,8 +68,10 @@ def gate_to_power(plant: Plant) -> control.StateSpace:
 
 def unit_controllers(plant: Plant) -> list[control.StateSpace]:
     """The baseline controllers' linear equivalents for the plant's kind."""
-    make = fsps_governor if plant.kind == "fsps" else vsps_speed_governor
-    return [make(u, i + 1) for i, u in enumerate(plant.units)]
+    if plant.kind == "fsps":
+        return [fsps_governor(u, i + 1) for i, u in enumerate(plant.units)]
+    return [vsps_speed_governor(u, i + 1, p0=op.P_e)
+            for i, (u, op) in enumerate(zip(plant.units, plant.unit_ops, strict=True))]
 
 
 def load_to_frequency(plant: Plant, controllers: list[control.StateSpace] | None = None

@@ -6,6 +6,7 @@ import numpy as np
 from matplotlib import colormaps
 from matplotlib.figure import Figure
 
+from ..errors import ParameterError
 from ..linear.sweep import BODE_OMEGA, SweepResult
 
 __all__ = ["plot_pole_migration", "plot_bode_family", "plot_margin_map"]
@@ -17,7 +18,10 @@ def plot_pole_migration(res: SweepResult, color_by: str = "power", *,
     fig = Figure(figsize=(7, 5), layout="constrained")
     ax = fig.subplots()
     ok = [r for r in res.results if r["ok"]]
-    vals = np.array([r["point"][color_by] or np.nan for r in ok], float)
+    if not ok:
+        raise ParameterError("no point of the sweep has a steady state: nothing to plot")
+    vals = np.array([np.nan if r["point"][color_by] is None else r["point"][color_by]
+                     for r in ok], float)
     lo, hi = np.nanmin(vals), np.nanmax(vals)
     cmap = colormaps["viridis"]
     for r, v in zip(ok, vals, strict=True):
