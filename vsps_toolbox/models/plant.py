@@ -369,11 +369,10 @@ def _servo_coupling(model: Model, x, u, eqs, free, g_idx, g_state):
     return out
 
 
-_JAC_U: dict[int, ca.Function] = {}
-
-
 def _jac_u(model: Model) -> ca.Function:
-    if id(model) not in _JAC_U:
-        _JAC_U[id(model)] = ca.Function("jac_u", [model.x, model.u, model.p],
-                                        [ca.jacobian(model.xdot, model.u)])
-    return _JAC_U[id(model)]
+    """``df/du``, generated once and kept on the model."""
+    fn = getattr(model, "_jac_u", None)
+    if fn is None:
+        fn = ca.Function("jac_u", [model.x, model.u, model.p], [ca.jacobian(model.xdot, model.u)])
+        model._jac_u = fn
+    return fn
