@@ -179,6 +179,9 @@ def test_cli_simulate_json_and_errors(tmp_path):
     assert set(doc["metrics"]) >= {"max_deviation_hz", "max_deviation_pu", "time_s",
                                    "rocof_hz_s", "quasi_steady_deviation_hz"}
     assert set(doc["limits"]) == {"unit1", "unit2"}
+    lim = doc["limits"]["unit1"]
+    assert {"i_r", "i_s", "u_r", "omega_r_min", "omega_r_max", "G_position", "G_rate"} <= set(lim)
+    assert lim["i_r"] is None and 0.0 < lim["G_position"] < 1.0  # FSPS: no DFIM limits
     assert (tmp_path / "o" / "ieee24-fsps-reduced.png").exists()
     bad = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "ieee24",
                           "--units", "xyz"], capture_output=True, text=True, timeout=120)

@@ -225,7 +225,7 @@ def _simulate(args: argparse.Namespace) -> int:
           f"{fm['rocof_hz_s']:.3f} Hz/s ({fm['rocof_window_s']:g} s window); quasi-steady "
           f"{fm['quasi_steady_deviation_hz']:+.4f} Hz")
     for name, lim in report["limits"].items():
-        print(f"{name}: " + ", ".join(f"{k} {v:.3f}" for k, v in lim.items()))
+        print(f"{name}: " + ", ".join(f"{k} {v:.3f}" for k, v in lim.items() if v is not None))
     return 0
 
 

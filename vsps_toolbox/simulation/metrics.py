@@ -12,8 +12,9 @@ Definitions (stated once, used by the CLI and the reports):
   5 %) of the maximum deviation;
 * per unit: peak utilization of each limit, as a fraction of it: ``I_r/i_r_max``,
   ``I_s/i_s_max``, ``U_r/u_r_max`` (exact steady expressions of the derivation, evaluated on
-  the trajectory), rotor-speed extremes (pu), guide-vane position range and rate as a fraction
-  of the rate limit.
+  the trajectory; ``None`` for FSPS units, where they do not apply), rotor-speed extremes (pu),
+  the guide-vane position (``G_position``: the peak opening as a fraction of the travel from
+  ``g_min`` to ``g_max``) and rate (``G_rate``: peak speed over the rate limit).
 """
 
 from __future__ import annotations
@@ -61,9 +62,13 @@ def limit_utilization(res: SimulationResult, units, kind: str) -> dict[str, dict
         tag = f"[{i + 1}]"
         w = res[f"omega_r{tag}"]
         g = res[f"G{tag}"]
+        sv = u.servo
         d = {"omega_r_min": float(w.min()), "omega_r_max": float(w.max()),
              "G_min": float(g.min()), "G_max": float(g.max()),
-             "G_rate": float(np.max(np.abs(res[f"G_rate{tag}"]))) / u.servo.rate_max}
+             "G_position": float((g.max() - sv.g_min) / (sv.g_max - sv.g_min)),
+             "G_rate": float(np.max(np.abs(res[f"G_rate{tag}"]))) / sv.rate_max,
+             # the DFIM limits do not apply to a synchronous machine: null for FSPS units
+             "i_r": None, "i_s": None, "u_r": None}
         if kind == "vsps":
             dm = u.dfim
             d.update({"i_r": float(np.max(res[f"I_r{tag}"])) / dm.i_r_max,
