@@ -333,3 +333,15 @@ def test_long_runs_keep_the_sample_grid_and_bad_events_fail_early(stock):
     with pytest.raises(ParameterError, match=r"no input 'Pref\[1\]'"):
         simulate(case.plant, [], Scenario("typo", (InputStep(1.0, "Pref[1]", 0.5),)), 2.0,
                  progress=False)
+
+
+def test_ieeeg1_group_droop_and_reheat(stock):
+    """An IEEEG1 group: steady response -k (k1 + k3 + k5) domega (eq. 1 with its power droop)."""
+    grid = GridParameters((GenerationGroup("steam", "ieeeg1", 500.0, 400.0, 5.0),), d_sys=0.2)
+    plant = build_plant(grid, [stock], [200.0], "vsps")
+    res = simulate(plant, [], Scenario("step", (LoadStep(0.0, 10.0),)), 120.0, progress=False,
+                   record_dt=0.1)
+    dw = res["omega_pcc"][-1] - 1.0
+    g = grid.groups[0]
+    assert res["dP[steam]"][-1] == pytest.approx(-g.droop_share * dw, rel=1e-3)
+    assert dw == pytest.approx(-0.1 / (g.droop_share + 0.2), rel=1e-3)

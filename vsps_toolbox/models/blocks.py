@@ -21,7 +21,7 @@ from ..params.plant import (
 from .core import ModelBuilder
 
 __all__ = ["clip", "stop", "servo", "penstock", "turbine_power", "vsps_shaft", "power_loop",
-           "low_order_reheat", "tgov1", "hygov", "battery", "lag"]
+           "low_order_reheat", "tgov1", "ieeeg1", "hygov", "battery", "lag"]
 
 
 def clip(x, lo, hi):
@@ -165,6 +165,29 @@ def tgov1(b: ModelBuilder, tag: str, domega, r: float, t1: float, t2: float, t3:
     pv = lag(b, f"tgov_v{tag}", -domega / r, t1, lo=dv_min, hi=dv_max)
     z = lag(b, f"tgov_z{tag}", pv, t3)
     return z + (t2 / t3) * (pv - z)
+
+
+def ieeeg1(b: ModelBuilder, tag: str, domega, *, k: float, t3: float, u_o: float, u_c: float,
+           t4: float, k1: float, t5: float, k3: float, t6: float, k5: float, dv_min: float,
+           dv_max: float):
+    """IEEEG1 steam governor and turbine (tandem reheat), deviation form.
+
+    Block diagram::
+
+        -k domega -(+)-> [1/t3, rate u_c..u_o, travel dv_min..dv_max] -> dP_gv
+                   ^--------------------------------------------|
+        dP_gv -> [1/(t4 s+1)] -> x4 -> [1/(t5 s+1)] -> x5 -> [1/(t6 s+1)] -> x6
+        dP_m = k1 x4 + k3 x5 + k5 x6
+
+    The valve position stays within its travel (deviations from the dispatch) and its speed
+    within ``[u_c, u_o]`` (pu/s); in steady state ``dP_m = -k (k1 + k3 + k5) domega``.
+    """
+    gv = b.state(f"g1_gv{tag}")
+    b.ode(f"g1_gv{tag}", stop(clip((-k * domega - gv) / t3, u_c, u_o), gv, dv_min, dv_max))
+    x4 = lag(b, f"g1_x4{tag}", gv, t4)
+    x5 = lag(b, f"g1_x5{tag}", x4, t5)
+    x6 = lag(b, f"g1_x6{tag}", x5, t6)
+    return k1 * x4 + k3 * x5 + k5 * x6
 
 
 def hygov(b: ModelBuilder, tag: str, domega, *, r: float, r_t: float, t_r: float, t_f: float,

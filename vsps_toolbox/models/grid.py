@@ -21,18 +21,20 @@ import tomli_w
 from ..errors import ParameterError, ParameterFileError
 from ..params import write_atomic
 from ..params.bases import SYSTEM_BASE_MVA
-from .blocks import battery, hygov, low_order_reheat, tgov1
+from .blocks import battery, hygov, ieeeg1, low_order_reheat, tgov1
 from .core import ModelBuilder
 
 __all__ = ["GenerationGroup", "GridParameters", "add_group_response"]
 
-GroupKind = Literal["steam_reheat", "steam", "hydro", "battery", "wind", "solar",
+GroupKind = Literal["steam_reheat", "steam", "ieeeg1", "hydro", "battery", "wind", "solar",
                     "low_order_reheat"]
 
 #: Governor parameter defaults per kind (MODELS.md sections 4-5).
 DEFAULTS: dict[str, dict[str, float]] = {
     "steam_reheat": {"r": 0.05, "t1": 0.5, "t2": 3.0, "t3": 10.0},       # TGOV1 typical
     "steam": {"r": 0.05, "t1": 0.5, "t2": 0.0, "t3": 0.1},               # TGOV1, no reheat
+    "ieeeg1": {"k": 20.0, "t3": 0.1, "u_o": 0.1, "u_c": -0.1, "t4": 0.4, "k1": 0.3,
+               "t5": 9.0, "k3": 0.4, "t6": 0.5, "k5": 0.3},                 # IEEEG1, RTS-96
     "hydro": {"r": 0.05, "r_t": 0.3, "t_r": 5.0, "t_f": 0.05, "t_g": 0.5, "velm": 0.2,
               "g_max": 0.9, "g_min": 0.0, "t_w": 1.25, "a_t": 1.2, "d_turb": 0.2,
               "q_nl": 0.08},                                               # HYGOV, RTS-96
@@ -51,8 +53,8 @@ class GenerationGroup:
     name : str
         Group name (``"nuclear"``).
     kind : str
-        One of ``steam_reheat``, ``steam``, ``hydro``, ``battery``, ``wind``, ``solar``,
-        ``low_order_reheat``.
+        One of ``steam_reheat`` and ``steam`` (TGOV1), ``ieeeg1``, ``hydro`` (HYGOV),
+        ``battery``, ``wind``, ``solar``, ``low_order_reheat``.
     capacity_mw : float
         Installed capacity (the group's power base).
     dispatch_mw : float
@@ -107,6 +109,9 @@ class GenerationGroup:
             return self.value("r") / self.value("a_t")
         if self.kind == "low_order_reheat":
             return self.value("r") / self.value("k_m")
+        if self.kind == "ieeeg1":
+            return 1.0 / (self.value("k") * (self.value("k1") + self.value("k3")
+                                             + self.value("k5")))
         return self.value("r")
 
     @property
@@ -187,6 +192,9 @@ def add_group_response(b: ModelBuilder, g: GenerationGroup, domega):
     elif g.kind == "low_order_reheat":
         dp = low_order_reheat(b, tag, domega, g.value("r"), g.value("k_m"), g.value("f_h"),
                               g.value("t_r"))
+    elif g.kind == "ieeeg1":
+        kw = {k: g.value(k) for k in DEFAULTS["ieeeg1"]}
+        dp = ieeeg1(b, tag, domega, dv_min=-base0, dv_max=head_up, **kw)
     elif g.kind in ("steam_reheat", "steam"):
         t2, t3 = g.value("t2"), g.value("t3")
         dp = tgov1(b, tag, domega, g.value("r"), g.value("t1"), t2, t3,
