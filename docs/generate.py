@@ -97,7 +97,7 @@ def simulation_outputs(out: str) -> None:
         case = ieee24(units, plant=plant)
         res = simulate(case.plant, case.controllers, case.scenario, 20.0, progress=False)
         m = frequency_metrics(res)
-        ax.plot(res.t, 60.0 * (res["omega_pcc"] - 1.0), label=f"{units}, {plant}")
+        ax.plot(res.t, res.meta["frequency_hz"] * (res["omega_pcc"] - 1.0), label=f"{units}, {plant}")
         rows.append(f"| {units} | {plant} | {m['max_deviation_hz']:.4f} | {m['time_s']:.2f} | "
                     f"{m['rocof_hz_s']:.3f} | {m['quasi_steady_deviation_hz']:+.4f} | "
                     f"{res.meta['realtime_factor']:.1f} |")
