@@ -72,10 +72,6 @@ class ModelBuilder:
         self._y[name] = expr
         return expr
 
-    def has(self, name: str) -> bool:
-        """Whether an output of that name exists."""
-        return name in self._y
-
     def get(self, name: str) -> ca.SX:
         """A declared output, input or state by name."""
         for d in (self._y, self._u, self._x):

@@ -52,12 +52,6 @@ def gate_for_power(p_machine_pu: float, head: float, a_t: float, q_nl: float = 0
     return q / (a_t * math.sqrt(head))
 
 
-def gate_for_power_ca(p_machine_pu, head, a_t: float, q_nl: float = 0.0):
-    """:func:`gate_for_power` on CasADi expressions."""
-    q = p_machine_pu / (a_t * head) + q_nl
-    return q / (a_t * ca.sqrt(head))
-
-
 class HillChart:
     """Relative efficiency ``eta(omega_r, P, H)`` and the optimal speed ``omega_r*(P, H)``.
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from ..errors import ParameterError
@@ -183,8 +182,3 @@ class UnitParameters:
                                      ", ".join(f"[{t}]" for t in TABLES))
             data[owner[0]][key] = value
         return UnitParameters.from_dict(data, source=self.source)
-
-    @property
-    def path(self) -> Path | None:
-        """The file this set was read from, if any."""
-        return Path(self.source) if self.source and Path(self.source).exists() else None

@@ -131,9 +131,11 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
             events[ie].apply(u)
             ie += 1
         uvec = np.array([u[n] for n in m.inputs])
+        y = None  # the outputs, evaluated once per instant at which any controller samples
         for c in controllers:
             if t + 1e-9 >= n_samples[id(c)] * c.sample_time:
-                y = plant.outputs_at(x, uvec)
+                if y is None:
+                    y = plant.outputs_at(x, uvec)
                 out = c.step(float(t), noise(y) if noise else y)
                 pending.append((t + c.delay, out))
                 n_samples[id(c)] += 1

@@ -380,7 +380,8 @@ class EquivalentConstraints:
         names = self.row_names
         if not self.has_dynamic:
             A, b, val = A[self._keep], b[self._keep], val[self._keep]
-            notes.append("dynamic rows (14) left out: " + derive_note(self.assumptions))
+            notes.append("dynamic rows (14) left out: "
+                         + derive(self.assumptions).dynamic_unavailable)
         limits = dict(zip(ROW_NAMES, self._limits, strict=True))
         rows = tuple(
             ConstraintRow(n, {v: float(A[i, j]) for j, v in enumerate(VARIABLES)},
@@ -388,8 +389,3 @@ class EquivalentConstraints:
             for i, n in enumerate(names))
         return ConstraintSet(self.unit.name, op, float(r), self.r_ur_mode, rows,
                              self.assumptions, tuple(notes))
-
-
-def derive_note(assumptions: Assumptions) -> str:
-    """Why the dynamic rows are unavailable under ``assumptions`` (empty if they are)."""
-    return derive(assumptions).dynamic_unavailable
