@@ -40,7 +40,7 @@ def scipy_baseline(case, duration: float, dt: float = 0.01) -> tuple[float, np.n
         uvec = np.array([u[n] for n in m.inputs])
         sol = solve_ivp(lambda _t, xx, uu=uvec: np.asarray(m.f(xx, uu, m.p0)).ravel(),
                         (t, t + dt), x, method="BDF", rtol=1e-7, atol=1e-9,
-                        jac=lambda _t, xx, uu=uvec: np.asarray(m.jac_x(xx, uu, m.p0)))
+                        jac=lambda _t, xx, uu=uvec: m.linearization(xx, uu)[2])
         x = sol.y[:, -1]
     return time.perf_counter() - t0, x
 

@@ -15,6 +15,7 @@ from vsps_toolbox import (
     UnitParameters,
 )
 from vsps_toolbox.symbolic import ROW_NAMES, VARIABLES, OperatingPoint, correction_factor
+from vsps_toolbox.symbolic.constraints import MATRIX_ROWS, QP_ROWS
 
 from .reference import gradient, rated_requirements, steady_state
 
@@ -83,8 +84,16 @@ def test_rows_without_the_dynamic_model_agree_between_at_and_matrices(stock):
     A, b = ec.matrices(0.8, 0.9)
     cs = ec.at(0.8, 0.9)
     assert cs.names == list(ec.row_names) and len(ec.row_names) == 5
-    np.testing.assert_array_equal(A, cs.matrices()[0])
+    assert ec.matrix_row_names == ("rotor_current", "stator_current", "rotor_voltage_steady_sub",
+                                   "rotor_voltage_steady_super")
+    for k, name in enumerate(ec.matrix_row_names):
+        row = cs[name]
+        np.testing.assert_array_equal(A[k], [row.coefficients[v] for v in VARIABLES])
+        assert b[k] == row.rhs
     assert np.all(np.isfinite(A)) and np.all(np.isfinite(b))
+    qp = ec.rows(0.8, 0.9)
+    assert qp.names == ("rotor_current", "stator_current", "rotor_voltage_steady")
+    assert np.linalg.matrix_rank(qp.A) == 3
 
 
 def test_a_unit_without_steady_state_in_its_range_is_refused(stock):
@@ -101,12 +110,54 @@ def test_a_unit_without_steady_state_in_its_range_is_refused(stock):
         ec.at(1.4, 0.85)
 
 
-def test_fast_matrices_equal_the_rows(ec):
+def test_fast_matrices_are_the_distinct_rows(ec):
     A, b = ec.matrices(0.75, 0.93, 1.002)
-    A2, b2 = ec.at(0.75, 0.93, 1.002).matrices()
-    np.testing.assert_array_equal(A, A2)
-    np.testing.assert_array_equal(b, b2)
-    assert A.shape == (len(ROW_NAMES), len(VARIABLES))
+    cs = ec.at(0.75, 0.93, 1.002)
+    assert A.shape == (6, len(VARIABLES)) and ec.matrix_row_names == MATRIX_ROWS
+    for k, name in enumerate(MATRIX_ROWS):
+        assert list(A[k]) == [cs[name].coefficients[v] for v in VARIABLES]
+        assert b[k] == cs[name].rhs
+    # no row repeats another (the named view's first four repeat four of these)
+    assert len({tuple(r) + (c,) for r, c in zip(A, b, strict=True)}) == 6
+    assert np.linalg.matrix_rank(A) == 4
+    assert np.linalg.matrix_rank(cs.matrices()[0]) == 4 and len(cs.rows) == 8
+
+
+@pytest.mark.parametrize(("P_e", "omega_pcc", "omega_r"), OPS)
+def test_minimal_rows_are_independent_and_bound_what_the_named_rows_bound(ec, P_e, omega_pcc,
+                                                                         omega_r):
+    """The controllers' minimal set: 4 two-sided rows of rank 4; each two-sided row is the pair
+    of one-sided rows of the named view (branch and direction twins)."""
+    q = ec.rows(P_e, omega_r, omega_pcc)
+    cs = ec.at(P_e, omega_r, omega_pcc)
+    assert q.names == QP_ROWS and q.A.shape == (4, 4)
+    assert np.linalg.matrix_rank(q.A) == 4
+    for k, name in enumerate(QP_ROWS):
+        row = cs[name]
+        assert list(q.A[k]) == [row.coefficients[v] for v in VARIABLES]
+        assert q.upper[k] == pytest.approx(row.rhs, abs=1e-15)
+        assert q.value[k] == pytest.approx(row.value, rel=1e-15)
+    assert q.lower[0] == q.lower[1] == -np.inf
+    # the lower bounds are the twins': -A_valid dx <= rhs_twin  <=>  A_valid dx >= -rhs_twin
+    sub = cs["rotor_voltage_steady_sub"]
+    twin = cs["rotor_voltage_steady_super"] if cs["rotor_voltage_steady"].coefficients == \
+        sub.coefficients else sub
+    assert q.lower[2] == pytest.approx(-twin.rhs, rel=1e-12)
+    up, down = cs["rotor_voltage_dynamic_up"], cs["rotor_voltage_dynamic_down"]
+    other = down if cs["rotor_voltage_dynamic"].coefficients == up.coefficients else up
+    assert q.lower[3] == pytest.approx(-other.rhs, rel=1e-12)
+    # a point between the bounds satisfies all eight named rows, one outside violates one
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        dx = rng.normal(scale=0.05, size=4)
+        lhs = q.A @ dx
+        inside = bool(np.all(lhs <= q.upper) and np.all(lhs >= q.lower))
+        assert inside == all(r.holds(**dict(zip(VARIABLES, dx, strict=True))) for r in cs.rows)
+    # the batch path gives the same rows
+    A, lo, hi = ec.rows_batch([P_e, P_e], [omega_r, omega_r], [omega_pcc, omega_pcc])
+    np.testing.assert_allclose(A[1], q.A, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(hi[1], q.upper, rtol=1e-12)
+    np.testing.assert_allclose(lo[1, 2:], q.lower[2:], rtol=1e-12)
 
 
 @pytest.mark.parametrize("t_p", [0.02, 0.05, 0.2, 0.5])
@@ -245,6 +296,12 @@ def test_random_units_rows_equal_the_taylor_expansion(unit, p, w, wp, sup):
     d = unit.dfim
     # a speed in the sub- or super-synchronous part of the range, away from omega_pcc
     omega_r = (1.02 + w * (d.speed_max - 1.02)) if sup else (d.speed_min + w * (0.98 - d.speed_min))
-    cs = _check_rows_are_taylor(ec, p * unit.rated_power_pu, wp, omega_r, tol=1e-5)
-    assert cs["rotor_voltage_dynamic"].coefficients["dP_ref"] > 0 or \
-        cs["rotor_voltage_dynamic"].name == "rotor_voltage_dynamic"
+    P_e = p * unit.rated_power_pu
+    cs = _check_rows_are_taylor(ec, P_e, wp, omega_r, tol=1e-5)
+    # (14) in the direction that raises |u_rd|: the sign of the independent solver's u_rd,
+    # and the row's value is |u_rd| = U_r there
+    ref = steady_state(unit, P_e, wp, omega_r)
+    dyn = cs["rotor_voltage_dynamic"]
+    assert np.sign(dyn.coefficients["dP_ref"]) == (1.0 if ref["u_rd"] >= 0 else -1.0)
+    assert dyn.value == pytest.approx(ref["U_r"], rel=1e-6)
+    assert abs(dyn.coefficients["dP_ref"]) == cs["rotor_voltage_dynamic_up"].coefficients["dP_ref"]

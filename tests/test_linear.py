@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from vsps_toolbox.cases import ieee24, ieee24_grid
+from vsps_toolbox.controllers import FSPSGovernor, analysis_controllers
 from vsps_toolbox.linear import (
     AnalysisPoint,
     analyze_point,
@@ -90,7 +91,7 @@ def test_linear_closed_loop_matches_the_nonlinear_simulation(kind):
     controllers at 10 ms); measured agreement: a few per cent of the peak deviation."""
     case = ieee24(kind, load_step_mw=1.0)
     res = simulate(case.plant, case.controllers, case.scenario, 10.0, progress=False)
-    lin = load_to_frequency(case.plant)
+    lin = load_to_frequency(case.plant, case.controllers)
     y = control.step_response(lin * 0.03, T=res.t).outputs.ravel()
     dw = res["omega_pcc"] - 1.0
     err = np.max(np.abs(y - dw)) / np.max(np.abs(dw))
@@ -105,7 +106,8 @@ def test_modes_participation_and_damping():
     assert m.damping == pytest.approx(0.1)
     assert sum(m.participation.values()) == pytest.approx(1.0)
     assert m.to_dict()["dominant_states"] == ["x", "v"] or set(m.dominant_states()) == {"x", "v"}
-    cl = load_to_frequency(ieee24("fsps").plant)
+    fsps = ieee24("fsps")
+    cl = load_to_frequency(fsps.plant, fsps.controllers)
     ms = modes(cl)
     em = [x for x in ms if x.frequency_hz > 1.0][0]  # the electromechanical mode of the FSPS
     assert set(em.dominant_states()) & {"delta[1]", "delta[2]", "omega_r[1]", "omega_r[2]"}
@@ -142,36 +144,82 @@ def test_governor_loops_have_healthy_margins(stock):
         case = ieee24(kind)
         plant = case.plant
         lin = linearize(plant)
-        ctr = unit_controllers(plant)
-        # the sampled controllers offer the same linear equivalents (the AMPC interface)
-        for c, ss in zip(case.controllers, ctr, strict=True):
-            np.testing.assert_array_equal(c.linear_equivalent(plant).D, ss.D)
-        m = loop_margins(loop_transfer(lin, ctr, ctr[0]))
+        ctr = unit_controllers(plant, case.controllers)
+        assert all(c.dt == 0 for c in ctr)  # continuous laws: dt = 0
+        m = loop_margins(loop_transfer(lin, ctr, "G_ref[1]"))
         assert m.pm_deg > loop_pm and m.gm_db > 6.0 and 0.3 < m.disk < 2.0
         cl = closed_loop(lin, ctr, ["P_load"], ["omega_pcc"])
         assert max(control.poles(cl).real) < 0
 
 
+def test_fsps_governor_object_holds_its_permanent_droop(stock):
+    """The sampled governor on an ideal servo (G = G_ref) at a held speed 1 - dw: its gate
+    settles dw / r_p above the dispatch (e = -dw - r_p dG = 0); the integral alone would
+    wind up without end."""
+    gov = FSPSGovernor(stock, 1, sample_time=0.01)
+    g0, dw = 0.7, 0.004
+    gov.reset({"omega_r[1]": 1.0, "G[1]": g0}, {"G_ref[1]": g0})
+    g = g0
+    for k in range(200_000):  # 2000 s, 10 time constants (1 + r_p k_p) / (r_p k_i) = 200 s
+        g = gov.step(0.01 * k, {"omega_r[1]": 1.0 - dw, "G[1]": g})["G_ref[1]"]
+    assert g - g0 == pytest.approx(dw / stock.fsps.r_p, rel=1e-4)  # e^-10 left
+    # and the first sample is the proportional part with half a trapezoid of the integral
+    gov.reset({"omega_r[1]": 1.0, "G[1]": g0}, {"G_ref[1]": g0})
+    first = gov.step(0.0, {"omega_r[1]": 1.0 - dw, "G[1]": g0})["G_ref[1]"]
+    p = stock.fsps
+    assert first - g0 == pytest.approx((p.k_p + p.k_i * 0.01 / 2) * dw, rel=1e-12)
+
+
+def test_vic_object_droop_and_inertia_terms(stock):
+    """The VIC's two terms from the controller object: a held frequency deviation gives
+    dP* = -k_d domega (the filter settled), a frequency ramp -a t gives dP* -> k_vi a + the
+    droop's share; its linear equivalent has the droop as its DC gain."""
+    from vsps_toolbox.controllers import VIC, VICSettings
+
+    p_set, g0, w0 = 0.72, 0.74, 0.9115
+    for k_vi, k_d in ((0.0, 4.0), (6.0, 0.0)):
+        vic = VIC(stock, 1, p_set, VICSettings(k_vi=k_vi, k_d=k_d, t_f=0.03), sample_time=0.01)
+        vic.reset({"omega_pcc": 1.0, "omega_r[1]": w0}, {"P_ref[1]": p_set, "G_ref[1]": g0})
+        a, dw = 0.01, -0.002  # pu/s ramp, pu deviation
+        for k in range(300):  # 3 s: 100 filter time constants
+            t = 0.01 * k
+            w = 1.0 + (dw if k_d else -a * t)
+            out = vic.step(t, {"omega_pcc": w, "omega_r[1]": w0})
+        dp = out["P_ref[1]"] - p_set
+        if k_d:
+            assert dp == pytest.approx(-k_d * dw, rel=1e-9)
+        else:  # Tustin: the derivative of a sampled ramp is exact
+            assert dp == pytest.approx(k_vi * a, rel=1e-9)
+    lin = VIC(stock, 1, p_set, VICSettings(k_vi=6.0, k_d=4.0)).linear_equivalent()
+    # omega_pcc -> P_ref[1] at low frequency (the speed governor's integrator makes the system's
+    # DC gain infinite on its own channels)
+    assert np.real(lin(1e-9j)[0, 0]) == pytest.approx(-4.0, rel=1e-6)
+    assert lin.dt == 0 and list(lin.output_labels) == ["P_ref[1]", "G_ref[1]"]
+
+
 def test_sweep_serial_process_pool_and_dask_agree(stock):
     pts = grid_points([0.8, 0.9], [0.95, 1.1])
-    serial = sweep(stock, pts, ieee24_grid(), progress=False)
+    serial = sweep(stock, pts, ieee24_grid(), analysis_controllers, progress=False)
     with ProcessPoolExecutor(2) as ex:
-        pooled = sweep(stock, pts, ieee24_grid(), executor=ex, progress=False)
+        pooled = sweep(stock, pts, ieee24_grid(), analysis_controllers, executor=ex,
+                       progress=False)
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
-        dask = sweep(stock, pts, ieee24_grid(), executor=client, progress=False)
+        dask = sweep(stock, pts, ieee24_grid(), analysis_controllers, executor=client,
+                     progress=False)
     for other in (pooled, dask):
         for a, b in zip(serial.results, other.results, strict=True):
             assert a["point"] == b["point"]
             assert a["margins"] == b["margins"]
     t = serial.table
-    assert len(t) == 4 and {"speed_governor.pm_deg", "min_damping"} <= set(t.columns)
+    assert len(t) == 4 and {"G_ref[1].pm_deg", "min_damping"} <= set(t.columns)
 
 
 def test_infeasible_points_are_reported_not_raised(stock):
-    r = analyze_point(stock, AnalysisPoint(power=1.0, omega_r=0.85), ieee24_grid())
+    r = analyze_point(stock, AnalysisPoint(power=1.0, omega_r=0.85), ieee24_grid(),
+                      analysis_controllers)
     assert r["ok"] is False and "no steady state" in r["error"] or "gate" in r["error"]
 
 
@@ -187,8 +235,8 @@ def test_cli_analyze(tmp_path):
     pt = doc[0]
     assert {"power", "omega_r"} <= set(pt["point"])
     assert {"real", "imag", "frequency_hz", "damping", "dominant_states"} <= set(pt["modes"][0])
-    assert {"gm_db", "pm_deg", "sm", "disk"} <= set(pt["margins"]["speed_governor"])
-    for name in ("points.csv", "poles.png", "bode.png", "margins_speed_governor_pm_deg.png"):
+    assert {"gm_db", "pm_deg", "sm", "disk"} <= set(pt["margins"]["G_ref[1]"])
+    for name in ("points.csv", "poles.png", "bode.png", "margins_G_ref1_pm_deg.png"):
         assert (tmp_path / "rep" / name).exists(), name
     bad = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "analyze", "paper-250MW",
                           "--power", "0.8:x:2"], capture_output=True, text=True, timeout=120)
@@ -200,28 +248,30 @@ def test_unstable_points_strict_json_and_bad_points_are_rows(stock):
     res = sweep(stock, [AnalysisPoint(power=1.0, omega_r=1.05), AnalysisPoint(power=0.8),
                         AnalysisPoint(power=0.8, head=0.0), AnalysisPoint(power=0.8,
                                                                           gains={"k_i": 1.0})],
-                grid, progress=False)
+                grid, analysis_controllers, progress=False)
     unstable, good, bad_head, bad_gain = res.results
     assert unstable["ok"] and not unstable["closed_loop_stable"]
-    assert all(np.isnan(v) for v in unstable["margins"]["speed_governor"].values())
-    assert good["closed_loop_stable"] and good["margins"]["speed_governor"]["pm_deg"] > 30
+    assert all(np.isnan(v) for v in unstable["margins"]["G_ref[1]"].values())
+    assert good["closed_loop_stable"] and good["margins"]["G_ref[1]"]["pm_deg"] > 30
     assert not bad_head["ok"] and "h_0 = 0" in bad_head["error"]
-    assert not bad_gain["ok"] and "unknown key 'k_i'" in bad_gain["error"]
+    assert not bad_gain["ok"] and "takes no settings" in bad_gain["error"]
     doc = json.loads(res.to_json())  # strict JSON: NaN and inf are null
-    assert doc[0]["margins"]["speed_governor"]["pm_deg"] is None
+    assert doc[0]["margins"]["G_ref[1]"]["pm_deg"] is None
     coords, lam = sweep(stock, grid_points([0.8], [0.9, 0.95, 1.0]), grid,
-                        progress=False).tracked_eigenvalues()
+                        analysis_controllers, progress=False).tracked_eigenvalues()
     assert lam.shape[0] == 3 and lam.shape[1] == len(linearize(ieee24("vsps").plant).A) + 2
 
 
 def test_vic_acts_through_the_optimizers_feedforward(stock):
     grid = ieee24_grid()
-    base = analyze_point(stock, AnalysisPoint(power=0.8), grid)
+    base = analyze_point(stock, AnalysisPoint(power=0.8), grid, analysis_controllers)
     with_vic = analyze_point(stock, AnalysisPoint(power=0.8, gains={"k_vi": 2.0, "k_d": 5.0}),
-                             grid)
-    assert {"speed_governor", "vic"} <= set(with_vic["margins"])
+                             grid, analysis_controllers)
+    assert with_vic["point"]["controller"] == "vic"
+    assert {"G_ref[1]", "P_ref[1]"} <= set(with_vic["margins"]) and "P_ref[1]" not in \
+        base["margins"]
     # a power command that moves moves the gate and speed references too: the speed loop changes
-    assert with_vic["margins"]["speed_governor"] != base["margins"]["speed_governor"]
+    assert with_vic["margins"]["G_ref[1]"] != base["margins"]["G_ref[1]"]
     # VIC adds inertia-like response: the load-to-frequency gain at 1 rad/s drops
     k = np.argmin(np.abs(np.logspace(-3, 2, 120) - 1.0))
     assert with_vic["bode"]["mag"][k] < base["bode"]["mag"][k]

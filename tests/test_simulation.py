@@ -241,11 +241,21 @@ def test_detailed_and_reduced_vsps_agree_for_a_small_power_step(stock):
     assert det["P_e[1]"][-1] == pytest.approx(0.05, rel=0.03)
 
 
-def test_detailed_plant_runs_the_case(stock):
-    case = ieee24("vsps", plant="detailed")
-    res = simulate(case.plant, case.controllers, case.scenario, 2.0, progress=False)
-    assert np.all(np.isfinite(res["U_r[1]"]))
-    assert res["U_r[1]"].max() <= stock.dfim.u_r_max + 1e-9  # the converter saturates at u_r_max
+def test_detailed_plant_runs_the_case_as_the_reduced_one_predicts(stock):
+    """The verification plant under VIC (power commands that move): the detailed machine's
+    own rotor current and the frequency agree with the reduced plant's within what the rotor
+    losses and the current loops explain."""
+    out = {}
+    for plant in ("reduced", "detailed"):
+        case = ieee24("vsps", "vic", plant=plant)
+        res = simulate(case.plant, case.controllers, case.scenario, 3.0, progress=False)
+        out[plant] = res
+    red, det = out["reduced"], out["detailed"]
+    dev = [np.max(np.abs(r["omega_pcc"] - 1.0)) for r in (red, det)]
+    # measured: 0.3 % apart in the peak deviation, 0.008 pu in the rotor current
+    assert dev[1] == pytest.approx(dev[0], rel=0.01)
+    assert np.max(np.abs(red["I_r[1]"] - det["I_r[1]"])) < 0.02
+    assert det["I_r[1]"].max() > det["I_r[1]"][0] + 0.02  # the current did move
 
 
 def _write_chart(path, k_eta=1.5):
@@ -313,7 +323,10 @@ def test_long_runs_keep_the_sample_grid_and_bad_events_fail_early(stock):
     from vsps_toolbox.errors import ParameterError
 
     class Clock(Controller):
-        outputs, measurements = (), ("omega_pcc",)
+        name, outputs, measurements = "clock", (), ("omega_pcc",)
+
+        def linear_equivalent(self, plant=None, x=None, u=None):
+            raise NotImplementedError("a clock has no linear law")
 
         def reset(self, y0, u0):
             self.times = []

@@ -7,6 +7,7 @@ nothing the user gave is overwritten without ``--force``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -19,6 +20,7 @@ import numpy as np
 
 from . import __version__
 from .cases import ieee24, ieee24_grid
+from .controllers import CONTROLLERS, AMPCSettings, VICSettings, analysis_controllers
 from .errors import VSPSError
 from .linear import grid_points, sweep
 from .params import load_unit, stock_units, write_atomic
@@ -31,7 +33,7 @@ from .plotting import (
     save_figure,
 )
 from .simulation import simulate
-from .simulation.metrics import frequency_metrics, limit_utilization
+from .simulation.metrics import controller_summary, frequency_metrics, limit_utilization
 from .symbolic import (
     ASSUMPTION_TEXT,
     Assumptions,
@@ -88,8 +90,13 @@ def _parser() -> argparse.ArgumentParser:
                          "pumped-storage units at bus 13 after +100 MW at each of buses 5, 8, 14.")
     sim.add_argument("case", choices=["ieee24"], help="test system")
     sim.add_argument("--units", choices=["fsps", "vsps"], default="vsps",
-                     help="fixed-speed (governor) or variable-speed (constant power, speed "
-                     "governor, feedforward) units")
+                     help="fixed-speed units (with their governors) or variable-speed units")
+    sim.add_argument("--controller", choices=list(CONTROLLERS), default="governor",
+                     help="controller of the VSPS units: " + "; ".join(
+                         f"{k}: {v}" for k, v in CONTROLLERS.items()))
+    sim.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="a setting of the controller (repeatable), e.g. --set N=30 --set "
+                     "prediction=ltv (AMPCSettings), --set k_vi=6 (VICSettings)")
     sim.add_argument("--plant", choices=["reduced", "detailed"], default="reduced",
                      help="VSPS unit model: reduced power loop, or the detailed dq DFIM with "
                      "rotor-side vector control (the verification plant)")
@@ -113,6 +120,11 @@ def _parser() -> argparse.ArgumentParser:
     an.add_argument("--speed", default=None, metavar="START:STOP:N",
                     help="rotor speeds to hold, pu (VSPS; default: the optimizer's speed)")
     an.add_argument("--units", choices=["fsps", "vsps"], default="vsps")
+    an.add_argument("--controller", choices=list(CONTROLLERS), default=None,
+                    help="controller of the VSPS units (default governor, or vic with --vic); "
+                    "the AMPC's loops are analysed in discrete time")
+    an.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a setting of the controller (repeatable)")
     an.add_argument("--head", type=float, default=1.0, help="static head, pu")
     an.add_argument("--units-online", type=int, default=2, help="units on the penstock, 1-8")
     an.add_argument("--vic", metavar="K_VI[,K_D]", help="add a VIC loop on unit 1 (VSPS)")
@@ -189,10 +201,14 @@ def _simulate(args: argparse.Namespace) -> int:
     unit = load_unit(args.unit)
     if args.plant == "detailed" and args.units != "vsps":
         raise VSPSError("--plant detailed is the doubly-fed machine: it needs --units vsps")
+    if args.units == "fsps" and (args.controller != "governor" or args.set):
+        raise VSPSError("--controller and --set apply to variable-speed units: use --units vsps")
+    settings = _settings(args.controller, args.set)
     targets = []
     stem = None
     if args.out:
-        stem = Path(args.out) / f"{args.case}-{args.units}-{args.plant}"
+        tag = args.units if args.units == "fsps" else f"{args.units}-{args.controller}"
+        stem = Path(args.out) / f"{args.case}-{tag}-{args.plant}"
         targets += [stem.with_name(stem.name + e) for e in (".npz", ".json", ".png")]
         if Path(args.out).exists() and not Path(args.out).is_dir():
             raise VSPSError(f"--out {args.out}: not a directory")
@@ -200,19 +216,31 @@ def _simulate(args: argparse.Namespace) -> int:
         targets.append(Path(args.json))
     _check_targets(targets, args.force)
     try:
-        case = ieee24(args.units, unit, dispatch_mw=args.dispatch, plant=args.plant)
+        case = ieee24(args.units, args.controller, unit=unit, dispatch_mw=args.dispatch,
+                      plant=args.plant, settings=settings)
     except VSPSError as exc:
-        raise VSPSError(f"--dispatch {args.dispatch:g}: {exc}") from None
+        if "dispatch" in str(exc) or "steady state" in str(exc):
+            raise VSPSError(f"--dispatch {args.dispatch:g}: {exc}") from None
+        raise
+    if settings is not None:
+        print(f"{type(settings).__name__}: " + ", ".join(
+            f"{k} = {v}" for k, v in settings.to_dict().items()))
     res = simulate(case.plant, case.controllers, case.scenario, args.duration,
                    progress=False if args.quiet else None)
     fm = frequency_metrics(res)
+    summary = controller_summary(res)
     report = {"case": args.case, "units": args.units, "plant": args.plant,
+              "controller": args.controller if args.units == "vsps" else "governor",
+              "controllers": res.meta["controllers"],
               "duration_s": args.duration,
               "metrics": fm, "limits": limit_utilization(res, case.plant.units, args.units),
+              "diagnostics": summary,
               "wall_time_s": res.meta["wall_time_s"],
               "realtime_factor": res.meta["realtime_factor"],
               "scenario": case.scenario.name, "unit": unit.name,
               "dispatch_mw": args.dispatch}
+    if settings is not None:
+        report["settings"] = settings.to_dict()
     if stem is not None:
         res.save(stem, overwrite=True)  # the targets were checked before the run
         save_figure(res.plot(), stem.with_name(stem.name + ".png"), overwrite=True)
@@ -226,7 +254,52 @@ def _simulate(args: argparse.Namespace) -> int:
           f"{fm['quasi_steady_deviation_hz']:+.4f} Hz")
     for name, lim in report["limits"].items():
         print(f"{name}: " + ", ".join(f"{k} {v:.3f}" for k, v in lim.items() if v is not None))
+    for name, d in summary.items():
+        if "solve_time_median_ms" in d:
+            top = ", ".join(f"{a['constraint']} ({100 * a['share']:.0f} %)"
+                            for a in d["most_active"][:3]) or "none"
+            print(f"{name}: {d['steps']} steps, solve time median "
+                  f"{d['solve_time_median_ms']:.2f} ms, p99 {d['solve_time_p99_ms']:.2f} ms; "
+                  f"fallbacks {d['fallbacks']}; most often active: {top}")
     return 0
+
+
+_SETTINGS = {"vic": VICSettings, "ampc": AMPCSettings}
+
+
+def _settings(controller: str, items: list[str]):
+    """Controller settings from ``--set KEY=VALUE`` items (typed by the settings class)."""
+    cls = _SETTINGS.get(controller)
+    if cls is None:
+        if items:
+            raise VSPSError(f"--set: the {controller} controller takes no settings")
+        return None
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    values: dict = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or key not in fields:
+            raise VSPSError(f"--set {item!r}: expected KEY=VALUE with KEY one of "
+                            + ", ".join(fields))
+        default = getattr(cls(), key)
+        try:
+            if isinstance(default, bool):
+                values[key] = text.strip().lower() in ("1", "true", "on", "yes")
+            elif isinstance(default, int):
+                values[key] = int(text)
+            elif isinstance(default, float):
+                values[key] = float(text)
+            elif isinstance(default, tuple):
+                values[key] = tuple(v.strip() for v in text.split(",") if v.strip())
+            elif isinstance(default, str):
+                values[key] = text.strip()
+            else:
+                raise VSPSError(f"--set {key}: set it from Python ({type(default).__name__})")
+        except ValueError:
+            raise VSPSError(f"--set {item!r}: {text!r} is not a valid "
+                            f"{type(default).__name__}") from None
+    return cls.from_mapping(values)
 
 
 def _check_targets(paths: list[Path], force: bool) -> None:
@@ -278,6 +351,16 @@ def _analyze(args: argparse.Namespace) -> int:
             raise VSPSError(f"--vic {args.vic!r}: gains must be finite and >= 0")
         if args.units != "vsps":
             raise VSPSError("--vic acts on the power command of a VSPS unit: use --units vsps")
+    controller = args.controller or ("vic" if args.vic else "governor")
+    if args.vic and controller != "vic":
+        raise VSPSError(f"--vic sets VIC gains: it needs --controller vic, not {controller}")
+    if args.units == "fsps" and (controller != "governor" or args.set):
+        raise VSPSError("--controller and --set apply to variable-speed units: use --units vsps")
+    extra = _settings(controller, args.set)
+    if extra is not None:
+        changed = {k: v for k, v in extra.to_dict().items()
+                   if v != getattr(type(extra)(), k)}
+        gains.update(changed)
     targets = []
     if args.out:
         out = Path(args.out)
@@ -289,13 +372,14 @@ def _analyze(args: argparse.Namespace) -> int:
         targets.append(Path(args.json))
     _check_targets(targets, args.force)
     points = grid_points(power, speeds, head=args.head, units_online=args.units_online,
-                         kind=args.units, gains=gains)
+                         kind=args.units, gains=gains, controller=controller)
     if args.workers > 1:
         with ProcessPoolExecutor(args.workers) as ex:
-            res = sweep(unit, points, ieee24_grid(), executor=ex,
+            res = sweep(unit, points, ieee24_grid(), analysis_controllers, executor=ex,
                         progress=False if args.quiet else None)
     else:
-        res = sweep(unit, points, ieee24_grid(), progress=False if args.quiet else None)
+        res = sweep(unit, points, ieee24_grid(), analysis_controllers,
+                    progress=False if args.quiet else None)
     table = res.table
     if not table["ok"].any():
         raise VSPSError("no operating point of the grid has a steady state: "
@@ -311,13 +395,16 @@ def _analyze(args: argparse.Namespace) -> int:
             loops = next(r["margins"] for r in res.results if r["ok"])
             for loop in loops:
                 for metric in ("pm_deg", "gm_db", "disk"):
+                    stem = loop.replace("[", "").replace("]", "")
                     save_figure(plot_margin_map(res, loop, metric),
-                                out / f"margins_{loop}_{metric}.png", overwrite=True)
+                                out / f"margins_{stem}_{metric}.png", overwrite=True)
     if args.json:
         write_atomic(args.json, res.to_json().encode(), overwrite=True)
     ok = int(table["ok"].sum())
     print(f"{unit.name}: {len(points)} operating points ({ok} with a steady state), "
-          f"{args.units}, head {args.head:g} pu, {args.units_online} units online")
+          f"{args.units}, controller {controller}, head {args.head:g} pu, "
+          f"{args.units_online} units online; margins by the channel where each loop is opened"
+          + (" (discrete time)" if controller == "ampc" else ""))
     cols = [c for c in table.columns if c in ("power", "omega_r", "closed_loop_stable",
                                               "min_damping", "min_damping_hz", "max_real")
             or c.endswith((".pm_deg", ".gm_db", ".disk"))]

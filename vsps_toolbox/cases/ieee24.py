@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from pypower.case24_ieee_rts import case24_ieee_rts
 
-from ..controllers import Controller, FSPSGovernor, VSPSSpeedGovernor
+from ..controllers import Controller, for_plant
+from ..controllers.settings import Settings
 from ..errors import ParameterError
 from ..models.grid import GenerationGroup, GridParameters
 from ..models.plant import InfeasibleDispatchError, Plant, build_plant
@@ -124,16 +125,20 @@ def mix_table(grid: GridParameters) -> list[dict]:
             for g in grid.groups]
 
 
-def ieee24(units: str = "vsps", unit: UnitParameters | None = None,
-           dispatch_mw: float = 200.0, load_step_mw: float = 100.0,
-           sample_time: float = 0.01, plant: str = "reduced") -> Case:
+def ieee24(kind: str = "vsps", controller: str = "governor", *,
+           unit: UnitParameters | None = None, dispatch_mw: float = 200.0,
+           load_step_mw: float = 100.0, sample_time: float = 0.01, plant: str = "reduced",
+           settings: Settings | dict | None = None) -> Case:
     """The paper's case: +100 MW at each of buses 5, 8 and 14 at t = 0.
 
     Parameters
     ----------
-    units : {"vsps", "fsps"}
-        Variable-speed units (constant power command, speed governor, feedforward) or
-        fixed-speed units (PID governor with droop).
+    kind : {"vsps", "fsps"}
+        Variable-speed or fixed-speed pumped-storage units.
+    controller : {"governor", "vic", "ampc"}
+        For VSPS units (:data:`vsps_toolbox.controllers.CONTROLLERS`): constant power command
+        with the speed governor and feedforward, virtual inertia control over it, or the
+        adaptive MPC. FSPS units have their governors.
     unit : UnitParameters, optional
         The pumped-storage unit (default: the stock ``paper-250MW``).
     dispatch_mw : float
@@ -141,23 +146,24 @@ def ieee24(units: str = "vsps", unit: UnitParameters | None = None,
     load_step_mw : float
         The load step at each of buses 5, 8 and 14.
     sample_time : float
-        Controllers' sample time, s.
+        Sample time of the governors and the VIC, s (the AMPC's is in its settings).
     plant : {"reduced", "detailed"}
         VSPS unit model: reduced power loop, or the detailed DFIM with vector control.
+    settings : VICSettings, AMPCSettings or dict, optional
+        The controller's settings.
     """
-    if units not in ("vsps", "fsps"):
-        raise ParameterError(f"units = {units!r}: expected 'vsps' or 'fsps'")
+    if kind not in ("vsps", "fsps"):
+        raise ParameterError(f"kind = {kind!r}: expected 'vsps' or 'fsps'")
     unit = unit or load_unit("paper-250MW")
     if not (np.isfinite(dispatch_mw) and 0.0 < dispatch_mw <= unit.unit.rated_power_mw):
         raise InfeasibleDispatchError(f"dispatch = {dispatch_mw!r} MW is outside the unit's "
                                       f"rating (0, {unit.unit.rated_power_mw:g}] MW")
     grid = ieee24_grid(2 * dispatch_mw, 2, unit.unit.rated_power_mw)
-    model = build_plant(grid, [unit, unit], [dispatch_mw, dispatch_mw], units, plant)
-    if units == "fsps":
-        ctrl: list[Controller] = [FSPSGovernor(unit, i + 1, sample_time) for i in range(2)]
-    else:
-        ctrl = [VSPSSpeedGovernor(unit, i + 1, dispatch_mw / unit.unit.rated_apparent_power_mva,
-                                  sample_time) for i in range(2)]
-    scenario = Scenario(f"+{load_step_mw:g} MW at buses 5, 8, 14 at t = 0",
+    model = build_plant(grid, [unit, unit], [dispatch_mw, dispatch_mw], kind, plant)
+    ctrl: list[Controller] = for_plant(model, controller, settings=settings,
+                                       sample_time=sample_time)
+    scenario = Scenario(f"+{3 * load_step_mw:g} MW: {load_step_mw:g} MW at each of buses 5, 8, "
+                        "14 at t = 0",
                         tuple(LoadStep(0.0, load_step_mw, bus) for bus in (5, 8, 14)))
-    return Case(f"ieee24-{units}-{plant}", model, ctrl, scenario)
+    name = f"ieee24-{kind}-{plant}" if kind == "fsps" else f"ieee24-{kind}-{controller}-{plant}"
+    return Case(name, model, ctrl, scenario)

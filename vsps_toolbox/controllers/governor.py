@@ -1,19 +1,29 @@
-"""Baseline controllers: the FSPS governor and the VSPS speed governor with feedforward."""
+"""Baseline controllers: the FSPS governor and the VSPS speed governor with feedforward.
+
+Each runs the Tustin discretization of its linear law from :mod:`vsps_toolbox.linear.loops`
+(:class:`~.base.SampledLTI`), so the sampled controller and its ``linear_equivalent`` are one
+definition.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 
+import control
+import numpy as np
+
 from ..linear.loops import fsps_governor, vsps_speed_governor
+from ..models.signals import signal
 from ..models.turbine import hill_chart_of, optimal_point
 from ..params import UnitParameters
-from .base import Controller
+from .base import Controller, SampledLTI
 
 __all__ = ["FSPSGovernor", "VSPSSpeedGovernor"]
 
 
 class FSPSGovernor(Controller):
-    """PID governor with permanent droop on the gate position (MATLAB hydraulic governor form).
+    """PI governor with permanent droop on the gate position (MATLAB hydraulic governor form,
+    its derivative gain zero).
 
     Block diagram::
 
@@ -26,33 +36,38 @@ class FSPSGovernor(Controller):
                  delay: float = 0.0) -> None:
         super().__init__(sample_time, delay)
         self.unit, self.index = unit, index
-        self.p = unit.fsps
-        self.tag = f"[{index}]"
-        self.outputs = (f"G_ref{self.tag}",)
-        self.measurements = (f"omega_r{self.tag}", f"G{self.tag}")
+        self.name = signal("fsps_governor", index)
+        self.outputs = (signal("G_ref", index),)
+        self.measurements = (signal("omega_r", index), signal("G", index))
+        self.law = SampledLTI(fsps_governor(unit, index), self.sample_time)
 
-    def linear_equivalent(self, plant=None, x=None, u=None):
-        """The continuous linear equivalent, for :mod:`vsps_toolbox.linear`."""
-        return fsps_governor(self.unit, self.index)
+    def linear_equivalent(self, plant=None, x=None, u=None) -> control.StateSpace:
+        """The continuous law (``dt = 0``); it does not depend on the operating point."""
+        return self.law.sys
 
     def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
-        self.g0 = u0[f"G_ref{self.tag}"]
-        self.integral = 0.0
+        self.g0 = u0[self.outputs[0]]
+        self.law.reset()
+        self.diagnostics = {}
 
     def step(self, t: float, y: Mapping[str, float]) -> dict[str, float]:
-        e = -(y[f"omega_r{self.tag}"] - 1.0) - self.p.r_p * (y[f"G{self.tag}"] - self.g0)
-        self.integral += self.p.k_i * e * self.sample_time
-        return {f"G_ref{self.tag}": self.g0 + self.p.k_p * e + self.integral}
+        w, g = (y[n] for n in self.measurements)
+        dg = self.law.step(np.array([w - 1.0, g - self.g0]))[0]
+        return {self.outputs[0]: self.g0 + dg}
 
 
 class VSPSSpeedGovernor(Controller):
-    """Constant power command, speed governor and optimizer feedforward (paper ref. [6]).
+    """Speed governor of a VSPS unit with the optimizer's feedforward (paper ref. [6]).
 
     Block diagram::
 
-        P*    = P_set (+ dP* from an outer controller, e.g. VIC; 0 here)
-        w*    = optimal-point law (P*, h_s)        G*_ff = gate for P* at head h_s
+        P*    = clip(P_set + dP*, p_min, p_max)   (dP* from an outer controller, e.g. VIC)
+        w*    = optimal speed (P*, h_s)          G*_ff = gate for P* at head h_s
         G_ref = G*_ff - k_p (omega_r - w*) - (k_p / t_i) int (omega_r - w*) dt
+
+    On its own it writes ``G_ref[i]`` only: the power command stays at the dispatch ``P_set``
+    (the plant's steady-state ``P_ref[i]``). An outer controller (:class:`~.vic.VIC`) owns the
+    governor and calls :meth:`command` with its ``dP*``.
     """
 
     def __init__(self, unit: UnitParameters, index: int, p_set: float,
@@ -60,42 +75,46 @@ class VSPSSpeedGovernor(Controller):
         super().__init__(sample_time, delay)
         self.unit, self.index = unit, index
         self.p_set = float(p_set)
-        self.tag = f"[{index}]"
-        self.outputs = (f"P_ref{self.tag}", f"G_ref{self.tag}")
-        self.measurements = (f"omega_r{self.tag}",)
+        self.name = signal("speed_governor", index)
+        self.outputs = (signal("G_ref", index),)
+        self.measurements = (signal("omega_r", index),)
         # the optimizer works with the static head h_s (paper, section I): the net head at the
         # turbine swings with the water hammer, and a feedforward on it would feed that back
         self.h_s = unit.hydraulics.h_0
+        self.law = SampledLTI(vsps_speed_governor(unit, index), self.sample_time)
 
-    def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
-        g_ff = self._feedforward(self.p_set, self.h_s)
-        # the integrator starts where the plant's steady gate needs it
-        self.integral = u0[f"G_ref{self.tag}"] - g_ff
-        self.last = {f"P_ref{self.tag}": self.p_set, f"G_ref{self.tag}": u0[f"G_ref{self.tag}"]}
-
-    def _optimum(self, p_cmd: float, head: float) -> tuple[float, float]:
+    def optimum(self, p_cmd: float) -> tuple[float, float]:
+        """The optimizer: ``(omega_r*, G*)`` for a power command at the static head."""
         u = self.unit
-        w, g, _ = optimal_point(p_cmd, head, rated_power_pu=u.rated_power_pu, d_f=u.shaft.d_f,
-                                a_t=u.hydraulics.a_t, q_nl=u.hydraulics.q_nl,
+        w, g, _ = optimal_point(p_cmd, self.h_s, rated_power_pu=u.rated_power_pu,
+                                d_f=u.shaft.d_f, a_t=u.hydraulics.a_t, q_nl=u.hydraulics.q_nl,
                                 chart=hill_chart_of(u))
         return w, g
 
-    def _feedforward(self, p_cmd: float, head: float) -> float:
-        return self._optimum(p_cmd, head)[1]
+    def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
+        self.resume(u0[self.outputs[0]], self.p_set)
+        self.diagnostics = {}
 
-    def command(self, t: float, y: Mapping[str, float], dp: float = 0.0) -> dict[str, float]:
-        """The outputs for an extra power command ``dp`` (used by VIC)."""
-        p_cmd = self.p_set + dp
-        w_opt, g_ff = self._optimum(p_cmd, self.h_s)
-        err = y[f"omega_r{self.tag}"] - w_opt
-        g = self.unit.speed_governor
-        self.integral -= (g.k_p / g.t_i) * err * self.sample_time
-        g_ref = g_ff - g.k_p * err + self.integral
-        return {f"P_ref{self.tag}": p_cmd, f"G_ref{self.tag}": g_ref}
+    def resume(self, g_ref: float, p_cmd: float) -> None:
+        """Restart the integrator so that the gate command is ``g_ref`` at the power command
+        ``p_cmd`` with no speed error (a bumpless start, also after another controller)."""
+        self.law.reset([g_ref - self.optimum(p_cmd)[1]])
+
+    def power_command(self, dp: float = 0.0) -> float:
+        """``P* = clip(P_set + dp)`` to the converter's power range."""
+        c = self.unit.converter
+        return float(min(max(self.p_set + dp, c.p_min), c.p_max))
+
+    def command(self, y: Mapping[str, float], dp: float = 0.0) -> dict[str, float]:
+        """The gate command, and the power command, for an extra power command ``dp``."""
+        p_cmd = self.power_command(dp)
+        w_opt, g_ff = self.optimum(p_cmd)
+        pi = self.law.step(np.array([y[self.measurements[0]] - w_opt]))[0]
+        return {signal("P_ref", self.index): p_cmd, self.outputs[0]: g_ff + pi}
 
     def step(self, t: float, y: Mapping[str, float]) -> dict[str, float]:
-        return self.command(t, y)
+        return {self.outputs[0]: self.command(y)[self.outputs[0]]}
 
-    def linear_equivalent(self, plant=None, x=None, u=None):
-        """The continuous linear equivalent, with the optimizer's feedforward at ``p_set``."""
-        return vsps_speed_governor(self.unit, self.index, p0=self.p_set)
+    def linear_equivalent(self, plant=None, x=None, u=None) -> control.StateSpace:
+        """The continuous PI on the speed (``dt = 0``); the power command is constant."""
+        return self.law.sys

@@ -1,6 +1,6 @@
 """Linear analysis: linearization, transfer functions, modes, margins, sweeps."""
 
-from .linearize import as_inputs, jacobians, linearize
+from .linearize import as_inputs, linearize
 from .loops import (
     LoopMargins,
     closed_loop,
@@ -21,7 +21,7 @@ from .transfer import (
     unit_controllers,
 )
 
-__all__ = ["as_inputs", "jacobians", "linearize", "LoopMargins", "closed_loop", "fsps_governor",
+__all__ = ["as_inputs", "linearize", "LoopMargins", "closed_loop", "fsps_governor",
            "loop_margins", "loop_transfer", "vic", "vsps_speed_governor", "Mode", "modes",
            "track_modes", "AnalysisPoint", "SweepResult", "analyze_point", "grid_points", "sweep",
            "describe", "gate_to_power", "load_to_frequency", "power_command_to_power",

@@ -1,32 +1,21 @@
 """Linearization of a plant model into a python-control ``StateSpace`` with named signals.
 
 The Jacobians come from CasADi's automatic differentiation of the same model the simulator
-integrates (exact, not finite differences), generated once per model and cached.
+integrates (exact, not finite differences): :attr:`~vsps_toolbox.models.core.Model.taylor`,
+generated once per model and cached.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-import casadi as ca
 import control
 import numpy as np
 
 from ..errors import ParameterError
-from ..models.core import Model
 from ..models.plant import Plant
 
-__all__ = ["linearize", "jacobians", "as_inputs"]
-
-def jacobians(model: Model) -> ca.Function:
-    """``(x, u, p) -> (A, B, C, D)``, generated once per model and kept on it."""
-    fn = getattr(model, "_abcd", None)
-    if fn is None:
-        fn = ca.Function("abcd", [model.x, model.u, model.p],
-                         [ca.jacobian(model.xdot, model.x), ca.jacobian(model.xdot, model.u),
-                          ca.jacobian(model.y, model.x), ca.jacobian(model.y, model.u)])
-        model._abcd = fn
-    return fn
+__all__ = ["linearize", "as_inputs"]
 
 
 def _select(names: Sequence[str], wanted: Sequence[str] | None, kind: str) -> list[int]:
@@ -73,7 +62,7 @@ def linearize(plant: Plant, x: np.ndarray | None = None, u: np.ndarray | None = 
     m = plant.model
     x = plant.x0 if x is None else np.asarray(x, float)
     u = plant.u0 if u is None else np.asarray(u, float)
-    A, B, C, D = (np.asarray(M) for M in jacobians(m)(x, u, m.p0))
+    _, _, A, B, C, D = m.linearization(x, u)
     iu = _select(m.inputs, inputs, "input")
     iy = _select(m.outputs, outputs, "output")
     return control.ss(A, B[:, iu], C[iy, :], D[np.ix_(iy, iu)], states=list(m.states),

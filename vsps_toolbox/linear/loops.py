@@ -1,15 +1,17 @@
 """Linear controller models, closed loops and loop margins.
 
-Each controller of :mod:`vsps_toolbox.controllers` has a continuous linear equivalent here, in
-deviations from the operating point, with named inputs (measurements) and outputs (plant inputs),
-so that ``control.interconnect`` joins them to :func:`~.linearize.linearize` by signal name.
-The AMPC issue fills :class:`LinearEquivalent` for its unconstrained controller.
+The baseline controllers of :mod:`vsps_toolbox.controllers` are linear laws defined here once
+(in deviations from the operating point, named inputs = measurements, named outputs = plant
+inputs): the sampled controllers run their ZOH discretization and return them as their
+``linear_equivalent``, so that ``control.interconnect`` joins them to
+:func:`~.linearize.linearize` by signal name. A discrete controller (the AMPC's unconstrained
+law) makes the loop discrete: the plant is sampled with a zero-order hold.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import control
 import numpy as np
@@ -19,14 +21,20 @@ from ..models.turbine import hill_chart_of, optimal_point
 from ..params import UnitParameters
 
 __all__ = ["fsps_governor", "vsps_speed_governor", "vic", "LinearEquivalent", "closed_loop",
-           "LoopMargins", "loop_margins", "loop_transfer"]
+           "LoopMargins", "loop_margins", "loop_transfer", "timebase", "sampled"]
 
 
+@runtime_checkable
 class LinearEquivalent(Protocol):
-    """What a controller offers for linear analysis: its linear equivalent at a point."""
+    """What a controller offers for linear analysis: its linear equivalent at a point
+    (:class:`vsps_toolbox.controllers.Controller` implements it)."""
 
-    def linear_equivalent(self, plant, x, u) -> control.StateSpace:  # pragma: no cover
-        """Continuous (or discrete) StateSpace from measurements to plant inputs, by name."""
+    name: str
+
+    def linear_equivalent(self, plant, x=None, u=None) -> control.StateSpace:
+        """Continuous (``dt = 0``) or discrete (``dt = sample_time``) StateSpace from
+        measurements to plant inputs, by name."""
+        ...
 
 
 def fsps_governor(unit: UnitParameters, index: int) -> control.StateSpace:
@@ -94,9 +102,43 @@ def vic(index: int, k_vi: float, k_d: float = 0.0, t_f: float = 0.03) -> control
                       name=f"vic{t}")
 
 
+def timebase(systems) -> float:
+    """The common timebase of a set of systems: 0 if all are continuous, else the one sample
+    time of the discrete ones (continuous systems are then sampled at it).
+
+    Raises
+    ------
+    ParameterError
+        If discrete systems with different sample times are mixed.
+    """
+    dts = {float(s.dt) for s in systems if s.dt not in (0, None)}
+    if len(dts) > 1:
+        raise ParameterError(f"discrete systems with different sample times {sorted(dts)} s "
+                             "cannot share one loop; resample them to one sample time")
+    return dts.pop() if dts else 0.0
+
+
+def sampled(sys: control.StateSpace, dt: float) -> control.StateSpace:
+    """``sys`` on the timebase ``dt``: unchanged if it already is, else its ZOH sampling (the
+    continuous plant seen by a discrete controller through its hold and its sampler)."""
+    if dt == 0.0 or sys.dt == dt:
+        return sys
+    return control.c2d(sys, dt, "zoh")
+
+
+def _on_common_timebase(plant_lin, controllers):
+    dt = timebase([plant_lin, *controllers])
+    return sampled(plant_lin, dt), [sampled(c, dt) for c in controllers]
+
+
 def closed_loop(plant_lin: control.StateSpace, controllers: list[control.StateSpace],
                 inputs: list[str], outputs: list[str]) -> control.StateSpace:
-    """Join the plant and controllers by signal name; keep ``inputs`` and ``outputs``."""
+    """Join the plant and controllers by signal name; keep ``inputs`` and ``outputs``.
+
+    With a discrete controller (``dt > 0``) the loop is discrete: the plant and any continuous
+    controller are sampled with a zero-order hold at that sample time.
+    """
+    plant_lin, controllers = _on_common_timebase(plant_lin, controllers)
     syslist = [plant_lin, *controllers]
     driven = {o for c in controllers for o in c.output_labels}
     for name in inputs:
@@ -117,8 +159,9 @@ def _plain_state_names(sys: control.StateSpace, syslist) -> control.StateSpace:
                 label = label[len(prefix):]
                 break
         names.append(label)
-    return control.ss(sys.A, sys.B, sys.C, sys.D, states=names, inputs=list(sys.input_labels),
-                      outputs=list(sys.output_labels), name=sys.name)
+    return control.ss(sys.A, sys.B, sys.C, sys.D, sys.dt, states=names,
+                      inputs=list(sys.input_labels), outputs=list(sys.output_labels),
+                      name=sys.name)
 
 
 @dataclass(frozen=True)
@@ -154,33 +197,68 @@ class LoopMargins:
 
 
 def loop_transfer(plant_lin: control.StateSpace, controllers: list[control.StateSpace],
-                  broken: control.StateSpace) -> control.StateSpace:
-    """The loop gain ``L = -K P`` at the output of ``broken`` (its loop opened, the others
-    closed), with the negative-feedback sign convention of python-control's margins."""
-    others = [c for c in controllers if c is not broken]
-    u_name = list(broken.output_labels)
-    produced = set(plant_lin.output_labels) | {o for c in others for o in c.output_labels}
-    # a measurement no one produces (a constant power command) has no deviation: drop it
-    keep = [k for k, m in enumerate(broken.input_labels) if m in produced]
-    meas = [broken.input_labels[k] for k in keep]
-    k_loop = control.ss(broken.A, broken.B[:, keep], broken.C, broken.D[:, keep],
-                        states=list(broken.state_labels), inputs=meas,
-                        outputs=u_name, name=f"{broken.name}_loop")
-    inner = control.interconnect([plant_lin, *others], inplist=u_name, outlist=meas,
-                                 inputs=u_name, outputs=meas, check_unused=False)
-    return -control.series(inner, k_loop)
+                  broken: str | control.StateSpace) -> control.StateSpace:
+    """The loop gain ``L`` at one actuator channel, the loop opened there and every other
+    channel closed, with the negative-feedback sign convention of python-control's margins.
+
+    Parameters
+    ----------
+    plant_lin : control.StateSpace
+        The linearized plant.
+    controllers : list of control.StateSpace
+        Linear equivalents of the controllers (continuous, or discrete: the loop is then
+        discrete, see :func:`closed_loop`).
+    broken : str or control.StateSpace
+        The channel to open: a plant input written by one of the controllers (``"G_ref[1]"``),
+        or a single-output controller of ``controllers``.
+
+    Returns
+    -------
+    control.StateSpace
+        ``L = -T`` with ``T`` the response of the controller's output on that channel to a
+        signal injected at the plant's input of that channel (the same controller's other
+        outputs stay closed).
+    """
+    plant_lin, controllers = _on_common_timebase(plant_lin, controllers)
+    if isinstance(broken, str):
+        channel = broken
+    else:
+        if broken.noutputs != 1:
+            raise ParameterError(f"controller {broken.name!r} has {broken.noutputs} outputs: "
+                                 "name the channel to open")
+        channel = broken.output_labels[0]
+    owners = [c for c in controllers if channel in c.output_labels]
+    if len(owners) != 1:
+        raise ParameterError(f"channel {channel!r} is written by {len(owners)} controllers; "
+                             "expected one (written: " + ", ".join(
+                                 o for c in controllers for o in c.output_labels) + ")")
+    k = owners[0]
+    opened = f"{channel}__loop"
+    k_open = control.ss(k.A, k.B, k.C, k.D, k.dt, states=list(k.state_labels),
+                        inputs=list(k.input_labels),
+                        outputs=[opened if o == channel else o for o in k.output_labels],
+                        name=f"{k.name}_open")
+    others = [c for c in controllers if c is not k]
+    t = control.interconnect([plant_lin, *others, k_open], inplist=[channel], outlist=[opened],
+                             inputs=[channel], outputs=[channel], check_unused=False)
+    return -t
 
 
 def loop_margins(L: control.StateSpace, omega: np.ndarray | None = None) -> LoopMargins:
     """Gain, phase, stability and disk margins of a SISO loop gain ``L``.
 
     Computed from the frequency response on a dense grid (default 4000 points over
-    ``1e-4 .. 1e3`` rad/s), not from a transfer-function polynomial: a plant of some forty states
-    turned into polynomials loses its accuracy.
+    ``1e-4 .. 1e3`` rad/s, for a discrete loop up to just below its Nyquist frequency
+    ``pi / dt``), not from a transfer-function polynomial: a plant of some forty states turned
+    into polynomials loses its accuracy. A discrete loop's margins are those of its response on
+    the unit circle, ``z = exp(j omega dt)``.
     """
     if L.ninputs != 1 or L.noutputs != 1:
         raise ParameterError(f"loop gain must be SISO, got {L.noutputs}x{L.ninputs}")
-    omega = np.logspace(-4, 3, 4000) if omega is None else np.asarray(omega, float)
+    if omega is None:
+        top = 3.0 if not L.dt else np.log10(0.999 * np.pi / L.dt)
+        omega = np.logspace(-4, top, 4000)
+    omega = np.asarray(omega, float)
     frd = control.frequency_response(L, omega)
     resp = np.asarray(frd.complex).ravel()
     gm, pm, _, _, wgc, _ = control.stability_margins(control.frd(resp, omega))

@@ -58,9 +58,15 @@ def modes(sys: control.StateSpace, *, upper_half: bool = True) -> list[Mode]:
 
     Participation factors ``p_ki = |l_ki r_ki| / sum_k |l_ki r_ki|`` from the left and right
     eigenvectors (``l_i^T r_i = 1``). With ``upper_half``, of a complex pair only the member with
-    positive imaginary part is listed.
+    positive imaginary part is listed. For a discrete system (``dt > 0``) each eigenvalue ``z``
+    is reported as its continuous equivalent ``log(z) / dt`` (so frequency, damping and the
+    sign of the real part read as for a continuous system; a pole at ``z = 0`` has real part
+    ``-inf``).
     """
     w, vl, vr = eig(sys.A, left=True, right=True)
+    if sys.dt:
+        with np.errstate(divide="ignore"):
+            w = np.log(w.astype(complex)) / float(sys.dt)
     names = list(sys.state_labels)
     out = []
     for i, lam in enumerate(w):
@@ -72,7 +78,7 @@ def modes(sys: control.StateSpace, *, upper_half: bool = True) -> list[Mode]:
         p = p / p.sum()
         mag = abs(lam)
         out.append(Mode(complex(lam), abs(lam.imag) / (2 * np.pi),
-                        float(-lam.real / mag) if mag > 0 else 1.0,
+                        float(-lam.real / mag) if 0 < mag < np.inf else 1.0,
                         dict(zip(names, p.tolist(), strict=True))))
     return sorted(out, key=lambda m: -m.real)
 

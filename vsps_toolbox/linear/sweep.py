@@ -1,9 +1,12 @@
 """Analysis across the operating range: one point at a time, or a sweep on any executor.
 
-:func:`analyze_point` builds the plant at an operating point, linearizes it, closes the loops
-and returns modes and margins as plain data; :func:`sweep` maps it over a grid of points,
-serially or through any ``concurrent.futures``-style executor (a process pool, or a Dask
-``distributed.Client``), with a progress bar.
+:func:`analyze_point` builds the plant at an operating point, makes its controllers with a
+*controller factory* (``factory(plant, point) -> controllers``, e.g.
+:func:`vsps_toolbox.controllers.analysis_controllers`: the linear layer keeps no list of
+controllers of its own), closes the loops with their linear equivalents and returns modes and
+margins as plain data; :func:`sweep` maps it over a grid of points, serially or through any
+``concurrent.futures``-style executor (a process pool, or a Dask ``distributed.Client``), with
+a progress bar. A factory sent to other processes must be picklable (a module-level function).
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ import dataclasses
 import itertools
 import json
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import control
@@ -22,17 +25,22 @@ from tqdm.auto import tqdm
 
 from ..errors import ParameterError, VSPSError
 from ..models.grid import GridParameters
-from ..models.plant import build_plant
+from ..models.plant import Plant, build_plant
+from ..models.signals import split
 from ..params import UnitParameters
 from ..params.plant import FSPSParameters, HydraulicParameters, SpeedGovernorParameters
-from ..params.specs import table_from_mapping, table_to_mapping
+from ..params.specs import specs_of, table_from_mapping, table_to_mapping
 from .linearize import linearize
-from .loops import closed_loop, loop_margins, loop_transfer, vic
+from .loops import closed_loop, loop_margins, loop_transfer
 from .modes import Mode, modes, track_modes
 from .transfer import unit_controllers
 
 __all__ = ["AnalysisPoint", "analyze_point", "sweep", "SweepResult", "grid_points",
-           "BODE_OMEGA"]
+           "BODE_OMEGA", "ControllerFactory"]
+
+#: ``factory(plant, point) -> controllers``: the controllers of a point (objects with
+#: ``linear_equivalent``), e.g. :func:`vsps_toolbox.controllers.analysis_controllers`.
+ControllerFactory = Callable[[Plant, "AnalysisPoint"], Sequence]
 
 #: Frequencies (rad/s) of the stored load-to-frequency responses.
 BODE_OMEGA = np.logspace(-3, 2, 120)
@@ -55,7 +63,12 @@ class AnalysisPoint:
     kind : {"vsps", "fsps"}
     gains : dict
         Overrides of ``[speed_governor]`` (``k_p``, ``t_i``) or ``[fsps]`` (``k_p``, ``k_i``,
-        ``r_p``) keys, and ``k_vi``, ``k_d`` to add a VIC loop on unit 1.
+        ``r_p``) keys of the unit; any other key is a setting of the point's controller (VIC:
+        ``k_vi``, ``k_d``, ``t_f``; AMPC: the fields of ``AMPCSettings``), which the controller
+        factory validates.
+    controller : {"governor", "vic", "ampc"}, optional
+        The controller on every VSPS unit (FSPS units have their governors); default
+        ``"vic"`` if ``gains`` holds ``k_vi`` or ``k_d``, else ``"governor"``.
     """
 
     power: float
@@ -64,18 +77,38 @@ class AnalysisPoint:
     units_online: int = 2
     kind: str = "vsps"
     gains: dict = field(default_factory=dict)
+    controller: str | None = None
+
+    @property
+    def controller_name(self) -> str:
+        """The controller, with the default resolved."""
+        if self.controller is not None:
+            return self.controller
+        return "vic" if {"k_vi", "k_d"} & set(self.gains) else "governor"
+
+    @property
+    def unit_gains(self) -> dict:
+        """The keys of ``gains`` that change the unit's governor tables."""
+        table = SpeedGovernorParameters if self.kind == "vsps" else FSPSParameters
+        return {k: v for k, v in self.gains.items() if k in specs_of(table)}
+
+    @property
+    def controller_settings(self) -> dict:
+        """The keys of ``gains`` meant for the controller's settings."""
+        return {k: v for k, v in self.gains.items() if k not in self.unit_gains}
 
     def coordinates(self) -> dict:
         """The point as flat data."""
         return {"power": self.power, "omega_r": self.omega_r, "head": self.head,
-                "units_online": self.units_online, "kind": self.kind, **self.gains}
+                "units_online": self.units_online, "kind": self.kind,
+                "controller": self.controller_name, **self.gains}
 
 
 def _unit_for(unit: UnitParameters, point: AnalysisPoint) -> UnitParameters:
     """The unit with the point's head and gains, validated like a parameter file."""
     hyd = table_from_mapping(HydraulicParameters, "hydraulics",
                              {**table_to_mapping(unit.hydraulics), "h_0": point.head})
-    g = {k: v for k, v in point.gains.items() if k not in ("k_vi", "k_d")}
+    g = point.unit_gains
     out = dataclasses.replace(unit, hydraulics=hyd)
     if point.kind == "vsps":
         gov = table_from_mapping(SpeedGovernorParameters, "speed_governor",
@@ -85,17 +118,33 @@ def _unit_for(unit: UnitParameters, point: AnalysisPoint) -> UnitParameters:
     return dataclasses.replace(out, fsps=gov)
 
 
-def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParameters) -> dict:
+def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParameters,
+                  controllers: ControllerFactory) -> dict:
     """Modes and loop margins at one operating point (plain data, picklable).
 
-    Returns a dict with the point's coordinates, ``ok`` (False, with ``error``, if no steady
-    state exists there), ``modes`` (each ``real``, ``imag``, ``frequency_hz``, ``damping``,
-    ``dominant_states``), ``margins`` by loop (``gm_db``, ``pm_deg``, ``sm``, ``disk``) and
-    ``bode`` (magnitude and phase of ``P_load -> omega_pcc`` on :data:`BODE_OMEGA`).
+    Parameters
+    ----------
+    unit : UnitParameters
+    point : AnalysisPoint
+    grid : GridParameters
+    controllers : ControllerFactory
+        ``controllers(plant, point)`` returns the point's controllers, e.g.
+        :func:`vsps_toolbox.controllers.analysis_controllers`.
+
+    Returns
+    -------
+    dict
+        The point's coordinates, ``ok`` (False, with ``error``, if no steady state exists
+        there), ``modes`` (each ``real``, ``imag``, ``frequency_hz``, ``damping``,
+        ``dominant_states``), ``margins`` by loop, named by the channel where the loop is
+        opened (``"G_ref[1]"``, ``"P_ref[1]"``: each actuator channel of unit 1 that a
+        controller closes; each ``gm_db``, ``pm_deg``, ``sm``, ``disk``, ``wc``),
+        ``timebase`` (0 continuous, the sample time for a discrete controller) and ``bode``
+        (magnitude and phase of ``P_load -> omega_pcc`` on :data:`BODE_OMEGA`).
     """
     out: dict = {"point": point.coordinates(), "ok": False}
     try:
-        return _analyze(unit, point, grid, out)
+        return _analyze(unit, point, grid, controllers, out)
     except (VSPSError, ArithmeticError, ValueError) as exc:  # a bad point is a row, not a crash
         out.pop("modes", None)
         out["error"] = f"{type(exc).__name__}: {exc}" if not isinstance(exc, VSPSError) \
@@ -104,7 +153,7 @@ def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParamete
 
 
 def _analyze(unit: UnitParameters, point: AnalysisPoint, grid: GridParameters,
-             out: dict) -> dict:
+             factory: ControllerFactory, out: dict) -> dict:
     n = point.units_online
     if not (isinstance(n, int) and 1 <= n <= 8):
         raise ParameterError(f"units_online = {n!r}: valid range [1, 8]")
@@ -113,19 +162,18 @@ def _analyze(unit: UnitParameters, point: AnalysisPoint, grid: GridParameters,
     plant = build_plant(grid, [u] * n, [point.power * u.unit.rated_power_mw] * n,
                         point.kind, speeds=speeds)
     lin = linearize(plant)
-    ctr = unit_controllers(plant)
-    loops = {f"{'fsps_governor' if point.kind == 'fsps' else 'speed_governor'}": ctr[0]}
-    if "k_vi" in point.gains and point.kind == "vsps":
-        v = vic(1, point.gains["k_vi"], point.gains.get("k_d", 0.0))
-        ctr = [*ctr, v]
-        loops["vic"] = v
+    ctr = unit_controllers(plant, factory(plant, point))
+    # loops of unit 1's actuator channels that a controller closes (a constant output is none)
+    loops = [o for c in ctr for k, o in enumerate(c.output_labels)
+             if split(o)[1] == "1" and (np.any(c.C[k]) or np.any(c.D[k]))]
     cl = closed_loop(lin, ctr, ["P_load"], ["omega_pcc"])
+    out["timebase"] = float(cl.dt or 0.0)
     out["modes"] = [m.to_dict() for m in modes(cl)]
     # every eigenvalue (both halves of a pair) with its participation, for mode tracking
     out["eigen"] = [{"real": m.real, "imag": m.imag, "participation": m.participation}
                     for m in modes(cl, upper_half=False)]
-    out["margins"] = {name: loop_margins(loop_transfer(lin, ctr, c)).to_dict()
-                      for name, c in loops.items()}
+    out["margins"] = {name: loop_margins(loop_transfer(lin, ctr, name)).to_dict()
+                      for name in loops}
     fr = control.frequency_response(cl, BODE_OMEGA)
     out["bode"] = {"mag": np.abs(np.asarray(fr.complex).ravel()).tolist(),
                    "phase_deg": np.degrees(np.unwrap(np.angle(np.asarray(fr.complex).ravel())))
@@ -212,8 +260,9 @@ class SweepResult:
         return json.dumps(doc, indent=2, allow_nan=False)
 
 
-def sweep(unit: UnitParameters, points: Iterable[AnalysisPoint], grid: GridParameters, *,
-          executor=None, progress: bool | None = None) -> SweepResult:
+def sweep(unit: UnitParameters, points: Iterable[AnalysisPoint], grid: GridParameters,
+          controllers: ControllerFactory, *, executor=None,
+          progress: bool | None = None) -> SweepResult:
     """Analyze every point, in order.
 
     Parameters
@@ -222,6 +271,9 @@ def sweep(unit: UnitParameters, points: Iterable[AnalysisPoint], grid: GridParam
     points : iterable of AnalysisPoint
     grid : GridParameters
         The grid the plant stands in (e.g. ``vsps_toolbox.cases.ieee24_grid()``).
+    controllers : ControllerFactory
+        ``controllers(plant, point)`` gives each point's controllers, e.g.
+        :func:`vsps_toolbox.controllers.analysis_controllers` (picklable, for an executor).
     executor : optional
         Anything with ``submit(fn, *args)`` returning futures with ``result()``: a
         ``concurrent.futures.ProcessPoolExecutor``, or a Dask ``distributed.Client`` for a
@@ -237,10 +289,10 @@ def sweep(unit: UnitParameters, points: Iterable[AnalysisPoint], grid: GridParam
     results = []
     if executor is None:
         for p in pts:
-            results.append(analyze_point(unit, p, grid))
+            results.append(analyze_point(unit, p, grid, controllers))
             bar.update()
     else:
-        futures = [executor.submit(analyze_point, unit, p, grid) for p in pts]
+        futures = [executor.submit(analyze_point, unit, p, grid, controllers) for p in pts]
         for f in futures:
             results.append(f.result())
             bar.update()

@@ -5,12 +5,14 @@ from __future__ import annotations
 import control
 import numpy as np
 
+from ..errors import ParameterError
 from ..models.grid import GridParameters
 from ..models.plant import Plant, build_plant
+from ..models.signals import unit_signals
 from ..params import UnitParameters
 from ..symbolic import EquivalentConstraints, OperatingPoint
 from .linearize import as_inputs, linearize
-from .loops import closed_loop, fsps_governor, vsps_speed_governor
+from .loops import LinearEquivalent, closed_loop
 
 __all__ = ["describe", "rotor_voltage_to_power", "power_command_to_power", "gate_to_power",
            "load_to_frequency", "unit_controllers"]
@@ -56,9 +58,9 @@ def gate_to_power(plant: Plant) -> control.StateSpace:
     cut out), with the coupling between units on the shared penstock; the speeds are held by
     cutting them out too, so this is the water column and turbine (non-minimum phase)."""
     n = plant.n_units
-    lin = linearize(plant, outputs=[f"P_m[{i + 1}]" for i in range(n)])
-    cut = [f"G[{i + 1}]" for i in range(n)]
-    sys = as_inputs(lin, cut + [f"omega_r[{i + 1}]" for i in range(n)] + ["omega_pcc"])
+    lin = linearize(plant, outputs=unit_signals("P_m", n))
+    cut = unit_signals("G", n)
+    sys = as_inputs(lin, cut + unit_signals("omega_r", n) + ["omega_pcc"])
     keep_in = [sys.input_labels.index(c) for c in cut]
     hyd = [k for k, s in enumerate(sys.state_labels) if s.startswith("q[")]
     return control.ss(sys.A[np.ix_(hyd, hyd)], sys.B[np.ix_(hyd, keep_in)], sys.C[:, hyd],
@@ -66,16 +68,39 @@ def gate_to_power(plant: Plant) -> control.StateSpace:
                       inputs=cut, outputs=list(sys.output_labels), name="gate_to_power")
 
 
-def unit_controllers(plant: Plant) -> list[control.StateSpace]:
-    """The baseline controllers' linear equivalents for the plant's kind."""
-    if plant.kind == "fsps":
-        return [fsps_governor(u, i + 1) for i, u in enumerate(plant.units)]
-    return [vsps_speed_governor(u, i + 1, p0=op.P_e)
-            for i, (u, op) in enumerate(zip(plant.units, plant.unit_ops, strict=True))]
+def unit_controllers(plant: Plant, controllers, x=None, u=None) -> list[control.StateSpace]:
+    """The linear equivalents of ``controllers`` at an operating point of ``plant``.
+
+    Parameters
+    ----------
+    plant : Plant
+    controllers : sequence
+        Controller objects (anything with ``linear_equivalent(plant, x, u)``, such as
+        :class:`vsps_toolbox.controllers.Controller`) or ready ``control.StateSpace`` systems,
+        which are passed through.
+    x, u : ndarray, optional
+        The operating point (default the plant's steady state).
+
+    Returns
+    -------
+    list of control.StateSpace
+        Named, each with its timebase (``dt = 0`` continuous, ``dt > 0`` discrete).
+    """
+    out = []
+    for c in controllers:
+        if isinstance(c, control.StateSpace):
+            out.append(c)
+        elif isinstance(c, LinearEquivalent):
+            out.append(c.linear_equivalent(plant, x, u))
+        else:
+            raise ParameterError(f"{c!r} is neither a controller with linear_equivalent() nor a "
+                                 "control.StateSpace")
+    return out
 
 
-def load_to_frequency(plant: Plant, controllers: list[control.StateSpace] | None = None
-                      ) -> control.StateSpace:
-    """``P_load -> omega_pcc`` in closed loop with ``controllers`` (default: the baseline)."""
-    ctr = unit_controllers(plant) if controllers is None else controllers
-    return closed_loop(linearize(plant), ctr, ["P_load"], ["omega_pcc"])
+def load_to_frequency(plant: Plant, controllers) -> control.StateSpace:
+    """``P_load -> omega_pcc`` in closed loop with ``controllers`` (objects or their linear
+    equivalents; e.g. ``vsps_toolbox.controllers.baseline(plant)``). Discrete if a controller
+    is discrete (the plant then sampled with a zero-order hold)."""
+    return closed_loop(linearize(plant), unit_controllers(plant, controllers), ["P_load"],
+                       ["omega_pcc"])

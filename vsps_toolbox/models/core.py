@@ -12,6 +12,7 @@ Naming convention (used everywhere): plant signals are ``omega_pcc``,
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -108,8 +109,10 @@ class Model:
         Initial guess of the states, nominal inputs, parameter values.
     f, h : casadi.Function
         ``f(x, u, p) -> dx/dt`` and ``h(x, u, p) -> y``.
-    jac_x : casadi.Function
-        ``(x, u, p) -> df/dx`` (exact, by automatic differentiation).
+
+    The model's derivatives come from one function, :attr:`taylor` (generated once, on first
+    use, and kept): the steady-state solvers, the linearization, the Kalman filter and the MPC
+    all call it.
     """
 
     name: str
@@ -127,13 +130,53 @@ class Model:
     p0: np.ndarray
     f: ca.Function = field(init=False)
     h: ca.Function = field(init=False)
-    jac_x: ca.Function = field(init=False)
 
     def __post_init__(self) -> None:
         self.f = ca.Function("f", [self.x, self.u, self.p], [self.xdot], ["x", "u", "p"], ["xdot"])
         self.h = ca.Function("h", [self.x, self.u, self.p], [self.y], ["x", "u", "p"], ["y"])
-        self.jac_x = ca.Function("jac_x", [self.x, self.u, self.p],
-                                 [ca.jacobian(self.xdot, self.x)])
+
+    @functools.cached_property
+    def taylor(self) -> ca.Function:
+        """``(x, u, p) -> (f, h, A, B, C, D)``: values and exact Jacobians (automatic
+        differentiation), ``A = df/dx``, ``B = df/du``, ``C = dh/dx``, ``D = dh/du``.
+
+        The one place the model's derivatives are generated; built on first use and cached.
+        """
+        jac = [ca.jacobian(self.xdot, self.x), ca.jacobian(self.xdot, self.u),
+               ca.jacobian(self.y, self.x), ca.jacobian(self.y, self.u)]
+        return ca.Function("taylor", [self.x, self.u, self.p],
+                           [self.xdot, self.y, *(ca.densify(j) for j in jac)],
+                           ["x", "u", "p"], ["f", "h", "A", "B", "C", "D"])
+
+    @functools.cached_property
+    def jacobian_sparsity(self) -> dict[str, np.ndarray]:
+        """Structural patterns (boolean arrays) of ``A, B, C, D``: where a Jacobian can be
+        nonzero at any point."""
+        out = {}
+        for name, (e, v) in {"A": (self.xdot, self.x), "B": (self.xdot, self.u),
+                             "C": (self.y, self.x), "D": (self.y, self.u)}.items():
+            sp = ca.jacobian(e, v).sparsity()
+            pat = np.zeros(sp.shape, bool)
+            r, c = sp.get_triplet()
+            pat[r, c] = True
+            out[name] = pat
+        return out
+
+    def evaluator(self, points: int = 1) -> TaylorEvaluator:
+        """A fast evaluator of :attr:`taylor` at ``points`` points at once (cached)."""
+        cache = self.__dict__.setdefault("_evaluators", {})
+        if points not in cache:
+            cache[points] = TaylorEvaluator(self, points)
+        return cache[points]
+
+    def linearization(self, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, ...]:
+        """``(f, h, A, B, C, D)`` at one point as dense arrays (``f``, ``h`` flat)."""
+        if p is not None:
+            out = self.taylor(x, u, p)
+            f, h, *mats = (np.asarray(v) for v in out)
+            return (f.ravel(), h.ravel(), *mats)
+        return tuple(a[0] for a in self.evaluator(1)(np.atleast_2d(x), np.atleast_2d(u)))
 
     def index(self, kind: str, name: str) -> int:
         """Position of a named state, input, param or output."""
@@ -156,3 +199,42 @@ class Model:
         """Outputs at one point, by name."""
         y = np.asarray(self.h(x, u, self.p0 if p is None else p)).ravel()
         return dict(zip(self.outputs, y.tolist(), strict=True))
+
+
+class TaylorEvaluator:
+    """:attr:`Model.taylor` at ``S`` points per call through CasADi's buffer interface (no
+    conversion of CasADi matrices: about a microsecond of call overhead).
+
+    Calling it with ``X`` ``(S, nx)`` and ``U`` ``(S, nu)`` returns ``f`` ``(S, nx)``, ``h``
+    ``(S, ny)`` and ``A, B, C, D`` ``(S, rows, cols)``, new arrays each call; the parameters are
+    the model's ``p0`` at call time.
+    """
+
+    def __init__(self, model: Model, points: int) -> None:
+        self.model, self.S = model, int(points)
+        fn = model.taylor if self.S == 1 else model.taylor.map(self.S)
+        self._buf, self._run = fn.buffer()
+        nx, nu, ny = len(model.states), len(model.inputs), len(model.outputs)
+        S = self.S
+        self._x = np.zeros((S, nx))
+        self._u = np.zeros((S, nu))
+        self._p = np.zeros((S, len(model.params)))
+        self._shapes = [(nx,), (ny,), (nx, nx), (nx, nu), (ny, nx), (ny, nu)]
+        self._res = [np.zeros(S * int(np.prod(sh))) for sh in self._shapes]
+        for i, a in enumerate((self._x, self._u, self._p)):
+            self._buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(self._res):
+            self._buf.set_res(i, memoryview(r))
+
+    def __call__(self, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, ...]:
+        self._x[...] = X
+        self._u[...] = U
+        self._p[...] = self.model.p0
+        self._run()
+        out = []
+        for r, sh in zip(self._res, self._shapes, strict=True):
+            if len(sh) == 1:
+                out.append(r.reshape(self.S, sh[0]).copy())
+            else:  # column-major matrices, side by side over the points
+                out.append(r.reshape(self.S, sh[1], sh[0]).transpose(0, 2, 1).copy())
+        return tuple(out)

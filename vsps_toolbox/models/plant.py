@@ -24,11 +24,13 @@ from .blocks import penstock, power_loop, servo, turbine_power, vsps_shaft
 from .core import Model, ModelBuilder
 from .dfim_detailed import detailed_dfim
 from .grid import GridParameters, add_group_response
+from .signals import signal, tag, unit_signals
 from .turbine import hill_chart_of, optimal_point
 
 __all__ = ["Plant", "build_plant", "InfeasibleDispatchError", "UnitOperatingPoint"]
 
 UnitKind = Literal["vsps", "fsps"]
+PlantLevel = Literal["reduced", "detailed"]
 
 
 class InfeasibleDispatchError(VSPSError):
@@ -62,6 +64,10 @@ class Plant:
     kind : {"vsps", "fsps"}
     grid : GridParameters
     unit_ops : list of UnitOperatingPoint
+    level : {"reduced", "detailed"}
+        The VSPS unit model: the reduced power loop or the detailed dq DFIM.
+    dispatch_mw : list of float
+        Each unit's output before the disturbance, MW (what :func:`build_plant` was given).
     """
 
     model: Model
@@ -71,6 +77,8 @@ class Plant:
     kind: UnitKind
     grid: GridParameters
     unit_ops: list[UnitOperatingPoint]
+    level: PlantLevel = "reduced"
+    dispatch_mw: list[float] | None = None
 
     @property
     def n_units(self) -> int:
@@ -228,7 +236,7 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
     b.output("omega_pcc", w_pcc)
     p_load = b.input("P_load", 0.0)
     dw = w_pcc - 1.0
-    tags = [f"[{i + 1}]" for i in range(len(units))]
+    tags = [tag(i + 1) for i in range(len(units))]
     gates = [servo(b, t, b.input(f"G_ref{t}", op.G), u.servo, op.G)
              for t, u, op in zip(tags, units, ops, strict=True)]
     q, heads = penstock(b, tags, gates, units[0].hydraulics, [op.q for op in ops])
@@ -286,7 +294,8 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
     u0 = model.u0.copy()
     if plant == "detailed":
         x0, u0, ops = _detailed_steady(model, x0, u0, units, ops, disp_pu)
-    built = Plant(model, x0, u0, list(units), kind, grid, ops)
+    built = Plant(model, x0, u0, list(units), kind, grid, ops, plant,
+                  [float(p) for p in dispatch_mw])
     res = built.residual()
     if res > 1e-7:  # fixed-point and Newton tolerances; the states are O(1)
         raise InfeasibleDispatchError(f"the computed steady state does not balance: "
@@ -301,7 +310,7 @@ def _detailed_steady(model: Model, x0, u0, units, ops, disp_pu):
     n = len(units)
     x = x0.copy()
     for i, (u, op) in enumerate(zip(units, ops, strict=True)):
-        t = f"[{i + 1}]"
+        t = tag(i + 1)
         d = u.dfim
         i_rd = op.P_e * d.l_s / (d.l_m * op.omega_r)
         i_rq = -1.0 / d.l_m
@@ -311,11 +320,11 @@ def _detailed_steady(model: Model, x0, u0, units, ops, disp_pu):
                  "P_f": op.P_e, "x_id": d.r_r * i_rd, "x_iq": d.r_r * i_rq}
         for k, v in guess.items():
             x[model.index("state", f"{k}{t}")] = v
-    speeds = [model.index("state", f"omega_r[{i + 1}]") for i in range(n)]
+    speeds = [model.index("state", s) for s in unit_signals("omega_r", n)]
     fixed = {*speeds, model.index("state", "omega_pcc")}
     free = [k for k in range(len(x)) if k not in fixed]
-    g_idx = [model.index("input", f"G_ref[{i + 1}]") for i in range(n)]
-    g_state = [model.index("state", f"G[{i + 1}]") for i in range(n)]
+    g_idx = [model.index("input", s) for s in unit_signals("G_ref", n)]
+    g_state = [model.index("state", s) for s in unit_signals("G", n)]
     # with G_ref = G the gate's own equation holds for any G: the shaft's balance at the
     # optimizer's speed is the equation that fixes the gate instead
     eqs = [k for k in free if k not in g_state] + speeds
@@ -333,9 +342,9 @@ def _detailed_steady(model: Model, x0, u0, units, ops, disp_pu):
             xx[free] = z
             uu = u.copy()
             uu[g_idx] = xx[g_state]
-            J = np.asarray(model.jac_x(xx, uu, model.p0))
-            return J[np.ix_(eqs, free)] + _servo_coupling(model, xx, uu, eqs, free, g_idx,
-                                                          g_state)
+            _, _, J, Ju, _, _ = model.linearization(xx, uu)
+            J[:, g_state] += Ju[:, g_idx]  # G_ref = G here: d f/d G_ref acts on the gates
+            return J[np.ix_(eqs, free)]
 
         z, _, ier, msg = fsolve(res, x[free], fprime=jac, full_output=True, xtol=1e-13)
         if max(abs(res(z))) > 1e-9:
@@ -349,30 +358,12 @@ def _detailed_steady(model: Model, x0, u0, units, ops, disp_pu):
     x, u0 = solve(x, u0)
     y = model.outputs_of(x, u0)
     for i in range(n):  # the grid is balanced for the detailed machine's own output
-        model.p0[model.index("param", f"P_e0[{i + 1}]")] = y[f"P_e[{i + 1}]"]
+        model.p0[model.index("param", signal("P_e0", i + 1))] = y[signal("P_e", i + 1)]
     new_ops = []
+    y = model.outputs_of(x, u0)
     for i, op in enumerate(ops):
-        t = f"[{i + 1}]"
-        y = model.outputs_of(x, u0)
+        t = tag(i + 1)
         new_ops.append(UnitOperatingPoint(y[f"P_e{t}"], y[f"P_m{t}"], op.omega_r, y[f"G{t}"],
                                           y[f"q{t}"], y[f"h{t}"]))
     return x, u0, new_ops
 
-
-def _servo_coupling(model: Model, x, u, eqs, free, g_idx, g_state):
-    """d f/d G_ref moved onto the gate states (G_ref = G in the steady-state search)."""
-    Ju = np.asarray(_jac_u(model)(x, u, model.p0))
-    out = np.zeros((len(eqs), len(free)))
-    pos = {k: j for j, k in enumerate(free)}
-    for gi, gs in zip(g_idx, g_state, strict=True):
-        out[:, pos[gs]] += Ju[np.ix_(eqs, [gi])].ravel()
-    return out
-
-
-def _jac_u(model: Model) -> ca.Function:
-    """``df/du``, generated once and kept on the model."""
-    fn = getattr(model, "_jac_u", None)
-    if fn is None:
-        fn = ca.Function("jac_u", [model.x, model.u, model.p], [ca.jacobian(model.xdot, model.u)])
-        model._jac_u = fn
-    return fn

@@ -38,6 +38,10 @@ class Spec:
         Whether the bound itself is excluded.
     kind : type
         ``float``, ``int`` or ``str``.
+    empty_ok : bool
+        Whether an empty string is valid (``kind = str``).
+    choices : tuple of str
+        The valid values of a string option (empty: any string).
     """
 
     unit: str
@@ -48,10 +52,13 @@ class Spec:
     high_open: bool = True
     kind: type = float
     empty_ok: bool = False
+    choices: tuple[str, ...] = ()
 
     def range_text(self) -> str:
         """The valid range in interval notation, with the unit."""
         if self.kind is str:
+            if self.choices:
+                return "one of " + ", ".join(repr(c) for c in self.choices)
             return "a string" if self.empty_ok else "a non-empty string"
         lo = "(" if self.low_open else "["
         hi = ")" if self.high_open else "]"
@@ -62,7 +69,8 @@ class Spec:
         """Return ``value`` converted to the declared kind, or raise."""
         where = f"[{table}] {key}"
         if self.kind is str:
-            if not isinstance(value, str) or not (value.strip() or self.empty_ok):
+            if not isinstance(value, str) or not (value.strip() or self.empty_ok) or (
+                    self.choices and value not in self.choices):
                 raise ParameterError(f"{where} = {value!r}: expected {self.range_text()}")
             return value
         if isinstance(value, bool) or not isinstance(value, int | float):

@@ -30,9 +30,17 @@ class SimulationError(VSPSError):
 
 
 class Noise:
-    """White measurement noise: Gaussian, standard deviation ``std[name]``, seeded."""
+    """White measurement noise: Gaussian, standard deviation ``std[name]`` (the signal's unit),
+    seeded.
+
+    The simulator draws it once per sample instant and signal: every controller reading a
+    sensor at one instant sees the same value.
+    """
 
     def __init__(self, std: dict[str, float], seed: int = 0) -> None:
+        for k, v in std.items():
+            if not (isinstance(v, int | float) and np.isfinite(v) and v >= 0):
+                raise ParameterError(f"Noise: std[{k!r}] = {v!r} must be a finite number >= 0")
         self.std = dict(std)
         self.rng = np.random.default_rng(seed)
 
@@ -65,14 +73,15 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
     plant : Plant
         Built plant; it starts at its steady state.
     controllers : sequence of Controller
-        Each writes some plant inputs; an input no controller writes stays at its
-        steady-state value (or at what an event sets).
+        Each writes some plant inputs and reads only the signals it declares in its
+        ``measurements``; an input no controller writes stays at its steady-state value (or at
+        what an event sets). Their per-step ``diagnostics`` are collected into the result.
     scenario : Scenario
         Events (load steps, input steps).
     duration : float
         Simulated time, s (> 0).
     noise : Noise, optional
-        Measurement noise applied to what controllers read.
+        Measurement noise on what controllers read, drawn once per sample instant and signal.
     progress : bool, optional
         Show a progress bar; default when stderr is a terminal.
     rtol, atol : float
@@ -88,16 +97,25 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
         raise ParameterError(f"duration = {duration!r} must be > 0 s")
     m = plant.model
     written: dict[str, str] = {}
+    names: set[str] = set()
     for c in controllers:
+        if c.name in names:
+            raise ParameterError(f"two controllers are named {c.name!r}: names key the "
+                                 "diagnostics and must be unique in a run")
+        names.add(c.name)
         for name in c.outputs:
             m.index("input", name)
             if name in written:
-                raise ParameterError(f"input {name!r} written by two controllers")
-            written[name] = type(c).__name__
+                raise ParameterError(f"input {name!r} written by two controllers "
+                                     f"({written[name]} and {c.name})")
+            written[name] = c.name
         for name in c.measurements:
             if name not in m.outputs:
-                raise ParameterError(f"controller {type(c).__name__} reads unknown signal "
-                                     f"{name!r}")
+                raise ParameterError(f"controller {c.name} reads unknown signal {name!r}; "
+                                     f"outputs: {', '.join(m.outputs)}")
+    for k in (noise.std if noise else {}):
+        if k not in m.outputs:
+            raise ParameterError(f"noise on unknown signal {k!r}; outputs: {', '.join(m.outputs)}")
     for e in scenario.events:  # every event's target must exist before the run starts
         for name in getattr(e, "targets", lambda: [])():
             m.index("input", name)
@@ -116,7 +134,8 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
     u = dict(zip(m.inputs, plant.u0.tolist(), strict=True))
     y0 = plant.outputs_at(x, plant.u0)
     for c in controllers:
-        c.reset(y0, u)
+        c.reset({k: y0[k] for k in c.measurements}, {k: u[k] for k in c.outputs})
+    diagnostics: dict[str, list[dict]] = {c.name: [] for c in controllers}
     events = sorted(scenario.events, key=lambda e: e.t)
     pending: list[tuple[float, dict[str, float]]] = []
     n_samples = {id(c): 0 for c in controllers}  # integer counts: no drift in long runs
@@ -131,12 +150,19 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
             events[ie].apply(u)
             ie += 1
         uvec = np.array([u[n] for n in m.inputs])
-        y = None  # the outputs, evaluated once per instant at which any controller samples
+        y = None  # the measured outputs, once per instant at which any controller samples
         for c in controllers:
             if t + 1e-9 >= n_samples[id(c)] * c.sample_time:
                 if y is None:
                     y = plant.outputs_at(x, uvec)
-                out = c.step(float(t), noise(y) if noise else y)
+                    y = noise(y) if noise else y
+                out = c.step(float(t), {k: y[k] for k in c.measurements})
+                if not out.keys() <= set(c.outputs):
+                    bar.close()
+                    raise ParameterError(f"controller {c.name} wrote {sorted(set(out) - set(c.outputs))}"
+                                         f", which it does not declare in its outputs")
+                if c.diagnostics:
+                    diagnostics[c.name].append({"t": float(t), **c.diagnostics})
                 pending.append((t + c.delay, out))
                 n_samples[id(c)] += 1
         due = [p for p in pending if p[0] <= t + 1e-9]
@@ -166,7 +192,9 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
     Y = np.asarray(m.h.map(len(rec_t))(X.T, U.T, np.tile(m.p0[:, None], len(rec_t)))).T
     return SimulationResult.from_arrays(
         np.array(rec_t), m.states, X, m.inputs, U, m.outputs, Y,
+        diagnostics={k: v for k, v in diagnostics.items() if v},
         meta={"model": m.name, "scenario": scenario.name, "kind": plant.kind,
+              "plant": plant.level, "controllers": [c.name for c in controllers],
               "duration_s": float(duration), "wall_time_s": wall,
               "realtime_factor": float(duration) / wall if wall > 0 else float("inf"),
               "units": [u_.name for u_ in plant.units],

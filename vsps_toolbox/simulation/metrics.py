@@ -24,7 +24,7 @@ import numpy as np
 from ..errors import ParameterError
 from .results import SimulationResult
 
-__all__ = ["frequency_metrics", "limit_utilization"]
+__all__ = ["frequency_metrics", "limit_utilization", "controller_summary"]
 
 
 def frequency_metrics(res: SimulationResult, *, rocof_window_s: float = 0.5,
@@ -77,4 +77,50 @@ def limit_utilization(res: SimulationResult, units, kind: str) -> dict[str, dict
                       "speed_range": float(max((w.max() - 1.0) / (dm.speed_max - 1.0),
                                                (1.0 - w.min()) / (1.0 - dm.speed_min)))})
         out[f"unit{i + 1}"] = d
+    return out
+
+
+def controller_summary(res: SimulationResult) -> dict[str, dict]:
+    """What each controller's per-step diagnostics add up to, by controller name.
+
+    For every controller with diagnostics: ``steps``; with solve times (the AMPC):
+    ``solve_time_median_ms``, ``solve_time_p99_ms`` and the same of the whole step
+    (``step_time_*``), ``fallbacks`` (steps that did not apply a fresh solution) and
+    ``fallback_kinds``, ``iterations_median``, ``slack_max`` (the largest slack, pu) and
+    ``most_active``: the constraints most often active in a step's plan, each
+    ``{"constraint": "gate_rate unit 1", "steps": n, "share": n / steps}``, most frequent first.
+    """
+    out: dict[str, dict] = {}
+    for name, records in res.diagnostics.items():
+        d: dict = {"steps": len(records)}
+        solve = np.array([r.get("t_solve_s", np.nan) for r in records], float)
+        if np.isfinite(solve).any():
+            step = np.array([r.get("t_step_s", np.nan) for r in records], float)
+            d.update({"solve_time_median_ms": float(np.nanmedian(solve) * 1e3),
+                      "solve_time_p99_ms": float(np.nanpercentile(solve, 99) * 1e3),
+                      "step_time_median_ms": float(np.nanmedian(step) * 1e3),
+                      "step_time_p99_ms": float(np.nanpercentile(step, 99) * 1e3)})
+            iters = [r["iterations"] for r in records if "iterations" in r]
+            if iters:
+                d["iterations_median"] = float(np.median(iters))
+        if any("fallback" in r for r in records):
+            kinds: dict[str, int] = {}
+            for r in records:
+                k = r.get("fallback", "none")
+                if k != "none":
+                    kinds[k] = kinds.get(k, 0) + 1
+            d["fallbacks"] = int(sum(kinds.values()))
+            d["fallback_kinds"] = kinds
+        slacks = [r["slack_max"] for r in records if "slack_max" in r]
+        if slacks:
+            d["slack_max"] = float(max(slacks))
+        counts: dict[str, int] = {}
+        for r in records:
+            for part in filter(None, str(r.get("active", "")).split("; ")):
+                key = part.rsplit(" ", 1)[0]  # "gate_rate unit 1 k+0..9" -> "gate_rate unit 1"
+                counts[key] = counts.get(key, 0) + 1
+        if any("active" in r for r in records):
+            d["most_active"] = [{"constraint": k, "steps": v, "share": v / len(records)}
+                                for k, v in sorted(counts.items(), key=lambda kv: -kv[1])[:10]]
+        out[name] = d
     return out

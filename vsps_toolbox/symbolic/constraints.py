@@ -22,8 +22,16 @@ Rows, in this fixed order (the QP keeps one sparsity pattern):
 ================================  ==================================================
 
 with ``s = sign(u_rd0)``. ``|x| <= c`` is ``x <= c`` and ``-x <= c``, so both
-branch rows and both direction rows hold everywhere and may all go into a QP;
-the first four names are the ones the paper writes at the operating point.
+branch rows and both direction rows hold everywhere; the first four names are the
+ones the paper writes at the operating point, and each repeats one of the last four.
+
+For a QP there are two views without repeated rows:
+
+* :meth:`EquivalentConstraints.matrices`: ``A dx <= b`` with the six distinct one-sided rows
+  :data:`MATRIX_ROWS` (rank 4);
+* :meth:`EquivalentConstraints.rows`: the minimal set, four two-sided rows
+  ``lower <= A dx <= upper`` of rank 4, named as the paper's four (:data:`QP_ROWS`): each
+  branch pair and each direction pair is one row with two bounds. The controllers use this.
 """
 
 from __future__ import annotations
@@ -43,8 +51,8 @@ from .dfim import Assumptions
 from .numeric import numeric_functions, parameter_values
 from .operating_point import OperatingPoint
 
-__all__ = ["ConstraintRow", "ConstraintSet", "EquivalentConstraints", "VARIABLES", "ROW_NAMES",
-           "check_rated_range"]
+__all__ = ["ConstraintRow", "ConstraintSet", "EquivalentConstraints", "LinearRows", "VARIABLES",
+           "ROW_NAMES", "MATRIX_ROWS", "QP_ROWS", "check_rated_range"]
 
 #: The variables of every row, in column order.
 VARIABLES = ("dP_e", "domega_pcc", "domega_r", "dP_ref")
@@ -53,6 +61,10 @@ ROW_NAMES = ("rotor_current", "stator_current", "rotor_voltage_steady", "rotor_v
              "rotor_voltage_steady_sub", "rotor_voltage_steady_super",
              "rotor_voltage_dynamic_up", "rotor_voltage_dynamic_down")
 _STEADY = ROW_NAMES[:3] + ROW_NAMES[4:6]
+#: The distinct one-sided rows of :meth:`EquivalentConstraints.matrices`.
+MATRIX_ROWS = ROW_NAMES[:2] + ROW_NAMES[4:]
+#: The minimal two-sided rows of :meth:`EquivalentConstraints.rows` (with the dynamic model).
+QP_ROWS = ROW_NAMES[:4]
 
 _EQ = {"rotor_current": "(6)", "stator_current": "(9)", "rotor_voltage_steady": "(11)",
        "rotor_voltage_dynamic": "(14)", "rotor_voltage_steady_sub": "(11), sub-synchronous",
@@ -103,6 +115,32 @@ class ConstraintRow:
         """The JSON shape of the row."""
         return {"name": self.name, "coefficients": dict(self.coefficients), "rhs": self.rhs,
                 "value": self.value, "limit": self.limit, "equation": self.equation}
+
+
+@dataclass(frozen=True)
+class LinearRows:
+    """The minimal set of rows for a QP: ``lower <= A dx <= upper``.
+
+    Attributes
+    ----------
+    names : tuple of str
+        Row names (:data:`QP_ROWS`, without the dynamic row when the derivation has none).
+    A : ndarray
+        ``(len(names), 4)`` coefficients over :data:`VARIABLES`, independent rows (rank 4 with
+        the dynamic row).
+    lower, upper : ndarray
+        Bounds; ``-inf`` where a row is one-sided (the currents).
+    value : ndarray
+        The limited quantity at the operating point, as the row models it (``I_r``, ``I_s``,
+        ``r_Ur C_rd``, ``u_rd``), so ``lower = -limit - value`` and ``upper = limit - value``
+        for the two-sided rows.
+    """
+
+    names: tuple[str, ...]
+    A: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    value: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -291,6 +329,8 @@ class EquivalentConstraints:
                                  d.u_r_max, d.u_r_max, d.u_r_max, d.u_r_max])
         self._keep = [i for i, n in enumerate(ROW_NAMES)
                       if self._f.has_dynamic or n in _STEADY]
+        self._distinct = [i for i in self._keep if ROW_NAMES[i] in MATRIX_ROWS]
+        self._qp = [i for i in self._keep if ROW_NAMES[i] in QP_ROWS]
 
     @property
     def has_dynamic(self) -> bool:
@@ -340,21 +380,110 @@ class EquivalentConstraints:
 
     def matrices(self, P_e: float, omega_r: float, omega_pcc: float = 1.0, U_s: float = 1.0,
                  Q: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-        """Fast path: ``(A, b)`` of all rows of :data:`ROW_NAMES`, ``A dx <= b``.
+        """Fast path: ``(A, b)`` with ``A dx <= b`` over the distinct one-sided rows.
 
-        No validation and no objects: for a controller that calls it every step. The rows
-        are those of :attr:`row_names` (without the dynamic model, the steady rows only), the
-        same as :meth:`at` gives.
+        No validation and no objects. The rows are :attr:`matrix_row_names` (the branch and
+        direction rows of :data:`MATRIX_ROWS`, without the dynamic model the steady ones only):
+        none repeats another, unlike the named view of :meth:`at`, whose first four rows are
+        copies of the branch valid at the point.
         """
         A, b, _, _ = self._evaluate(P_e, omega_pcc, omega_r, U_s, Q)
-        if not self.has_dynamic:
-            return A[self._keep], b[self._keep]
-        return A, b
+        return A[self._distinct], b[self._distinct]
+
+    def rows(self, P_e: float, omega_r: float, omega_pcc: float = 1.0, U_s: float = 1.0,
+             Q: float = 0.0) -> LinearRows:
+        """Fast path for a controller: the minimal two-sided rows, ``lower <= A dx <= upper``.
+
+        The rotor-voltage branch rows become one row ``|r_Ur C_rd| <= u_r_max`` linearized,
+        the direction rows one row ``|u_rd0 + K_P2Ur dP_ref| <= u_r_max``; the currents keep
+        their one upper bound. No validation (see :meth:`at` for that): microseconds.
+        """
+        A, b, val, _ = self._evaluate(P_e, omega_pcc, omega_r, U_s, Q)
+        k = self._qp
+        lim = self._limits[k]
+        two_sided = np.array([ROW_NAMES[i].startswith("rotor_voltage") for i in k])
+        # the valid-branch copy reads A_valid dx <= lim - val_valid; its twin bounds -lim - val
+        # from below on the same linear form
+        return LinearRows(tuple(ROW_NAMES[i] for i in k), A[k], np.where(two_sided, -lim - val[k],
+                                                                          -np.inf),
+                          b[k], val[k])
+
+    def rows_batch(self, P_e, omega_r, omega_pcc, U_s: float = 1.0
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`rows` at many points at once (NumPy, one call of the generated code).
+
+        Parameters
+        ----------
+        P_e, omega_r, omega_pcc : array_like
+            The points, one value per point (pu); ``Q = 0``.
+
+        Returns
+        -------
+        A, lower, upper : ndarray
+            ``(S, k, 4)``, ``(S, k)``, ``(S, k)``: the rows of :attr:`qp_row_names` at each
+            point, equal to what :meth:`rows` gives there.
+
+        Raises
+        ------
+        OperatingPointError
+            If a point has no steady state (a non-finite row).
+        """
+        P_e, omega_r, omega_pcc = np.broadcast_arrays(*(np.atleast_1d(np.asarray(a, float))
+                                                        for a in (P_e, omega_r, omega_pcc)))
+        S = P_e.shape[0]
+        with np.errstate(all="ignore"):
+            out = self._f.vector(P_e, omega_pcc, omega_r, np.full(S, U_s), np.zeros(S),
+                                 np.zeros(S), *self._params)
+        v = [np.broadcast_to(np.asarray(o, float), (S,)) for o in out]
+        idx = self._f.index
+        k = len(self._qp)
+        A = np.zeros((S, k, 4))
+        val = np.empty((S, k))
+        wrt = ("P_e", "omega_pcc", "omega_r")
+        for r, name in enumerate(("I_r", "I_s")):
+            val[:, r] = v[idx[name]]
+            for j, x in enumerate(wrt):
+                A[:, r, j] = v[idx[f"d{name}/d{x}"]]
+        c0 = v[idx["C_rd"]]
+        if self.r_ur_mode == "pointwise":
+            with np.errstate(all="ignore"):
+                r_ur = v[self._iU] / np.abs(c0)
+            if np.any(~((r_ur >= 0.5) & (r_ur <= 2.0))):
+                raise AssumptionError("r_ur='pointwise' leaves [0.5, 2] at a point of the batch "
+                                      "(near synchronous speed C_rd -> 0); use r_ur='range'")
+        else:
+            r_ur = np.full(S, self._r_fixed)
+        branch = np.where(c0 >= 0.0, 1.0, -1.0) * r_ur
+        val[:, 2] = branch * c0
+        for j, x in enumerate(wrt):
+            A[:, 2, j] = branch * v[idx[f"dC_rd/d{x}"]]
+        if k == 4:
+            A[:, 3, 3] = np.where(v[self._iurd] >= 0.0, 1.0, -1.0) * v[self._iK]
+            val[:, 3] = v[self._iU]
+        if not np.all(np.isfinite(A)) or not np.all(np.isfinite(val)):
+            bad = int(np.argmax(~np.isfinite(val).all(axis=1) | ~np.isfinite(A).all(axis=(1, 2))))
+            raise OperatingPointError(
+                f"no steady state at P_e = {P_e[bad]:g}, omega_pcc = {omega_pcc[bad]:g}, "
+                f"omega_r = {omega_r[bad]:g} pu: the rotor circuit cannot carry that power")
+        lim = self._limits[self._qp]
+        upper = lim[None] - val
+        lower = np.where(np.arange(k) >= 2, -lim[None] - val, -np.inf)
+        return A + 0.0, lower, upper
 
     @property
     def row_names(self) -> tuple[str, ...]:
-        """Names of the rows of :meth:`matrices` and :meth:`at`, in order."""
+        """Names of the rows of :meth:`at`, in order."""
         return tuple(ROW_NAMES[i] for i in self._keep)
+
+    @property
+    def matrix_row_names(self) -> tuple[str, ...]:
+        """Names of the rows of :meth:`matrices`, in order."""
+        return tuple(ROW_NAMES[i] for i in self._distinct)
+
+    @property
+    def qp_row_names(self) -> tuple[str, ...]:
+        """Names of the rows of :meth:`rows`, in order."""
+        return tuple(ROW_NAMES[i] for i in self._qp)
 
     def at(self, P_e: float | OperatingPoint, omega_r: float | None = None,
            omega_pcc: float = 1.0, U_s: float = 1.0, Q: float = 0.0) -> ConstraintSet:

@@ -1,0 +1,532 @@
+"""The adaptive model predictive controller (paper section II, Fig. 2).
+
+One controller for every VSPS unit of a plant. The speed governors are removed: it writes each
+unit's power command ``P_ref[i]`` and gate command ``G_ref[i]``. At every sample:
+
+1. **estimate**: a Kalman filter on the linearized, ZOH-discretized model with an integrating
+   disturbance state for the unknown imbalance ``dP_imb`` (offset-free), from the measurements;
+2. **linearize** the plant's own CasADi model at the estimate (exact Jacobians) and
+   **discretize** it (one ``expm``), at one point (``"lti"``) or along the previous plan
+   (``"ltv"``);
+3. **constraints**: refresh the equivalent constraints (6), (9), (11), (14) of every unit from
+   the derivation's generated code, and the targets: ``domega*_PCC`` of eq. (1) with the
+   estimated imbalance, each unit's ``omega_r*`` from the hill chart at its share of it;
+4. **build** the QP (:mod:`.qp`) on its fixed pattern and **solve** it with PIQP; apply the
+   first move;
+5. on a failed solve (status, NaN, time budget), apply the shifted previous plan, then, after
+   ``max_failures`` failures in a row, a safe droop law on the speed governors; every fallback
+   is recorded.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+
+import control
+import numpy as np
+import piqp
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ...errors import ParameterError, VSPSError
+from ...models.plant import Plant, build_plant
+from ...models.signals import signal, split, unit_signals
+from ...params.bases import SYSTEM_BASE_MVA
+from ...symbolic import EquivalentConstraints
+from ..base import Controller
+from ..governor import VSPSSpeedGovernor
+from .kalman import KalmanFilter
+from .prediction import Predictor, StageModels
+from .qp import SLACKS, MPCLayout, MPCProblem, UnitLimits
+from .settings import AMPCSettings
+
+__all__ = ["AMPC"]
+
+_STATUS_SOLVED = piqp.PIQP_SOLVED
+
+
+class AMPC(Controller):
+    """Adaptive MPC of the VSPS units of ``plant`` (see the module docstring).
+
+    Parameters
+    ----------
+    plant : Plant
+        A VSPS plant of 1 to 8 units. Its reduced model is the prediction model; a detailed
+        plant gets the reduced model of the same grid, units and dispatch.
+    settings : AMPCSettings, optional
+        Documented defaults if omitted.
+
+    Attributes
+    ----------
+    last_qp : dict
+        The QP of the last step in PIQP's form (see :attr:`last_qp`).
+    plan : dict or None
+        The last solved plan: ``t`` (s, from the step's sample time), ``u`` (commands,
+        ``(N, 2n)``, ``P_ref[1], G_ref[1], ...``) and ``x`` (states, ``(N, nx)``).
+
+    Examples
+    --------
+    >>> from vsps_toolbox.cases import ieee24
+    >>> from vsps_toolbox.controllers import AMPC, AMPCSettings
+    >>> case = ieee24("vsps")
+    >>> ampc = AMPC(case.plant, AMPCSettings(N=20, Nc=5))
+    >>> ampc.outputs
+    ('P_ref[1]', 'G_ref[1]', 'P_ref[2]', 'G_ref[2]')
+    """
+
+    def __init__(self, plant: Plant, settings: AMPCSettings | None = None) -> None:
+        s = settings if settings is not None else AMPCSettings()
+        if not isinstance(s, AMPCSettings):
+            raise ParameterError(f"settings = {s!r}: expected AMPCSettings")
+        super().__init__(s.sample_time, s.delay)
+        self.settings = s
+        if plant.kind != "vsps":
+            raise ParameterError(f"the AMPC controls variable-speed units; the plant's units are "
+                                 f"{plant.kind!r}")
+        self.plant = plant
+        self.model_plant = plant if plant.level == "reduced" else build_plant(
+            plant.grid, plant.units, plant.dispatch_mw, "vsps", "reduced")
+        mp = self.model_plant
+        m = mp.model
+        n = self.n = mp.n_units
+        self.name = "ampc"
+        self.outputs = tuple(o for i in range(1, n + 1)
+                             for o in (signal("P_ref", i), signal("G_ref", i)))
+        self.measurements = self._measured(m)
+        nx = self.nx = len(m.states)
+        self._iu_ctrl = np.array([m.index("input", o) for o in self.outputs])
+        self._iu_load = m.index("input", "P_load")
+        self._iy_meas = np.array([m.index("output", y) for y in self.measurements])
+        out = {"pcc": m.index("output", "omega_pcc"),
+               "P_e": [m.index("output", y) for y in unit_signals("P_e", n)],
+               "omega_r": [m.index("output", y) for y in unit_signals("omega_r", n)],
+               "G": [m.index("output", y) for y in unit_signals("G", n)]}
+        self._out = out
+        d_pattern = m.jacobian_sparsity["D"]
+        used = [out["pcc"], *out["P_e"], *out["omega_r"], *out["G"]]
+        if d_pattern[np.ix_(used, self._iu_ctrl)].any():
+            raise ParameterError("the prediction model's tracked and constrained outputs feed "
+                                 "through the commands; the AMPC needs them to be states")
+        self._c_pattern = c_pattern = m.jacobian_sparsity["C"]
+        units = mp.units
+        cache: dict[int, EquivalentConstraints] = {}
+        self.constraints = [cache.setdefault(id(u), EquivalentConstraints(u)) for u in units]
+        self.has_dynamic = self.constraints[0].has_dynamic
+        gate, power, limits = [], [], []
+        for i, u in enumerate(units):
+            band = u.servo.rate_max / u.servo.k_a
+            gate.append((int(self._iu_ctrl[2 * i + 1]), m.index("state", signal("G", i + 1)),
+                         band))
+            power.append((int(self._iu_ctrl[2 * i]), u.converter.p_min, u.converter.p_max))
+            limits.append(UnitLimits(u.dfim.speed_min, u.dfim.speed_max, u.servo.g_min,
+                                     u.servo.g_max, band, u.converter.p_min, u.converter.p_max))
+        self.limits = limits
+        self.predictor = Predictor(m, s.sample_time, gate, power)
+        self.layout = MPCLayout(s.N, s.Nc, nx, n)
+        self.weights = self._weights(s)
+        self.problem = MPCProblem(self.layout, out, c_pattern, self._iu_ctrl, limits,
+                                  self.weights, self.has_dynamic)
+        # eq. (1): domega* = -dP_imb / (sum_j S_j / delta_j + D_sys), S on the system base
+        vsps_share = [u.unit.rated_power_mw / SYSTEM_BASE_MVA / s.droop for u in units]
+        self.droop_sum = float(mp.grid.droop_sum + sum(vsps_share) + mp.grid.d_sys)
+        self.p_set = np.array([mp.u0[k] for k in self._iu_ctrl[0::2]])
+        self.governors = [VSPSSpeedGovernor(u, i + 1, self.p_set[i], s.sample_time)
+                          for i, u in enumerate(units)]
+        self.measurement_cov = np.diag([s.measurement_std[split(y)[0]] ** 2
+                                        for y in self.measurements])
+        self.process_cov = np.diag([s.process_std ** 2] * nx + [s.disturbance_std ** 2])
+        self._solver: piqp.SparseSolver | None = None
+        self._qp: dict | None = None
+        self._z: np.ndarray | None = None
+        self.plan: dict | None = None
+
+    # -- set-up helpers ----------------------------------------------------------------
+    def _measured(self, m) -> tuple[str, ...]:
+        names: list[str] = []
+        for base in self.settings.measured:
+            if split(base)[1] is not None:
+                raise ParameterError(f"[AMPCSettings] measured: {base!r}: give base names "
+                                     "(omega_r measures every unit's); a grid group's signals "
+                                     "are never measured")
+            if base in m.outputs:
+                names.append(base)
+            elif signal(base, 1) in m.outputs:
+                names += unit_signals(base, self.n)
+            else:
+                plant_wide = ", ".join(o for o in m.outputs if split(o)[1] is None)
+                per_unit = ", ".join(sorted({split(o)[0] for o in m.outputs
+                                             if split(o)[1] == "1"}))
+                raise ParameterError(f"[AMPCSettings] measured: no signal {base!r} in the plant; "
+                                     f"plant-wide: {plant_wide}; per unit: {per_unit}")
+        return tuple(names)
+
+    @staticmethod
+    def _weights(s: AMPCSettings) -> dict:
+        rho = 1.0 if s.objective == "literal" else s.overshoot_weight
+        return {"p_pcc": s.p_pcc, "rho": rho, "p_i": s.p_i, "r_p": s.r_p, "r_g": s.r_g,
+                "w1": s.slack_linear, "w2": s.slack_quadratic}
+
+    # -- the contract --------------------------------------------------------------------
+    def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
+        s, mp = self.settings, self.model_plant
+        z0 = np.concatenate([mp.x0, [mp.u0[self._iu_load]]])
+        P0 = np.diag([s.initial_std ** 2] * self.nx + [s.disturbance_std ** 2])
+        self.kf = KalmanFilter(z0, P0, self.process_cov, self.measurement_cov)
+        self.u_full = mp.u0.copy()
+        for name, v in u0.items():
+            self.u_full[mp.model.index("input", name)] = v
+        self.u_prev = self.u_full[self._iu_ctrl].copy()
+        self.plan = None
+        self.failures = 0
+        self.mode = "mpc"
+        self._solver = None
+        self._z = None
+        self._lin = None
+        self.diagnostics = {}
+
+    def step(self, t: float, y: Mapping[str, float]) -> dict[str, float]:
+        tic = time.perf_counter()
+        rec: dict = {}
+        # 1. estimate
+        try:
+            self._estimate(np.array([y[k] for k in self.measurements]))
+        except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+            rec["estimate_error"] = f"{type(exc).__name__}: {exc}"
+        x_hat, d_hat = self.kf.z[:self.nx].copy(), float(self.kf.z[self.nx])
+        t1 = time.perf_counter()
+        rec["t_estimate_s"] = t1 - tic
+        # 2-6. linearize, discretize, constraints, build, solve
+        u_cmd, status = None, "not solved"
+        try:
+            u_cmd, status = self._optimize(t, x_hat, d_hat, rec)
+        except (VSPSError, np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+            status = f"error: {type(exc).__name__}: {exc}"
+        rec["status"] = status
+        if u_cmd is not None:
+            self.failures = 0
+            self.mode = "mpc"
+            rec["fallback"] = "none"
+        else:
+            self.failures += 1
+            u_cmd = self._fallback(x_hat, y, rec)
+        self.u_prev = u_cmd
+        self.u_full[self._iu_ctrl] = u_cmd
+        # the filter's time update with what is applied
+        try:
+            self._predict(x_hat, d_hat, u_cmd)
+        except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
+            rec["predict_error"] = f"{type(exc).__name__}: {exc}"
+        rec.update({"d_hat": d_hat, "failures": self.failures, "mode": self.mode,
+                    "t_step_s": time.perf_counter() - tic})
+        self.diagnostics = rec
+        return dict(zip(self.outputs, (float(v) for v in u_cmd), strict=True))
+
+    # -- stages --------------------------------------------------------------------------
+    def _estimate(self, y: np.ndarray) -> None:
+        z = self.kf.z
+        u = self.u_full.copy()
+        u[self._iu_load] = z[self.nx]
+        _, h, _, _, C, D = self.model_plant.model.linearization(z[:self.nx], u)
+        Ca = np.hstack([C[self._iy_meas], D[self._iy_meas, self._iu_load][:, None]])
+        self.kf.correct(y, h[self._iy_meas], Ca)
+
+    def _targets(self, d_hat: float) -> tuple[float, np.ndarray]:
+        """``domega*_PCC`` (eq. 1) and each unit's optimal speed at its share of ``d_hat``."""
+        dw = -d_hat / self.droop_sum
+        w = np.empty(self.n)
+        for i, (u, gov) in enumerate(zip(self.model_plant.units, self.governors, strict=True)):
+            p = gov.power_command(-dw / self.settings.droop * u.rated_power_pu)
+            w[i] = gov.optimum(p)[0]
+        return dw, w
+
+    def _stages(self, x_hat: np.ndarray, u_lin: np.ndarray, rec: dict) -> StageModels:
+        pr = self.predictor
+        t0 = time.perf_counter()
+        if self.settings.prediction == "ltv" and self.plan is not None:
+            N = self.layout.N
+            xs, us = self.plan["x"], self.plan["u"]
+            X = np.empty((N + 1, self.nx))
+            U = np.tile(u_lin, (N + 1, 1))
+            X[0] = x_hat
+            for k in range(1, N + 1):  # the previous plan, one step on
+                X[k] = xs[min(k, N - 1)]
+                U[k, self._iu_ctrl] = us[min(k + 1, N - 1)]
+                U[k] = pr.linearization_input(X[k], U[k])
+            lin = pr.linearize(X, U)
+        else:
+            lin = pr.linearize(x_hat[None], u_lin[None])
+        t1 = time.perf_counter()
+        st = pr.discretize(lin)
+        rec["t_linearize_s"] = t1 - t0
+        rec["t_discretize_s"] = time.perf_counter() - t1
+        self._lin = st
+        return st
+
+    def _rows(self, st: StageModels):
+        o = self._out
+        S = len(st.h)
+        k = 4 if self.has_dynamic else 3
+        A = np.empty((S, self.n, k, 4))
+        lo = np.empty((S, self.n, k))
+        up = np.empty((S, self.n, k))
+        pcc = st.h[:, o["pcc"]]
+        for i, ec in enumerate(self.constraints):
+            pe, wr = st.h[:, o["P_e"][i]], st.h[:, o["omega_r"][i]]
+            if S == 1:
+                r = ec.rows(float(pe[0]), float(wr[0]), float(pcc[0]))
+                A[0, i], lo[0, i], up[0, i] = r.A, r.lower, r.upper
+            else:
+                A[:, i], lo[:, i], up[:, i] = ec.rows_batch(pe, wr, pcc)
+        return A, lo, up
+
+    def _optimize(self, t: float, x_hat: np.ndarray, d_hat: float, rec: dict):
+        s = self.settings
+        u_base = self.u_full.copy()
+        u_base[self._iu_load] = d_hat
+        u_lin = self.predictor.linearization_input(x_hat, u_base)
+        st = self._stages(x_hat, u_lin, rec)
+        t0 = time.perf_counter()
+        rows = self._rows(st)
+        dw, w_opt = self._targets(d_hat)
+        t1 = time.perf_counter()
+        qp = self.problem.assemble(st, x_hat, u_lin, self.u_prev, dw, w_opt, *rows)
+        t2 = time.perf_counter()
+        rec.update({"t_constraints_s": t1 - t0, "t_build_s": t2 - t1, "domega_target": dw})
+        self._qp, self._z = qp, None
+        z, status, iters = self._solve_qp(qp)
+        t3 = time.perf_counter()
+        rec["t_solve_s"] = t3 - t2
+        rec["iterations"] = iters
+        if status != "solved":
+            return None, status
+        if not np.all(np.isfinite(z)):
+            return None, "non-finite solution"
+        if s.time_budget and t3 - t2 > s.time_budget:
+            return None, f"time budget exceeded ({t3 - t2:.4g} s > {s.time_budget:g} s)"
+        self._z = z
+        L = self.layout
+        u_plan = u_lin[self._iu_ctrl][None] + L.u(z)
+        x_plan = x_hat[None] + L.x(z)
+        self.plan = {"t": float(t), "u": u_plan, "x": x_plan}
+        slack = L.s(z)
+        active = self.problem.active(qp, z)
+        Pu = qp["P"]  # upper triangle: z'Pz = 2 z'Uz - sum(diag z^2)
+        zPz = 2.0 * z @ (Pu @ z) - float(Pu.diagonal() @ (z * z))
+        rec.update({"objective": float(0.5 * zPz + qp["c"] @ z + qp["const"]),
+                    "slack_max": float(slack.max()), "slack_sum": float(slack.sum()),
+                    "n_active": len(active), "active": _describe(active)})
+        for k, name in enumerate(SLACKS):
+            rec[f"slack_{name}"] = float(slack[:, k, :].max())
+        self.last_active = active
+        return u_plan[0].copy(), status
+
+    def _solve_qp(self, qp: dict) -> tuple[np.ndarray, str, int]:
+        """Solve with PIQP on the pattern fixed at the first step (``update`` afterwards)."""
+        data = {k: qp[k] for k in ("P", "c", "A", "b", "G", "h_l", "h_u", "x_l", "x_u")}
+        if self._solver is None:
+            solver = piqp.SparseSolver()
+            st = solver.settings
+            st.eps_abs, st.eps_rel = self.settings.eps_abs, self.settings.eps_rel
+            st.max_iter = self.settings.max_iter
+            st.kkt_solver = getattr(piqp.KKTSolver, self.settings.kkt_solver)
+            st.verbose = False
+            solver.setup(**data)  # keywords only: PIQP's positional order is a trap
+            self._solver = solver
+        else:
+            self._solver.update(**data)
+        status = self._solver.solve()
+        res = self._solver.result
+        ok = status == _STATUS_SOLVED
+        if not ok:
+            self._solver = None  # set up afresh after a failure
+        return np.array(res.x), ("solved" if ok else str(status).split(".")[-1]), int(
+            res.info.iter)
+
+    def _fallback(self, x_hat: np.ndarray, y: Mapping[str, float], rec: dict) -> np.ndarray:
+        s = self.settings
+        plan = self.plan
+        if plan is not None and self.failures <= s.max_failures and self.failures < s.N:
+            rec["fallback"] = "shifted_plan"
+            self.mode = "shifted_plan"
+            return plan["u"][self.failures].copy()
+        m = self.model_plant.model
+        w_pcc = y.get("omega_pcc", x_hat[m.index("state", "omega_pcc")])
+        if self.mode != "droop":
+            for i, gov in enumerate(self.governors):
+                gov.resume(self.u_prev[2 * i + 1], self.u_prev[2 * i])
+            self.mode = "droop"
+        rec["fallback"] = "droop"
+        u = np.empty(2 * self.n)
+        for i, (unit, gov) in enumerate(zip(self.model_plant.units, self.governors, strict=True)):
+            dp = -(unit.rated_power_pu / s.droop) * (w_pcc - 1.0)
+            wr = signal("omega_r", i + 1)
+            out = gov.command({wr: y.get(wr, x_hat[m.index("state", wr)])}, dp)
+            u[2 * i] = out[signal("P_ref", i + 1)]
+            u[2 * i + 1] = out[signal("G_ref", i + 1)]
+        return u
+
+    def _predict(self, x_hat: np.ndarray, d_hat: float, u_cmd: np.ndarray) -> None:
+        st = self._lin
+        if st is None:  # no linearization this step: hold the estimate
+            self.kf.predict(self.kf.z, np.eye(self.nx + 1))
+            return
+        Bc = st.Bd[0][:, self._iu_ctrl]
+        x_next = x_hat + Bc @ (u_cmd - st.ubar[0][self._iu_ctrl]) + st.g[0]
+        Aa = np.zeros((self.nx + 1, self.nx + 1))
+        Aa[:self.nx, :self.nx] = st.Ad[0]
+        Aa[:self.nx, self.nx] = st.Bd[0][:, self._iu_load]
+        Aa[self.nx, self.nx] = 1.0
+        self.kf.predict(np.concatenate([x_next, [d_hat]]), Aa)
+        self._lin = None
+
+    # -- inspection ----------------------------------------------------------------------
+    @staticmethod
+    def full_P(P_upper: sp.csc_matrix) -> sp.csc_matrix:
+        """The full symmetric matrix of PIQP's upper-triangular ``P``."""
+        return MPCProblem.full_P(P_upper)
+
+    @property
+    def last_qp(self) -> dict:
+        """The QP of the last step, in PIQP's form::
+
+            min 1/2 x'Px + c'x  s.t.  A x = b,  h_l <= G x <= h_u,  x_l <= x <= x_u
+
+        keys ``P`` (the **full symmetric** matrix, scipy CSC; PIQP was given its upper
+        triangle), ``c``, ``A``, ``b``, ``G``, ``h_l``, ``h_u``, ``x_l``, ``x_u`` (numpy;
+        infinite bounds are ``-inf``/``inf``) and ``x``, PIQP's solution (``None`` if the solve
+        failed). The objective printed in the diagnostics adds a constant, ``const``.
+        """
+        if self._qp is None:
+            raise ParameterError("the AMPC has not solved a QP yet: call step() first")
+        out = {k: self._qp[k] for k in ("c", "A", "b", "G", "h_l", "h_u", "x_l", "x_u",
+                                        "const")}
+        out["P"] = self.full_P(self._qp["P"])
+        out["x"] = None if self._z is None else self._z.copy()
+        return out
+
+    # -- linear analysis -----------------------------------------------------------------
+    def linear_equivalent(self, plant: Plant | None = None, x: np.ndarray | None = None,
+                          u: np.ndarray | None = None) -> control.StateSpace:
+        """The unconstrained controller, linearized at an operating point, as a discrete
+        ``StateSpace`` (``dt = sample_time``) from the measurements to the commands.
+
+        It joins the stationary Kalman filter of the prediction model at the point (its
+        discrete Riccati equation) with the first move of the QP without its inequality
+        constraints and slack variables, on the model fixed at the point, with the literal
+        quadratic objective (the one-sided form's branch below the target, the one a
+        frequency drop meets). States: the filter's prior estimate ``[x; d]`` and the
+        commands of the last step. The computation delay is not modelled.
+
+        Parameters
+        ----------
+        plant : Plant, optional
+            Ignored but for its shape (the prediction model is the AMPC's own).
+        x, u : ndarray, optional
+            A point of the prediction model (default its steady state).
+        """
+        mp = self.model_plant
+        m = mp.model
+        x_op = mp.x0.copy() if x is None else np.asarray(x, float)
+        u_op = mp.u0.copy() if u is None else np.asarray(u, float)
+        if x_op.shape != mp.x0.shape or u_op.shape != mp.u0.shape:
+            raise ParameterError(f"x, u: expected {mp.x0.shape} and {mp.u0.shape} (the AMPC's "
+                                 "prediction model)")
+        pr = self.predictor
+        u_lin = pr.linearization_input(x_op, u_op)
+        st = pr.at(x_op, u_lin)
+        nx, nz, nu = self.nx, self.nx + 1, 2 * self.n
+        Aa = np.zeros((nz, nz))
+        Aa[:nx, :nx] = st.Ad[0]
+        Aa[:nx, nx] = st.Bd[0][:, self._iu_load]
+        Aa[nx, nx] = 1.0
+        Ba = np.vstack([st.Bd[0][:, self._iu_ctrl], np.zeros((1, nu))])
+        _, _, _, _, C, D = m.linearization(x_op, u_lin)
+        Ca = np.hstack([C[self._iy_meas], D[self._iy_meas, self._iu_load][:, None]])
+        Du = D[np.ix_(self._iy_meas, self._iu_ctrl)]
+        K, _ = KalmanFilter.stationary(Aa, Ca, self.process_cov, self.measurement_cov)
+        F = self._unconstrained_law(st, x_op, u_lin)  # (nu, nz + nu)
+        Fz, Fu = F[:, :nz], F[:, nz:]
+        M1 = np.eye(nz) - K @ Ca
+        Mu = -K @ Du
+        Cc = np.hstack([Fz @ M1, Fu + Fz @ Mu])
+        Dc = Fz @ K
+        Ac = np.block([[Aa @ M1 + Ba @ Fz @ M1, Aa @ Mu + Ba @ (Fu + Fz @ Mu)], [Cc]])
+        Bc = np.vstack([Aa @ K + Ba @ Dc, Dc])
+        states = [f"ampc_xhat.{n}" for n in m.states] + ["ampc_dhat"] + \
+            [f"ampc_uprev.{o}" for o in self.outputs]
+        return control.ss(Ac, Bc, Cc, Dc, self.sample_time, inputs=list(self.measurements),
+                          outputs=list(self.outputs), states=states, name=self.name)
+
+    def _unconstrained_law(self, st: StageModels, x_op: np.ndarray, u_lin: np.ndarray
+                           ) -> np.ndarray:
+        """``d u_0 / d [x_hat, d_hat, u_prev]`` of the equality-constrained QP (literal
+        objective, no slacks, no inequalities), by a sparse KKT solve per direction."""
+        lit = MPCProblem(self.layout, self._out, self._c_pattern,
+                         self._iu_ctrl, self.limits, {**self.weights, "rho": 1.0},
+                         self.has_dynamic)
+        L = self.layout
+        keep = np.concatenate([L.ix[:, None] + np.arange(self.nx),
+                               L.iu[:, None] + np.arange(L.nu)], axis=None)
+        keep.sort()
+        rows = self._rows(st)
+        u_ctrl = u_lin[self._iu_ctrl]
+
+        def first_move(x_hat, d_hat, u_prev):
+            ul = u_lin.copy()
+            ul[self._iu_load] = d_hat
+            dw, w_opt = self._targets(d_hat)
+            qp = lit.assemble(st, x_hat, ul, u_prev, dw, w_opt, *rows)
+            return qp
+
+        d0 = float(u_lin[self._iu_load])
+        base = first_move(x_op, d0, u_ctrl)
+        Pk = self.full_P(base["P"])[keep][:, keep]
+        Ak = base["A"][:, keep]
+        kkt = sp.bmat([[Pk, Ak.T], [Ak, None]], format="csc")
+        try:
+            lu = spla.splu(kkt)
+        except RuntimeError as exc:
+            raise ParameterError(f"the unconstrained AMPC has no unique solution ({exc}): the "
+                                 "move weights r_p and r_g must be > 0") from None
+        iu0 = np.searchsorted(keep, L.iu[0] + np.arange(L.nu))
+
+        def solve(qp):
+            rhs = np.concatenate([-qp["c"][keep], qp["b"]])
+            return lu.solve(rhs)[iu0]
+
+        nz = self.nx + 1
+        F = np.empty((L.nu, nz + L.nu))
+        h = 1e-6
+        for j in range(nz + L.nu):
+            args = []
+            for sgn in (1.0, -1.0):
+                xh, dh, up = x_op.copy(), d0, u_ctrl.copy()
+                if j < self.nx:
+                    xh[j] += sgn * h
+                elif j == self.nx:
+                    dh += sgn * h
+                else:
+                    up[j - nz] += sgn * h
+                args.append(solve(first_move(xh, dh, up)))
+            F[:, j] = (args[0] - args[1]) / (2 * h)
+        return F
+
+
+def _describe(active: list[tuple[str, int, int]]) -> str:
+    """``"gate_rate unit 1 k+0..9; rotor_current unit 2 k+3"``: active constraints by name,
+    unit and step (consecutive steps joined)."""
+    groups: dict[tuple[str, int], list[int]] = {}
+    for name, unit, step in active:
+        groups.setdefault((name, unit), []).append(step)
+    parts = []
+    for (name, unit), steps in groups.items():
+        steps = sorted(steps)
+        runs, start = [], steps[0]
+        for a, b in zip(steps, steps[1:] + [math.inf], strict=True):
+            if b != a + 1:
+                runs.append(f"k+{start}" if start == a else f"k+{start}..{a}")
+                start = b
+        parts.append(f"{name} unit {unit} {','.join(runs)}")
+    return "; ".join(parts)

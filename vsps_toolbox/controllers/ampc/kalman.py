@@ -1,0 +1,69 @@
+"""Kalman filter with an integrating disturbance state (offset-free estimation).
+
+The augmented state is ``z = [x; d]``, ``d`` the unknown imbalance (the plant input
+``P_load``, pu on 100 MVA), modelled as a random walk. Each sample, on the current linearized,
+ZOH-discretized model::
+
+    correct:  K = P C^T (C P C^T + R)^-1,  z += K (y - y_pred),  P = (I - K C) P (I - K C)^T + K R K^T
+    predict:  z = z_pred (the model's affine prediction),       P = A_a P A_a^T + Q
+
+with ``A_a = [[A_d, B_d,load], [0, 1]]``. On a fixed model the gain converges to the stationary
+filter's; :meth:`KalmanFilter.stationary` gives that by the discrete algebraic Riccati equation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import solve_discrete_are
+
+__all__ = ["KalmanFilter"]
+
+
+class KalmanFilter:
+    """Time-varying Kalman filter on ``z = [x; d]``.
+
+    Parameters
+    ----------
+    z0 : ndarray
+        Initial estimate.
+    P0 : ndarray
+        Initial covariance.
+    Q : ndarray
+        Process-noise covariance per sample (of ``z``).
+    R : ndarray
+        Measurement-noise covariance.
+    """
+
+    def __init__(self, z0: np.ndarray, P0: np.ndarray, Q: np.ndarray, R: np.ndarray) -> None:
+        self.z = np.asarray(z0, float).copy()
+        self.P = np.asarray(P0, float).copy()
+        self.Q, self.R = np.asarray(Q, float), np.asarray(R, float)
+        self.gain = np.zeros((len(self.z), len(self.R)))
+
+    def correct(self, y: np.ndarray, y_pred: np.ndarray, C: np.ndarray) -> np.ndarray:
+        """Measurement update with the innovation ``y - y_pred`` and ``C = dy/dz``; returns
+        the innovation."""
+        P = self.P
+        S = C @ P @ C.T + self.R
+        K = np.linalg.solve(S, C @ P).T  # S is symmetric
+        nu = np.asarray(y, float) - y_pred
+        self.z = self.z + K @ nu
+        IKC = np.eye(len(self.z)) - K @ C
+        self.P = IKC @ P @ IKC.T + K @ self.R @ K.T  # Joseph form: stays symmetric, PSD
+        self.gain = K
+        return nu
+
+    def predict(self, z_next: np.ndarray, Aa: np.ndarray) -> None:
+        """Time update: the model's prediction ``z_next`` and its Jacobian ``A_a``."""
+        self.z = np.asarray(z_next, float).copy()
+        self.P = Aa @ self.P @ Aa.T + self.Q
+
+    @staticmethod
+    def stationary(Aa: np.ndarray, C: np.ndarray, Q: np.ndarray, R: np.ndarray):
+        """The stationary filter of a fixed model: ``(K, P)``, ``P`` the prior covariance
+        (the solution of the filter's discrete algebraic Riccati equation) and ``K`` the
+        measurement-update gain ``P C^T (C P C^T + R)^-1``; the predictor form's gain (what
+        ``control.dlqe`` returns) is ``A_a K``."""
+        P = solve_discrete_are(Aa.T, C.T, Q, R)
+        K = np.linalg.solve(C @ P @ C.T + R, C @ P).T
+        return K, P

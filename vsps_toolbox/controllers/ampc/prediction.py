@@ -1,0 +1,138 @@
+"""The AMPC's prediction model: the plant's own CasADi model, linearized and discretized.
+
+At a point ``(x_bar, u_bar)`` the model ``dx/dt = f(x, u)`` is linearized exactly (the model's
+cached :attr:`~vsps_toolbox.models.core.Model.taylor` function) and discretized for a
+zero-order hold over one sample ``T`` with its affine term, by one matrix exponential::
+
+    expm([[A, B, f], [0, 0, 0]] T) = [[A_d, B_d, g], [0, I, 0], [0, 0, 1]]
+    x(t + T) = x_bar + A_d (x(t) - x_bar) + B_d (u - u_bar) + g
+
+exact for the linearized model (``g = int_0^T exp(A s) ds f(x_bar, u_bar)``). Along a trajectory
+(``"ltv"``) every stage is linearized with one mapped CasADi call and discretized with one
+stacked ``expm``.
+
+The servo's rate limit and the converter's power limits are constraints of the QP, not of the
+prediction: the point of linearization puts the gate command inside the servo's linear band
+and the power command inside the converter's range, so the prediction keeps the command's full
+authority (a saturated clip has a zero derivative).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from ...models.core import Model
+
+__all__ = ["StageModels", "Predictor", "zoh"]
+
+
+def zoh(A: np.ndarray, B: np.ndarray, f: np.ndarray, T: float):
+    """Exact ZOH discretization with the affine term, for one or a stack of points.
+
+    Parameters
+    ----------
+    A : ndarray, ``(..., n, n)``
+    B : ndarray, ``(..., n, m)``
+    f : ndarray, ``(..., n)``
+        ``f(x_bar, u_bar)``.
+    T : float
+        Sample time, s.
+
+    Returns
+    -------
+    Ad, Bd, g : ndarray
+        ``(..., n, n)``, ``(..., n, m)``, ``(..., n)``.
+    """
+    n, m = B.shape[-2:]
+    lead = A.shape[:-2]
+    M = np.zeros((*lead, n + m + 1, n + m + 1))
+    M[..., :n, :n] = A
+    M[..., :n, n:n + m] = B
+    M[..., :n, -1] = f
+    E = expm(M * T)
+    return E[..., :n, :n], E[..., :n, n:n + m], E[..., :n, -1]
+
+
+@dataclass
+class StageModels:
+    """Linearized, discretized models at ``S`` points (``S = 1`` for the LTI prediction).
+
+    Attributes
+    ----------
+    xbar : ndarray, ``(S, nx)``
+    ubar : ndarray, ``(S, nu)``
+        All model inputs at the points.
+    Ad : ndarray, ``(S, nx, nx)``
+    Bd : ndarray, ``(S, nx, nu)``
+        All input columns.
+    g : ndarray, ``(S, nx)``
+    h : ndarray, ``(S, ny)``
+        Outputs at the points.
+    C : ndarray, ``(S, ny, nx)``
+    """
+
+    xbar: np.ndarray
+    ubar: np.ndarray
+    Ad: np.ndarray
+    Bd: np.ndarray
+    g: np.ndarray
+    h: np.ndarray
+    C: np.ndarray
+
+
+class Predictor:
+    """Linearize and discretize ``model`` at sample time ``T``.
+
+    Parameters
+    ----------
+    model : Model
+    T : float
+        Sample time, s.
+    gate : list of tuple
+        Per unit ``(i_G_ref, i_G_state, band)``: the gate command's input index, the gate
+        position's state index and the half-width of the servo's linear band
+        (``rate_max / k_a``).
+    power : list of tuple
+        Per unit ``(i_P_ref, p_min, p_max)``.
+    """
+
+    #: Fraction of the linear band (and of the converter range) used at the linearization
+    #: point: strictly inside, where the clips' derivatives are those of their linear part.
+    INSIDE = 0.999
+
+    def __init__(self, model: Model, T: float, gate, power) -> None:
+        self.model, self.T = model, float(T)
+        self.gate, self.power = list(gate), list(power)
+
+    def linearization_input(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``u`` with each gate command moved into its servo's linear band around the gate
+        position ``x`` and each power command into the converter's range."""
+        u = np.array(u, float)
+        for iu, ix, band in self.gate:
+            b = self.INSIDE * band
+            u[iu] = min(max(u[iu], x[ix] - b), x[ix] + b)
+        for iu, lo, hi in self.power:
+            margin = (1.0 - self.INSIDE) * (hi - lo)
+            u[iu] = min(max(u[iu], lo + margin), hi - margin)
+        return u
+
+    def linearize(self, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Values and Jacobians at the rows of ``X``, ``U`` (``(S, nx)``, ``(S, nu)``):
+        ``(X, U, f, h, A, B, C)`` stacked over the points; one CasADi call (mapped for
+        ``S > 1``)."""
+        X, U = np.atleast_2d(X), np.atleast_2d(U)
+        f, h, A, B, C, _ = self.model.evaluator(len(X))(X, U)
+        return X, U, f, h, A, B, C
+
+    def discretize(self, lin: tuple[np.ndarray, ...]) -> StageModels:
+        """The stage models of a :meth:`linearize` result (one stacked ``expm``)."""
+        X, U, f, h, A, B, C = lin
+        Ad, Bd, g = zoh(A, B, f, self.T)
+        return StageModels(X.copy(), U.copy(), Ad, Bd, g, h, C)
+
+    def at(self, x: np.ndarray, u: np.ndarray) -> StageModels:
+        """The stage model at one point (``u`` used as given)."""
+        return self.discretize(self.linearize(x[None], u[None]))

@@ -1,0 +1,418 @@
+"""The AMPC's quadratic program, in PIQP's form, with a sparsity pattern fixed at set-up.
+
+Decision variables, stage by stage (the order PIQP's multistage backend needs)::
+
+    z = [u_0 | x_1 t_1 s_1 u_1 | ... | x_{N-1} t_{N-1} s_{N-1} u_{N-1} | x_N t_N s_N]
+
+``x_m`` the state at step ``m``, ``u_m`` the commands ``(P_ref[i], G_ref[i])`` of every unit
+over step ``m``, both as deviations from the estimate ``x_hat`` and from the point of
+linearization ``u_lin``; ``t_m >= 0`` the frequency's shortfall below its target (the one-sided
+tracking); ``s_m >= 0`` the slacks of the softened constraints of every unit, two per unit
+(:data:`SLACKS`): one shared by its DFIM limits, one by its rotor-speed and gate ranges (a
+stage of few variables keeps PIQP's multistage factorization cheap: its cost grows with the
+cube of the stage size).
+
+Problem (PIQP: ``min 1/2 z'Pz + c'z`` s.t. ``Az = b``, ``h_l <= Gz <= h_u``, ``x_l <= z <= x_u``)::
+
+    min  sum_{m=1}^{N} [ 1/2 p_pcc (t_m^2 + rho (e_m + t_m)^2)
+                         + sum_i 1/2 p_i (omega_r,i,m - omega_r,i*)^2
+                         + sum_i (w_1 s_m,i + 1/2 w_2 s_m,i^2) ]
+       + sum_{m=0}^{N-1} sum_i 1/2 [ r_p dP_ref,i,m^2 + r_g dG_ref,i,m^2 ]
+    s.t. x_{m+1} = A_d,m x_m + B_d,m u_m + c_m                     (dynamics)
+         u_m = u_{m-1}, m >= Nc                                     (move blocking)
+         t_m + e_m >= 0,  e_m = omega_pcc,m - 1 - domega*_PCC       (one-sided tracking)
+         per unit i, step m = 1..N (soft):
+           rotor_current, stator_current (6), (9):  a . dy_m <= upper + s
+           rotor_voltage_steady (11):  lower - s <= a . dy_m <= upper + s
+           rotor_speed:     speed_min - s <= omega_r,i,m <= speed_max + s
+           gate_position:   g_min - s <= G_i,m <= g_max + s
+         per unit i, step m = 0..N-1 (hard):
+           gate_rate:       |k_a (G_ref,i,m - G_i,m)| <= rate_max
+           rotor_voltage_dynamic (14):  lower <= K_P2Ur (P_ref,i,m - P_ref,i,m-1) <= upper
+           converter_power: p_min <= P_ref,i,m <= p_max     (bounds)
+
+with ``rho = 1`` for the literal eq. (2) (the cost is then ``1/2 p_pcc e_m^2``) and
+``rho = overshoot_weight`` for the one-sided form, and ``dy_m`` the deviations of
+``(P_e,i, omega_pcc, omega_r,i)`` from the point where the rows were evaluated. The soft rows'
+slacks carry the exact penalty ``w_1 s + w_2 s^2 / 2``: with ``w_1`` above the hard problem's
+multipliers the solution is the hard one whenever that is feasible, and the QP is always
+feasible. ``P`` is kept as its upper triangle (what PIQP reads).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .pattern import FixedPattern
+from .prediction import StageModels
+
+__all__ = ["MPCLayout", "MPCProblem", "SOFT_ROWS", "HARD_ROWS", "SLACKS", "SLACK_OF"]
+
+#: Softened rows per unit and step, in order: (constraint, side).
+SOFT_ROWS = (("rotor_current", "upper"), ("stator_current", "upper"),
+             ("rotor_voltage_steady", "upper"), ("rotor_voltage_steady", "lower"),
+             ("rotor_speed", "upper"), ("rotor_speed", "lower"),
+             ("gate_position", "upper"), ("gate_position", "lower"))
+#: The slacks per unit and step: one for its DFIM limits, one for its speed and gate ranges.
+SLACKS = ("electrical", "mechanical")
+#: Which slack each softened constraint uses.
+SLACK_OF = {"rotor_current": "electrical", "stator_current": "electrical",
+            "rotor_voltage_steady": "electrical", "rotor_speed": "mechanical",
+            "gate_position": "mechanical"}
+#: Hard rows per unit and input step.
+HARD_ROWS = ("gate_rate", "rotor_voltage_dynamic")
+_SLACK_OF = [SLACKS.index(SLACK_OF[name]) for name, _ in SOFT_ROWS]
+_SIGN = np.array([-1.0 if side == "upper" else 1.0 for _, side in SOFT_ROWS])
+
+
+@dataclass(frozen=True)
+class UnitLimits:
+    """What the QP needs of one unit (pu)."""
+
+    speed_min: float
+    speed_max: float
+    g_min: float
+    g_max: float
+    band: float  # rate_max / k_a: |G_ref - G| that drives the gate at its rate limit
+    p_min: float
+    p_max: float
+
+
+@dataclass
+class MPCLayout:
+    """Indices of the variables and rows of the QP."""
+
+    N: int
+    Nc: int
+    nx: int
+    n: int
+
+    def __post_init__(self) -> None:
+        N, nx, n = self.N, self.nx, self.n
+        self.nu = 2 * n
+        self.ns = len(SLACKS) * n
+        self.stage = nx + 1 + self.ns + self.nu
+        m = np.arange(1, N + 1)
+        #: start of x_m, t_m, s_m (m = 1..N), of u_m (m = 0..N-1)
+        self.ix = self.nu + (m - 1) * self.stage
+        self.it = self.ix + nx
+        self.isl = self.it + 1
+        self.iu = np.concatenate([[0], self.isl[:-1] + self.ns])
+        self.nz = self.nu + (N - 1) * self.stage + nx + 1 + self.ns
+        self.n_eq = N * nx + (N - self.Nc) * self.nu
+        self.rx = 8 * n + 1  # soft rows and the tracking row, per state step
+        self.ru = len(HARD_ROWS) * n  # hard rows per input step
+        self.n_in = N * self.rx + N * self.ru
+
+    def x(self, z: np.ndarray) -> np.ndarray:
+        """``(N, nx)`` states of steps 1..N."""
+        return z[self.ix[:, None] + np.arange(self.nx)]
+
+    def u(self, z: np.ndarray) -> np.ndarray:
+        """``(N, nu)`` commands of steps 0..N-1, ordered ``P_ref[1], G_ref[1], P_ref[2], ...``."""
+        return z[self.iu[:, None] + np.arange(self.nu)]
+
+    def s(self, z: np.ndarray) -> np.ndarray:
+        """``(N, len(SLACKS), n)`` slacks of steps 1..N."""
+        return z[self.isl[:, None] + np.arange(self.ns)].reshape(self.N, len(SLACKS), self.n)
+
+
+class MPCProblem:
+    """Builds the QP's matrices every step on a pattern fixed once.
+
+    Parameters
+    ----------
+    layout : MPCLayout
+    outputs : dict
+        Indices in the model's outputs: ``"pcc"`` (int), ``"P_e"``, ``"omega_r"``, ``"G"`` (one
+        per unit).
+    c_pattern : ndarray of bool, ``(ny, nx)``
+        Structural pattern of the output Jacobian ``C``.
+    controls : ndarray of int
+        The model-input index of each command of ``u`` (``P_ref[1], G_ref[1], ...``).
+    limits : list of UnitLimits
+    weights : dict
+        ``p_pcc, rho, p_i, r_p, r_g, w1, w2``.
+    has_dynamic : bool
+        Whether the rotor-voltage dynamic row (14) exists.
+    """
+
+    def __init__(self, layout: MPCLayout, outputs: dict, c_pattern: np.ndarray,
+                 controls: np.ndarray, limits: list[UnitLimits], weights: dict,
+                 has_dynamic: bool) -> None:
+        L = self.L = layout
+        self.limits, self.w = limits, dict(weights)
+        self.controls = np.asarray(controls)
+        self.has_dynamic = has_dynamic
+        n = L.n
+        # outputs each row combines: soft rows of unit i and the tracking row
+        self.sel = np.array([outputs["pcc"], *outputs["P_e"], *outputs["omega_r"],
+                             *outputs["G"]])
+        self.i_pcc = 0
+        self.i_pe = 1 + np.arange(n)
+        self.i_wr = 1 + n + np.arange(n)
+        self.i_g = 1 + 2 * n + np.arange(n)
+        cpat = np.asarray(c_pattern, bool)[self.sel]  # (n_sel, nx)
+        # the columns of x each soft/tracking row touches (fixed, from C's structure)
+        row_out = []  # outputs combined by each row of a stage, in row order
+        for i in range(n):
+            steady = [self.i_pe[i], self.i_pcc, self.i_wr[i]]
+            row_out += [steady, steady, steady, steady, [self.i_wr[i]], [self.i_wr[i]],
+                        [self.i_g[i]], [self.i_g[i]]]
+        row_out.append([self.i_pcc])
+        self._xcols = [np.nonzero(cpat[o].any(axis=0))[0] for o in row_out]
+        rr = np.concatenate([np.full(len(c), r) for r, c in enumerate(self._xcols)])
+        cc = np.concatenate(self._xcols)
+        self._gx_r, self._gx_c = rr, cc
+        # cost pattern of the state block: outer products of the tracked outputs' columns
+        tracked = np.nonzero(cpat[[self.i_pcc, *self.i_wr]].any(axis=0))[0]
+        pr, pc = np.meshgrid(tracked, tracked, indexing="ij")
+        up = pr <= pc
+        self._pxx = (pr[up], pc[up])
+        self._pcc_cols = np.nonzero(cpat[self.i_pcc])[0]
+        self._build_patterns()
+        self._meta()
+
+    # -- set-up ------------------------------------------------------------------------
+    def _build_patterns(self) -> None:
+        L = self.L
+        N, nx, nu, n = L.N, L.nx, L.nu, L.n
+        jx, ju = np.arange(nx), np.arange(nu)
+        # equalities
+        A = FixedPattern((L.n_eq, L.nz))
+        dyn = np.arange(N)[:, None] * nx + jx  # (N, nx) row of x_{m+1}'s equation
+        A.add("I", dyn, L.ix[:, None] + jx)
+        A.add("Ad", dyn[1:, :, None], (L.ix[:-1, None] + jx)[:, None, :])
+        A.add("Bd", dyn[:, :, None], (L.iu[:, None] + ju)[:, None, :])
+        blk = N * nx + np.arange(N - L.Nc)[:, None] * nu + ju
+        A.add("blk+", blk, L.iu[L.Nc:, None] + ju)
+        A.add("blk-", blk, L.iu[L.Nc - 1:-1, None] + ju)
+        A.freeze()
+        self.A = A
+        # inequalities
+        G = FixedPattern((L.n_in, L.nz))
+        rx0 = np.arange(N)[:, None] * L.rx
+        G.add("x", rx0 + self._gx_r, L.ix[:, None] + self._gx_c)
+        soft = np.arange(8 * n)
+        slack = np.array([_SLACK_OF[k % 8] * n + k // 8 for k in soft])
+        G.add("s", rx0 + soft, L.isl[:, None] + slack)
+        G.add("t", rx0[:, 0] + 8 * n, L.it)
+        ru0 = N * L.rx + np.arange(N)[:, None] * L.ru
+        units = np.arange(n)
+        G.add("rate_u", ru0 + units, L.iu[:, None] + 2 * units + 1)
+        gcols = [np.nonzero(self._gate_pattern()[i])[0] for i in range(n)]
+        gr = np.concatenate([np.full(len(c), i) for i, c in enumerate(gcols)])
+        gc = np.concatenate(gcols)
+        G.add("rate_x", ru0[1:] + gr, L.ix[:-1, None] + gc)
+        if self.has_dynamic:
+            G.add("dyn_u", ru0 + n + units, L.iu[:, None] + 2 * units)
+            G.add("dyn_prev", ru0[1:] + n + units, L.iu[:-1, None] + 2 * units)
+        G.freeze()
+        self.G = G
+        self._gate_cols = (gr, gc)
+        # cost, upper triangle
+        P = FixedPattern((L.nz, L.nz))
+        P.add("xx", L.ix[:, None] + self._pxx[0], L.ix[:, None] + self._pxx[1])
+        P.add("tt", L.it, L.it)
+        P.add("tx", L.ix[:, None] + self._pcc_cols, L.it[:, None])
+        P.add("ss", L.isl[:, None] + np.arange(L.ns), L.isl[:, None] + np.arange(L.ns))
+        P.add("uu", L.iu[:, None] + ju, L.iu[:, None] + ju)
+        P.add("uu-", L.iu[:-1, None] + ju, L.iu[1:, None] + ju)
+        P.freeze()
+        self.P = P
+
+    def _gate_pattern(self) -> np.ndarray:
+        cols = np.zeros((self.L.n, self.L.nx), bool)
+        for i in range(self.L.n):
+            cols[i, self._xcols[8 * i + 6]] = True
+        return cols
+
+    def _meta(self) -> None:
+        """Name, unit and step of every inequality row (for the active-constraint report)."""
+        L = self.L
+        names, units, steps = [], [], []
+        for m in range(1, L.N + 1):
+            for i in range(L.n):
+                for name, _ in SOFT_ROWS:
+                    names.append(name)
+                    units.append(i + 1)
+                    steps.append(m)
+            names.append("")  # the tracking row is part of the objective
+            units.append(0)
+            steps.append(m)
+        for m in range(L.N):
+            for kind in HARD_ROWS:
+                for i in range(L.n):
+                    names.append(kind)
+                    units.append(i + 1)
+                    steps.append(m)
+        self.row_name = np.array(names, dtype=object)
+        self.row_unit = np.array(units)
+        self.row_step = np.array(steps)
+
+    # -- each step ---------------------------------------------------------------------
+    def assemble(self, stages: StageModels, x_hat: np.ndarray, u_lin: np.ndarray,
+                 u_prev: np.ndarray, dw_target: float, wr_target: np.ndarray,
+                 rows_A: np.ndarray, rows_lo: np.ndarray, rows_up: np.ndarray) -> dict:
+        """The QP's data for this step.
+
+        Parameters
+        ----------
+        stages : StageModels
+            One point (LTI) or ``N + 1`` points along the trajectory: point ``m`` linearizes
+            the dynamics of step ``m`` (``m < N``) and the outputs at step ``m`` (``m >= 1``).
+        x_hat : ndarray
+            The estimate (the origin of the state variables).
+        u_lin : ndarray
+            All model inputs at the linearization (the origin of the command variables is its
+            control part).
+        u_prev : ndarray
+            The commands applied over the last step (``nu``).
+        dw_target : float
+            ``domega*_PCC`` of eq. (1), pu.
+        wr_target : ndarray
+            Each unit's ``omega_r*``.
+        rows_A, rows_lo, rows_up : ndarray
+            The equivalent-constraint rows at each point, ``(S, n, k, 4)``, ``(S, n, k)``.
+
+        Returns
+        -------
+        dict
+            ``P`` (upper triangle), ``c``, ``A``, ``b``, ``G``, ``h_l``, ``h_u``, ``x_l``,
+            ``x_u`` and ``const`` (the objective's constant term).
+        """
+        L, w = self.L, self.w
+        N, n, nx = L.N, L.n, L.nx
+        S = len(stages.xbar)
+        dyn_pt = np.minimum(np.arange(N), S - 1)
+        out_pt = np.minimum(np.arange(1, N + 1), S - 1)
+        uc = self.controls
+        ulc = u_lin[uc]
+        # dynamics: delta x_{m+1} = Ad delta x_m + Bd delta u_m + c_m
+        Ad, Bd = stages.Ad, stages.Bd[:, :, uc]
+        dx = x_hat - stages.xbar  # (S, nx)
+        du = u_lin[None] - stages.ubar
+        cst = (-dx + np.einsum("sij,sj->si", Ad, dx) + np.einsum("sij,sj->si", stages.Bd, du)
+               + stages.g)
+        b = np.concatenate([cst[dyn_pt].ravel(), np.zeros((N - L.Nc) * L.nu)])
+        A = self.A.matrix({"I": 1.0, "Ad": -Ad[dyn_pt[1:]], "Bd": -Bd[dyn_pt],
+                           "blk+": 1.0, "blk-": -1.0})
+        # outputs: y_m = ybase_m + Cs_m delta x_m
+        Cs = stages.C[:, self.sel, :]  # (S, n_sel, nx)
+        ybase = stages.h[:, self.sel] + np.einsum("sij,sj->si", Cs, dx)
+        rA = rows_A[..., :3]  # steady coefficients over (dP_e, domega_pcc, domega_r)
+        # soft rows: coefficients over the selected outputs, and bounds
+        coef = np.zeros((S, 8 * n + 1, len(self.sel)))
+        lo = np.full((S, 8 * n + 1), -np.inf)
+        hi = np.full((S, 8 * n + 1), np.inf)
+        off = ybase - stages.h[:, self.sel]  # deviation of the origin from each row's point
+        for i, lim in enumerate(self.limits):
+            k = 8 * i
+            cols = [self.i_pe[i], self.i_pcc, self.i_wr[i]]
+            for r in range(3):
+                a = rA[:, i, r]  # (S, 3)
+                shift = np.einsum("sj,sj->s", a, off[:, cols])
+                rows = [k + r] if r < 2 else [k + 2, k + 3]
+                for rr in rows:
+                    coef[:, rr, cols] = a
+                hi[:, rows[0]] = rows_up[:, i, r] - shift
+                if r == 2:
+                    lo[:, k + 3] = rows_lo[:, i, r] - shift
+            coef[:, k + 4, self.i_wr[i]] = coef[:, k + 5, self.i_wr[i]] = 1.0
+            hi[:, k + 4] = lim.speed_max - ybase[:, self.i_wr[i]]
+            lo[:, k + 5] = lim.speed_min - ybase[:, self.i_wr[i]]
+            coef[:, k + 6, self.i_g[i]] = coef[:, k + 7, self.i_g[i]] = 1.0
+            hi[:, k + 6] = lim.g_max - ybase[:, self.i_g[i]]
+            lo[:, k + 7] = lim.g_min - ybase[:, self.i_g[i]]
+        coef[:, 8 * n, self.i_pcc] = 1.0
+        e0 = ybase[:, self.i_pcc] - 1.0 - dw_target  # frequency error at the origin
+        lo[:, 8 * n] = -e0
+        Wx = np.einsum("srk,skj->srj", coef, Cs)  # (S, rows, nx)
+        gx = Wx[:, self._gx_r, self._gx_c][out_pt]
+        # hard rows
+        gr, gc = self._gate_cols
+        gate_c = Cs[:, self.i_g, :]  # (S, n, nx)
+        rate_x = -gate_c[:, gr, gc][out_pt[:-1]]
+        band = np.array([lim.band for lim in self.limits]) * (1.0 - 1e-6)
+        # the gate position at the start of each input step (step 0: the estimate's)
+        g_at = np.vstack([ybase[:1, self.i_g], ybase[out_pt[:-1]][:, self.i_g]])
+        ru_lo = np.zeros((N, L.ru))
+        ru_hi = np.zeros((N, L.ru))
+        g_lin = ulc[1::2]
+        ru_lo[:, :n] = -band - g_lin + g_at
+        ru_hi[:, :n] = band - g_lin + g_at
+        vals = {"x": gx, "s": _SIGN[np.arange(8 * n) % 8], "t": 1.0, "rate_u": 1.0,
+                "rate_x": rate_x}
+        if self.has_dynamic:
+            K = rows_A[:, :, 3, 3][dyn_pt]  # (N, n)
+            vals["dyn_u"] = K
+            vals["dyn_prev"] = -K[1:]
+            first = K[0] * (ulc[0::2] - u_prev[0::2])
+            ru_lo[:, n:] = rows_lo[:, :, 3][dyn_pt]
+            ru_hi[:, n:] = rows_up[:, :, 3][dyn_pt]
+            ru_lo[0, n:] -= first
+            ru_hi[0, n:] -= first
+        G = self.G.matrix(vals)
+        h_l = np.concatenate([lo[out_pt].ravel(), ru_lo.ravel()])
+        h_u = np.concatenate([hi[out_pt].ravel(), ru_hi.ravel()])
+        # bounds
+        x_l = np.full(L.nz, -np.inf)
+        x_u = np.full(L.nz, np.inf)
+        x_l[L.it] = 0.0
+        x_l[L.isl[:, None] + np.arange(L.ns)] = 0.0
+        pmin = np.array([lim.p_min for lim in self.limits])
+        pmax = np.array([lim.p_max for lim in self.limits])
+        x_l[L.iu[:, None] + 2 * np.arange(n)] = pmin - ulc[0::2]
+        x_u[L.iu[:, None] + 2 * np.arange(n)] = pmax - ulc[0::2]
+        # cost
+        p, rho = w["p_pcc"], w["rho"]
+        cp = Cs[:, self.i_pcc, :]  # (S, nx)
+        cw = Cs[:, self.i_wr, :]  # (S, n, nx)
+        Hxx = p * rho * np.einsum("si,sj->sij", cp, cp) + w["p_i"] * np.einsum(
+            "ski,skj->sij", cw, cw)
+        bw = ybase[:, self.i_wr] - wr_target[None]  # (S, n)
+        gxv = p * rho * e0[:, None] * cp + w["p_i"] * np.einsum("sk,ski->si", bw, cw)
+        r = np.tile([w["r_p"], w["r_g"]], n)
+        uu = np.tile(2.0 * r, (N, 1))
+        uu[-1] = r
+        P = self.P.matrix({"xx": Hxx[:, self._pxx[0], self._pxx[1]][out_pt],
+                           "tt": p * (1.0 + rho), "tx": (p * rho * cp[:, self._pcc_cols])[out_pt],
+                           "ss": w["w2"], "uu": uu, "uu-": -r})
+        c = np.zeros(L.nz)
+        c[L.ix[:, None] + np.arange(nx)] = gxv[out_pt]
+        c[L.it] = p * rho * e0[out_pt]
+        c[L.isl[:, None] + np.arange(L.ns)] = w["w1"]
+        c[L.iu[0] + np.arange(L.nu)] += r * (ulc - u_prev)
+        const = float(0.5 * np.sum(p * rho * e0[out_pt] ** 2)
+                      + 0.5 * w["p_i"] * np.sum(bw[out_pt] ** 2)
+                      + 0.5 * np.sum(r * (ulc - u_prev) ** 2))
+        return {"P": P, "c": c, "A": A, "b": b, "G": G, "h_l": h_l, "h_u": h_u, "x_l": x_l,
+                "x_u": x_u, "const": const}
+
+    def active(self, qp: dict, z: np.ndarray, tol: float = 1e-6) -> list[tuple[str, int, int]]:
+        """The constraints at their bounds (or violated, for the soft ones) in solution ``z``,
+        as ``(name, unit, step)``; ``step`` counts from the current sample (``k + step``)."""
+        gz = qp["G"] @ z
+        scale = tol * (1.0 + np.abs(np.where(np.isfinite(qp["h_u"]), qp["h_u"], 0.0)))
+        at_hi = np.isfinite(qp["h_u"]) & (gz >= qp["h_u"] - scale)
+        scale = tol * (1.0 + np.abs(np.where(np.isfinite(qp["h_l"]), qp["h_l"], 0.0)))
+        at_lo = np.isfinite(qp["h_l"]) & (gz <= qp["h_l"] + scale)
+        hit = (at_hi | at_lo) & (self.row_name != "")
+        out = {(self.row_name[k], int(self.row_unit[k]), int(self.row_step[k]))
+               for k in np.nonzero(hit)[0]}
+        L = self.L
+        up = L.u(z)[:, 0::2]
+        lo_b = qp["x_l"][L.iu[:, None] + 2 * np.arange(L.n)]
+        hi_b = qp["x_u"][L.iu[:, None] + 2 * np.arange(L.n)]
+        conv = (up <= lo_b + tol) | (up >= hi_b - tol)
+        for m, i in zip(*np.nonzero(conv), strict=True):
+            out.add(("converter_power", int(i) + 1, int(m)))
+        return sorted(out, key=lambda a: (a[2], a[1], a[0]))
+
+    @staticmethod
+    def full_P(P_upper: sp.csc_matrix) -> sp.csc_matrix:
+        """The full symmetric ``P`` of an upper-triangular one."""
+        return (P_upper + sp.triu(P_upper, k=1).T).tocsc()

@@ -1,0 +1,146 @@
+"""The AMPC's settings: one validated dataclass, a docstring entry per field."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ...errors import ParameterError
+from ...params.specs import Spec, param
+from ..settings import Settings
+
+__all__ = ["AMPCSettings", "DEFAULT_MEASUREMENT_STD"]
+
+#: Standard deviations (pu) of the measurement noise the Kalman filter assumes, by signal.
+DEFAULT_MEASUREMENT_STD = {"omega_pcc": 1e-5, "omega_r": 1e-4, "P_e": 1e-3, "G": 1e-3}
+
+
+def _nonneg(unit: str, meaning: str, high: float = 1e12) -> Spec:
+    return Spec(unit, meaning, 0.0, high, low_open=False, high_open=False)
+
+
+@dataclass(frozen=True)
+class AMPCSettings(Settings):
+    """Settings of the adaptive MPC (paper section II). Per unit on each machine's base; the
+    disturbance on the 100 MVA system base; weights per pu squared.
+
+    Parameters
+    ----------
+    sample_time : float
+        Control period and prediction step, s.
+    delay : float
+        Computation delay, s, in ``[0, sample_time]``.
+    N : int
+        Prediction horizon, steps.
+    Nc : int
+        Control horizon, steps (``1 <= Nc <= N``): the moves after ``Nc`` are blocked (the
+        command is held at its value of step ``Nc - 1``).
+    p_pcc : float
+        Weight of the grid-frequency error ``omega_pcc - 1 - domega*_PCC`` (eq. 2).
+    p_i : float
+        Weight of each unit's rotor-speed error ``omega_r[i] - omega_r*[i]`` (eq. 2).
+    r_p, r_g : float
+        Weights of the moves of the power command ``P_ref[i]`` and of the gate command
+        ``G_ref[i]`` from one step to the next (the first move from the applied command).
+    objective : {"one_sided", "literal"}
+        ``"literal"``: eq. (2) as printed, the frequency error penalized on both sides of its
+        steady-state target. ``"one_sided"`` (default): the frequency below its target weighs
+        ``p_pcc``, above it ``overshoot_weight * p_pcc``; eq. (2) taken literally penalizes
+        the frequency for being above its target early in the transient and makes the
+        controller cut power then.
+    overshoot_weight : float
+        Weight of the frequency above its target, as a fraction of ``p_pcc`` (``"one_sided"``
+        only; 0 is strictly one-sided, 1 is the literal form).
+    droop : float
+        Droop of the VSPS units in eq. (1) (pu frequency per pu of rated active power): the
+        units' share of the steady-state power and the frequency target follow from it.
+    slack_linear, slack_quadratic : float
+        Exact-penalty weights of the slack on every softened constraint (per pu of violation
+        and step; linear and quadratic). The linear weight above the constraints' multipliers
+        makes the soft optimum the hard one whenever the hard problem is feasible.
+    prediction : {"lti", "ltv"}
+        ``"lti"``: the paper's prediction, one linearization at the current estimate over the
+        whole horizon. ``"ltv"``: each step of the horizon linearized along the previous plan,
+        shifted one step (the improvement the paper names as its open limit).
+    measured : tuple of str
+        The signals the Kalman filter reads: plant-wide names (``omega_pcc``) or per-unit
+        base names (``omega_r``: every unit's). The grid governors' states are never measured.
+    measurement_std : dict
+        Standard deviation (pu) of each measured signal's noise, by base name.
+    process_std : float
+        Standard deviation per sample of the process noise on every state, pu.
+    disturbance_std : float
+        Standard deviation per sample of the random walk of the unknown imbalance ``P_load``
+        (pu on 100 MVA): how fast the filter follows a load step.
+    initial_std : float
+        Standard deviation of the initial state estimate, pu.
+    max_failures : int
+        Solver failures in a row after which the shifted previous plan gives way to the safe
+        droop law (it runs until a solve succeeds again).
+    time_budget : float
+        A solve taking longer than this (s) counts as a failure (0: no budget; a budget makes
+        a run depend on the machine's speed).
+    eps_abs, eps_rel, max_iter : float, float, int
+        PIQP's tolerances and iteration limit.
+    kkt_solver : {"sparse_multistage", "sparse_ldlt"}
+        PIQP's KKT backend (the multistage one exploits the horizon's band structure).
+    """
+
+    sample_time: float = param(Spec("s", "control period and prediction step", 0.0, 10.0,
+                                    high_open=False), 0.05)
+    delay: float = param(_nonneg("s", "computation delay", 10.0), 0.0)
+    N: int = param(Spec("", "prediction horizon, steps", 1, 2000, low_open=False,
+                        high_open=False, kind=int), 40)
+    Nc: int = param(Spec("", "control horizon, steps", 1, 2000, low_open=False, high_open=False,
+                         kind=int), 10)
+    p_pcc: float = param(_nonneg("1/pu^2", "weight of the grid-frequency error"), 1e5)
+    p_i: float = param(_nonneg("1/pu^2", "weight of each unit's rotor-speed error"), 10.0)
+    r_p: float = param(_nonneg("1/pu^2", "weight of the power-command moves"), 1.0)
+    r_g: float = param(_nonneg("1/pu^2", "weight of the gate-command moves"), 1.0)
+    objective: str = param(Spec("", "frequency-tracking objective", kind=str,
+                                choices=("one_sided", "literal")), "one_sided")
+    overshoot_weight: float = param(_nonneg("", "weight above the frequency target / p_pcc",
+                                            1.0), 0.01)
+    droop: float = param(Spec("pu/pu", "droop of the VSPS units in eq. (1)", 0.0, 1.0), 0.05)
+    slack_linear: float = param(_nonneg("1/pu", "linear exact-penalty weight"), 1e4)
+    slack_quadratic: float = param(Spec("1/pu^2", "quadratic penalty weight", 0.0, 1e12,
+                                        high_open=False), 1e4)
+    prediction: str = param(Spec("", "prediction model", kind=str, choices=("lti", "ltv")),
+                            "lti")
+    measured: tuple = ("omega_pcc", "omega_r", "P_e", "G")
+    measurement_std: dict = field(default_factory=lambda: dict(DEFAULT_MEASUREMENT_STD))
+    process_std: float = param(Spec("pu", "process noise std per sample", 0.0, 1.0), 1e-5)
+    disturbance_std: float = param(Spec("pu", "imbalance random-walk std per sample", 0.0,
+                                        100.0), 0.5)
+    initial_std: float = param(Spec("pu", "initial estimate std", 0.0, 1.0), 1e-4)
+    max_failures: int = param(Spec("", "failures before the droop law", 0, 1000,
+                                   low_open=False, high_open=False, kind=int), 3)
+    time_budget: float = param(_nonneg("s", "solve-time budget (0: none)", 10.0), 0.0)
+    eps_abs: float = param(Spec("", "PIQP absolute tolerance", 0.0, 1.0), 1e-8)
+    eps_rel: float = param(Spec("", "PIQP relative tolerance", 0.0, 1.0), 1e-9)
+    max_iter: int = param(Spec("", "PIQP iteration limit", 1, 10000, low_open=False,
+                               high_open=False, kind=int), 100)
+    kkt_solver: str = param(Spec("", "PIQP KKT backend", kind=str,
+                                 choices=("sparse_multistage", "sparse_ldlt")),
+                            "sparse_multistage")
+
+    def validate(self) -> None:
+        if self.Nc > self.N:
+            raise ParameterError(f"[AMPCSettings] Nc = {self.Nc} must not exceed N = {self.N}")
+        if self.delay > self.sample_time:
+            raise ParameterError(f"[AMPCSettings] delay = {self.delay:g} s outside [0, "
+                                 f"sample_time = {self.sample_time:g}] s")
+        if not (isinstance(self.measured, tuple | list) and self.measured
+                and all(isinstance(m, str) for m in self.measured)):
+            raise ParameterError(f"[AMPCSettings] measured = {self.measured!r}: expected a "
+                                 "non-empty tuple of signal names")
+        if "omega_pcc" not in self.measured:
+            raise ParameterError("[AMPCSettings] measured must include 'omega_pcc': the "
+                                 "imbalance is estimated from the grid frequency")
+        object.__setattr__(self, "measured", tuple(self.measured))
+        for name in self.measured:
+            std = self.measurement_std.get(name)
+            if std is None or not (isinstance(std, int | float) and math.isfinite(std)
+                                   and std > 0):
+                raise ParameterError(f"[AMPCSettings] measurement_std[{name!r}] = {std!r}: every "
+                                     "measured signal needs a finite standard deviation > 0 pu")
