@@ -14,8 +14,10 @@ unit's power command ``P_ref[i]`` and gate command ``G_ref[i]``. At every sample
 4. **build** the QP (:mod:`.qp`) on its fixed pattern and **solve** it with PIQP; apply the
    first move;
 5. on a failed solve (status, NaN, time budget), apply the shifted previous plan, then, after
-   ``max_failures`` failures in a row, a safe droop law on the speed governors; every fallback
-   is recorded.
+   ``max_failures`` failures in a row, a safe droop law: ``dP* = -fallback_droop_gain
+   domega_PCC`` on each unit's speed governor with the optimizer's feedforward, fading out over
+   the last :data:`SPEED_GUARD` pu before a speed limit; every fallback is recorded, and the
+   MPC takes over again at the next successful solve.
 """
 
 from __future__ import annotations
@@ -45,6 +47,8 @@ from .settings import AMPCSettings
 __all__ = ["AMPC"]
 
 _STATUS_SOLVED = piqp.PIQP_SOLVED
+#: Speed margin (pu) over which the fallback droop law fades out at a speed limit.
+SPEED_GUARD = 0.02
 
 
 class AMPC(Controller):
@@ -166,7 +170,7 @@ class AMPC(Controller):
     def _weights(s: AMPCSettings) -> dict:
         rho = 1.0 if s.objective == "literal" else s.overshoot_weight
         return {"p_pcc": s.p_pcc, "rho": rho, "p_i": s.p_i, "r_p": s.r_p, "r_g": s.r_g,
-                "w1": s.slack_linear, "w2": s.slack_quadratic}
+                "w1": s.slack_linear, "w2": s.slack_quadratic, "w_plan": s.plan_weight}
 
     # -- the contract --------------------------------------------------------------------
     def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
@@ -232,6 +236,19 @@ class AMPC(Controller):
         Ca = np.hstack([C[self._iy_meas], D[self._iy_meas, self._iu_load][:, None]])
         self.kf.correct(y, h[self._iy_meas], Ca)
 
+    def _power_bounds(self, d_hat: float) -> tuple[np.ndarray, np.ndarray]:
+        """The converter's range, narrowed by the no-reverse bound when it applies."""
+        lo = np.array([lim.p_min for lim in self.limits])
+        hi = np.array([lim.p_max for lim in self.limits])
+        s = self.settings
+        if s.no_reverse and abs(d_hat) > s.no_reverse_threshold:
+            last = self.u_prev[0::2]
+            if d_hat > 0:  # load increase: no power command below the dispatch (or the last)
+                lo = np.maximum(lo, np.minimum(self.p_set, last))
+            else:
+                hi = np.minimum(hi, np.maximum(self.p_set, last))
+        return lo, hi
+
     def _targets(self, d_hat: float) -> tuple[float, np.ndarray]:
         """``domega*_PCC`` (eq. 1) and each unit's optimal speed at its share of ``d_hat``."""
         dw = -d_hat / self.droop_sum
@@ -279,6 +296,11 @@ class AMPC(Controller):
                 A[0, i], lo[0, i], up[0, i] = r.A, r.lower, r.upper
             else:
                 A[:, i], lo[:, i], up[:, i] = ec.rows_batch(pe, wr, pcc)
+            # the margin: each bound moves inward by a fraction of its limit
+            d = self.model_plant.units[i].dfim
+            cut = self.settings.margin * np.array([d.i_r_max, d.i_s_max, d.u_r_max, d.u_r_max])[:k]
+            up[:, i] -= cut
+            lo[:, i] += cut
         return A, lo, up
 
     def _optimize(self, t: float, x_hat: np.ndarray, d_hat: float, rec: dict):
@@ -291,7 +313,12 @@ class AMPC(Controller):
         rows = self._rows(st)
         dw, w_opt = self._targets(d_hat)
         t1 = time.perf_counter()
-        qp = self.problem.assemble(st, x_hat, u_lin, self.u_prev, dw, w_opt, *rows)
+        u_plan = None
+        if self.plan is not None:
+            k = np.minimum(np.arange(1, self.layout.N + 1), self.layout.N - 1)
+            u_plan = self.plan["u"][k]
+        qp = self.problem.assemble(st, x_hat, u_lin, self.u_prev, dw, w_opt, *rows,
+                                   p_bounds=self._power_bounds(d_hat), u_plan=u_plan)
         t2 = time.perf_counter()
         rec.update({"t_constraints_s": t1 - t0, "t_build_s": t2 - t1, "domega_target": dw})
         self._qp, self._z = qp, None
@@ -331,6 +358,9 @@ class AMPC(Controller):
             st.eps_abs, st.eps_rel = self.settings.eps_abs, self.settings.eps_rel
             st.max_iter = self.settings.max_iter
             st.kkt_solver = getattr(piqp.KKTSolver, self.settings.kkt_solver)
+            # the cost's weights span 1e-1 .. 1e5: without cost scaling PIQP stalls on some
+            # steps (duality gap stuck) that Clarabel solves in 20 iterations
+            st.preconditioner_scale_cost = True
             st.verbose = False
             solver.setup(**data)  # keywords only: PIQP's positional order is a trap
             self._solver = solver
@@ -360,9 +390,16 @@ class AMPC(Controller):
         rec["fallback"] = "droop"
         u = np.empty(2 * self.n)
         for i, (unit, gov) in enumerate(zip(self.model_plant.units, self.governors, strict=True)):
-            dp = -(unit.rated_power_pu / s.droop) * (w_pcc - 1.0)
             wr = signal("omega_r", i + 1)
-            out = gov.command({wr: y.get(wr, x_hat[m.index("state", wr)])}, dp)
+            w_r = y.get(wr, x_hat[m.index("state", wr)])
+            dp = -s.fallback_droop_gain * (w_pcc - 1.0)
+            d = unit.dfim
+            # the speed guard: no power from a rotor at its speed limit
+            if dp > 0:
+                dp *= min(max((w_r - d.speed_min) / SPEED_GUARD, 0.0), 1.0)
+            else:
+                dp *= min(max((d.speed_max - w_r) / SPEED_GUARD, 0.0), 1.0)
+            out = gov.command({wr: w_r}, dp)
             u[2 * i] = out[signal("P_ref", i + 1)]
             u[2 * i + 1] = out[signal("G_ref", i + 1)]
         return u

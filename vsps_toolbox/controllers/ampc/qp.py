@@ -18,6 +18,7 @@ Problem (PIQP: ``min 1/2 z'Pz + c'z`` s.t. ``Az = b``, ``h_l <= Gz <= h_u``, ``x
                          + sum_i 1/2 p_i (omega_r,i,m - omega_r,i*)^2
                          + sum_i (w_1 s_m,i + 1/2 w_2 s_m,i^2) ]
        + sum_{m=0}^{N-1} sum_i 1/2 [ r_p dP_ref,i,m^2 + r_g dG_ref,i,m^2 ]
+       + sum_{m=0}^{N-1} 1/2 w_plan |u_m - u_m^prev|^2
     s.t. x_{m+1} = A_d,m x_m + B_d,m u_m + c_m                     (dynamics)
          u_m = u_{m-1}, m >= Nc                                     (move blocking)
          t_m + e_m >= 0,  e_m = omega_pcc,m - 1 - domega*_PCC       (one-sided tracking)
@@ -28,10 +29,13 @@ Problem (PIQP: ``min 1/2 z'Pz + c'z`` s.t. ``Az = b``, ``h_l <= Gz <= h_u``, ``x
            gate_position:   g_min - s <= G_i,m <= g_max + s
          per unit i, step m = 0..N-1 (hard):
            gate_rate:       |k_a (G_ref,i,m - G_i,m)| <= rate_max
-           rotor_voltage_dynamic (14):  lower <= K_P2Ur (P_ref,i,m - P_ref,i,m-1) <= upper
+           rotor_voltage_dynamic (14):  min(lower, 0) <= K_P2Ur (P_ref,i,m - P_ref,i,m-1)
+                                        <= max(upper, 0)
            converter_power: p_min <= P_ref,i,m <= p_max     (bounds)
 
-with ``rho = 1`` for the literal eq. (2) (the cost is then ``1/2 p_pcc e_m^2``) and
+with ``d`` the move from the previous step (the first move from the applied command),
+``u^prev`` the previous plan shifted one step (absent at the first step), ``rho = 1`` for the
+literal eq. (2) (the cost is then ``1/2 p_pcc e_m^2``) and
 ``rho = overshoot_weight`` for the one-sided form, and ``dy_m`` the deviations of
 ``(P_e,i, omega_pcc, omega_r,i)`` from the point where the rows were evaluated. The soft rows'
 slacks carry the exact penalty ``w_1 s + w_2 s^2 / 2``: with ``w_1`` above the hard problem's
@@ -256,7 +260,9 @@ class MPCProblem:
     # -- each step ---------------------------------------------------------------------
     def assemble(self, stages: StageModels, x_hat: np.ndarray, u_lin: np.ndarray,
                  u_prev: np.ndarray, dw_target: float, wr_target: np.ndarray,
-                 rows_A: np.ndarray, rows_lo: np.ndarray, rows_up: np.ndarray) -> dict:
+                 rows_A: np.ndarray, rows_lo: np.ndarray, rows_up: np.ndarray,
+                 p_bounds: tuple[np.ndarray, np.ndarray] | None = None,
+                 u_plan: np.ndarray | None = None) -> dict:
         """The QP's data for this step.
 
         Parameters
@@ -277,6 +283,12 @@ class MPCProblem:
             Each unit's ``omega_r*``.
         rows_A, rows_lo, rows_up : ndarray
             The equivalent-constraint rows at each point, ``(S, n, k, 4)``, ``(S, n, k)``.
+        p_bounds : tuple of ndarray, optional
+            Each unit's bounds on its power command, tighter than the converter's range
+            (the no-reverse constraint); default the converter's range.
+        u_plan : ndarray, optional
+            ``(N, nu)``: the previous plan's commands, shifted one step; with the weight
+            ``w_plan`` the plan is kept close to it (a proximal term).
 
         Returns
         -------
@@ -351,8 +363,10 @@ class MPCProblem:
             vals["dyn_u"] = K
             vals["dyn_prev"] = -K[1:]
             first = K[0] * (ulc[0::2] - u_prev[0::2])
-            ru_lo[:, n:] = rows_lo[:, :, 3][dyn_pt]
-            ru_hi[:, n:] = rows_up[:, :, 3][dyn_pt]
+            # (14) limits the step a move adds to |u_rd|; holding the command is always
+            # allowed (beyond the limit the steady rows bring the voltage back)
+            ru_lo[:, n:] = np.minimum(rows_lo[:, :, 3][dyn_pt], 0.0)
+            ru_hi[:, n:] = np.maximum(rows_up[:, :, 3][dyn_pt], 0.0)
             ru_lo[0, n:] -= first
             ru_hi[0, n:] -= first
         G = self.G.matrix(vals)
@@ -363,8 +377,11 @@ class MPCProblem:
         x_u = np.full(L.nz, np.inf)
         x_l[L.it] = 0.0
         x_l[L.isl[:, None] + np.arange(L.ns)] = 0.0
-        pmin = np.array([lim.p_min for lim in self.limits])
-        pmax = np.array([lim.p_max for lim in self.limits])
+        if p_bounds is None:
+            pmin = np.array([lim.p_min for lim in self.limits])
+            pmax = np.array([lim.p_max for lim in self.limits])
+        else:
+            pmin, pmax = p_bounds
         x_l[L.iu[:, None] + 2 * np.arange(n)] = pmin - ulc[0::2]
         x_u[L.iu[:, None] + 2 * np.arange(n)] = pmax - ulc[0::2]
         # cost
@@ -378,9 +395,6 @@ class MPCProblem:
         r = np.tile([w["r_p"], w["r_g"]], n)
         uu = np.tile(2.0 * r, (N, 1))
         uu[-1] = r
-        P = self.P.matrix({"xx": Hxx[:, self._pxx[0], self._pxx[1]][out_pt],
-                           "tt": p * (1.0 + rho), "tx": (p * rho * cp[:, self._pcc_cols])[out_pt],
-                           "ss": w["w2"], "uu": uu, "uu-": -r})
         c = np.zeros(L.nz)
         c[L.ix[:, None] + np.arange(nx)] = gxv[out_pt]
         c[L.it] = p * rho * e0[out_pt]
@@ -389,6 +403,15 @@ class MPCProblem:
         const = float(0.5 * np.sum(p * rho * e0[out_pt] ** 2)
                       + 0.5 * w["p_i"] * np.sum(bw[out_pt] ** 2)
                       + 0.5 * np.sum(r * (ulc - u_prev) ** 2))
+        if u_plan is not None and w.get("w_plan", 0.0) > 0.0:
+            dev = u_plan - ulc[None]  # the previous plan in the command variables
+            uu = uu + w["w_plan"]
+            c[L.iu[:, None] + np.arange(L.nu)] -= w["w_plan"] * dev
+            const += float(0.5 * w["w_plan"] * np.sum(dev ** 2))
+        P = self.P.matrix({"xx": Hxx[:, self._pxx[0], self._pxx[1]][out_pt],
+                           "tt": p * (1.0 + rho), "tx": (p * rho * cp[:, self._pcc_cols])[out_pt],
+                           "ss": w["w2"], "uu": uu, "uu-": -r})
+
         return {"P": P, "c": c, "A": A, "b": b, "G": G, "h_l": h_l, "h_u": h_u, "x_l": x_l,
                 "x_u": x_u, "const": const}
 

@@ -42,6 +42,11 @@ class AMPCSettings(Settings):
     r_p, r_g : float
         Weights of the moves of the power command ``P_ref[i]`` and of the gate command
         ``G_ref[i]`` from one step to the next (the first move from the applied command).
+    plan_weight : float
+        Weight of each command's distance from the previous plan (shifted one step): a
+        proximal term that keeps consecutive plans consistent. Without it, two units on one
+        penstock can take turns between two mirror-image plans, one sample each (the problem
+        is not convex: the efficiency surface), and their commands chatter.
     objective : {"one_sided", "literal"}
         ``"literal"``: eq. (2) as printed, the frequency error penalized on both sides of its
         steady-state target. ``"one_sided"`` (default): the frequency below its target weighs
@@ -51,9 +56,22 @@ class AMPCSettings(Settings):
     overshoot_weight : float
         Weight of the frequency above its target, as a fraction of ``p_pcc`` (``"one_sided"``
         only; 0 is strictly one-sided, 1 is the literal form).
+    no_reverse : bool
+        Keep each unit's power command from moving against the estimated imbalance: with a
+        load increase (``d_hat > no_reverse_threshold``) ``P_ref[i]`` stays at or above the
+        lower of its dispatch and its last command, and the reverse for a load decrease. Without
+        it the quadratic objective may cut the power at first to store kinetic energy for the
+        frequency's later fall (see the documentation).
+    no_reverse_threshold : float
+        The estimated imbalance (pu on 100 MVA) beyond which the no-reverse bound applies.
     droop : float
         Droop of the VSPS units in eq. (1) (pu frequency per pu of rated active power): the
         units' share of the steady-state power and the frequency target follow from it.
+    margin : float
+        Fraction of each DFIM limit (``i_r_max``, ``i_s_max``, ``u_r_max``) the rows keep free:
+        the rows are first-order expansions of the limits, and the currents are convex in the
+        deviations, so a row touching its limit lets the exact current exceed it by the
+        expansion's second-order term.
     slack_linear, slack_quadratic : float
         Exact-penalty weights of the slack on every softened constraint (per pu of violation
         and step; linear and quadratic). The linear weight above the constraints' multipliers
@@ -77,6 +95,10 @@ class AMPCSettings(Settings):
     max_failures : int
         Solver failures in a row after which the shifted previous plan gives way to the safe
         droop law (it runs until a solve succeeds again).
+    fallback_droop_gain : float
+        The safe law's droop gain, power command (pu, machine base) per pu of frequency
+        deviation, on the speed governor (the VIC's default droop: a larger droop asks more
+        power than the rate-limited gate follows and can stall the rotor).
     time_budget : float
         A solve taking longer than this (s) counts as a failure (0: no budget; a budget makes
         a run depend on the machine's speed).
@@ -87,26 +109,33 @@ class AMPCSettings(Settings):
     """
 
     sample_time: float = param(Spec("s", "control period and prediction step", 0.0, 10.0,
-                                    high_open=False), 0.05)
+                                    high_open=False), 0.1)
     delay: float = param(_nonneg("s", "computation delay", 10.0), 0.0)
     N: int = param(Spec("", "prediction horizon, steps", 1, 2000, low_open=False,
                         high_open=False, kind=int), 40)
     Nc: int = param(Spec("", "control horizon, steps", 1, 2000, low_open=False, high_open=False,
                          kind=int), 10)
     p_pcc: float = param(_nonneg("1/pu^2", "weight of the grid-frequency error"), 1e5)
-    p_i: float = param(_nonneg("1/pu^2", "weight of each unit's rotor-speed error"), 10.0)
+    p_i: float = param(_nonneg("1/pu^2", "weight of each unit's rotor-speed error"), 0.1)
     r_p: float = param(_nonneg("1/pu^2", "weight of the power-command moves"), 1.0)
     r_g: float = param(_nonneg("1/pu^2", "weight of the gate-command moves"), 1.0)
+    plan_weight: float = param(_nonneg("1/pu^2", "weight of the distance from the last plan"),
+                               300.0)
     objective: str = param(Spec("", "frequency-tracking objective", kind=str,
                                 choices=("one_sided", "literal")), "one_sided")
     overshoot_weight: float = param(_nonneg("", "weight above the frequency target / p_pcc",
                                             1.0), 0.01)
+    no_reverse: bool = True
+    no_reverse_threshold: float = param(_nonneg("pu", "imbalance that triggers no-reverse",
+                                                100.0), 0.05)
     droop: float = param(Spec("pu/pu", "droop of the VSPS units in eq. (1)", 0.0, 1.0), 0.05)
+    margin: float = param(Spec("", "fraction of the DFIM limits kept free", 0.0, 0.5,
+                               low_open=False), 0.01)
     slack_linear: float = param(_nonneg("1/pu", "linear exact-penalty weight"), 1e4)
     slack_quadratic: float = param(Spec("1/pu^2", "quadratic penalty weight", 0.0, 1e12,
                                         high_open=False), 1e4)
     prediction: str = param(Spec("", "prediction model", kind=str, choices=("lti", "ltv")),
-                            "lti")
+                            "ltv")
     measured: tuple = ("omega_pcc", "omega_r", "P_e", "G")
     measurement_std: dict = field(default_factory=lambda: dict(DEFAULT_MEASUREMENT_STD))
     process_std: float = param(Spec("pu", "process noise std per sample", 0.0, 1.0), 1e-5)
@@ -115,6 +144,8 @@ class AMPCSettings(Settings):
     initial_std: float = param(Spec("pu", "initial estimate std", 0.0, 1.0), 1e-4)
     max_failures: int = param(Spec("", "failures before the droop law", 0, 1000,
                                    low_open=False, high_open=False, kind=int), 3)
+    fallback_droop_gain: float = param(_nonneg("pu/pu", "droop gain of the safe law", 100.0),
+                                       3.0)
     time_budget: float = param(_nonneg("s", "solve-time budget (0: none)", 10.0), 0.0)
     eps_abs: float = param(Spec("", "PIQP absolute tolerance", 0.0, 1.0), 1e-8)
     eps_rel: float = param(Spec("", "PIQP relative tolerance", 0.0, 1.0), 1e-9)
@@ -125,6 +156,9 @@ class AMPCSettings(Settings):
                             "sparse_multistage")
 
     def validate(self) -> None:
+        if not isinstance(self.no_reverse, bool):
+            raise ParameterError(f"[AMPCSettings] no_reverse = {self.no_reverse!r}: expected "
+                                 "True or False")
         if self.Nc > self.N:
             raise ParameterError(f"[AMPCSettings] Nc = {self.Nc} must not exceed N = {self.N}")
         if self.delay > self.sample_time:
