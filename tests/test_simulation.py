@@ -252,10 +252,11 @@ def test_detailed_plant_runs_the_case_as_the_reduced_one_predicts(stock):
         out[plant] = res
     red, det = out["reduced"], out["detailed"]
     dev = [np.max(np.abs(r["omega_pcc"] - 1.0)) for r in (red, det)]
-    # measured: 0.3 % apart in the peak deviation, 0.008 pu in the rotor current
+    # measured: 0.25 % apart in the peak deviation, 0.0028 pu in the rotor current, which
+    # itself rises by 0.129 pu
     assert dev[1] == pytest.approx(dev[0], rel=0.01)
-    assert np.max(np.abs(red["I_r[1]"] - det["I_r[1]"])) < 0.02
-    assert det["I_r[1]"].max() > det["I_r[1]"][0] + 0.02  # the current did move
+    assert np.max(np.abs(red["I_r[1]"] - det["I_r[1]"])) < 0.01
+    assert det["I_r[1]"].max() > det["I_r[1]"][0] + 0.1  # the current did move
 
 
 def _write_chart(path, k_eta=1.5):

@@ -227,6 +227,42 @@ class AMPC(Controller):
         self.diagnostics = rec
         return dict(zip(self.outputs, (float(v) for v in u_cmd), strict=True))
 
+    def plan_for(self, x_hat: np.ndarray, d_hat: float = 0.0, u_prev: np.ndarray | None = None,
+                 t: float = 0.0) -> dict:
+        """The plan from an estimate: steps 2-6 of :meth:`step` (linearize, discretize,
+        constraints, build, solve) without the Kalman filter and without a fallback.
+
+        Parameters
+        ----------
+        x_hat : ndarray
+            A state of the prediction model (``model_plant.x0`` is its steady state).
+        d_hat : float
+            The imbalance, pu on 100 MVA (the plant input ``P_load``).
+        u_prev : ndarray, optional
+            The commands applied over the last step, ``P_ref[1], G_ref[1], ...`` (default: the
+            last applied, or the steady state's).
+        t : float
+            The time stamp of the plan, s.
+
+        Returns
+        -------
+        dict
+            ``status`` (``"solved"`` or why not), ``u0`` (the first move, or ``None``),
+            ``plan`` (as :attr:`plan`) and ``diagnostics`` (this solve's record); the QP is in
+            :attr:`last_qp` afterwards, as after a step.
+        """
+        if not hasattr(self, "kf"):
+            mp = self.model_plant
+            self.reset({}, {o: float(mp.u0[k]) for o, k in zip(self.outputs, self._iu_ctrl,
+                                                               strict=True)})
+        if u_prev is not None:
+            self.u_prev = np.asarray(u_prev, float).copy()
+            self.u_full[self._iu_ctrl] = self.u_prev
+        rec: dict = {}
+        u0, status = self._optimize(float(t), np.asarray(x_hat, float), float(d_hat), rec)
+        return {"status": status, "u0": u0, "plan": self.plan if u0 is not None else None,
+                "diagnostics": rec}
+
     # -- stages --------------------------------------------------------------------------
     def _estimate(self, y: np.ndarray) -> None:
         z = self.kf.z

@@ -1,0 +1,421 @@
+"""The adaptive MPC: its QP against another solver, the LQR and Kalman limits, the exact
+discretization, the closed loop on the stock case and on 1-8 units, fallbacks, the objective
+treatments and the unconstrained linear equivalent."""
+
+import json
+import subprocess
+import sys
+
+import control
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.integrate import solve_ivp
+
+from vsps_toolbox.cases import ieee24, ieee24_grid
+from vsps_toolbox.controllers import AMPC, AMPCSettings, Controller
+from vsps_toolbox.controllers.ampc import KalmanFilter
+from vsps_toolbox.errors import ParameterError
+from vsps_toolbox.linear import closed_loop, linearize, modes
+from vsps_toolbox.models import build_plant
+from vsps_toolbox.simulation import LoadStep, Noise, Scenario, SimulationResult, simulate
+from vsps_toolbox.simulation.metrics import controller_summary, frequency_metrics
+
+clarabel = pytest.importorskip("clarabel")
+
+
+@pytest.fixture(scope="module")
+def stock_runs():
+    """The paper's case, 20 s, under the AMPC (defaults) and under VIC (defaults)."""
+    out = {}
+    for controller in ("ampc", "vic"):
+        case = ieee24("vsps", controller)
+        out[controller] = (case, simulate(case.plant, case.controllers, case.scenario, 20.0,
+                                          progress=False))
+    return out
+
+
+def _clarabel(qp):
+    """Solve PIQP's form with Clarabel: equalities in a zero cone, the finite sides of the
+    two-sided rows and bounds in a nonnegative cone."""
+    n = qp["P"].shape[0]
+    rows, rhs = [qp["A"]], [qp["b"]]
+    G, eye = qp["G"].tocsr(), sp.eye(n, format="csr")
+    for M, lo, hi in ((G, qp["h_l"], qp["h_u"]), (eye, qp["x_l"], qp["x_u"])):
+        up, dn = np.isfinite(hi), np.isfinite(lo)
+        rows += [M[up], -M[dn]]
+        rhs += [hi[up], -lo[dn]]
+    A = sp.vstack(rows).tocsc()
+    b = np.concatenate(rhs)
+    cones = [clarabel.ZeroConeT(qp["A"].shape[0]),
+             clarabel.NonnegativeConeT(A.shape[0] - qp["A"].shape[0])]
+    st = clarabel.DefaultSettings()
+    st.verbose = False
+    st.tol_gap_abs = st.tol_gap_rel = st.tol_feas = 1e-10
+    sol = clarabel.DefaultSolver(sp.triu(qp["P"]).tocsc(), qp["c"], A, b, cones, st).solve()
+    assert str(sol.status) == "Solved"
+    return np.array(sol.x)
+
+
+def test_the_qp_re_solved_by_clarabel_gives_the_same_objective_and_moves(stock_runs):
+    case, _ = stock_runs["ampc"]
+    ampc = AMPC(case.plant)  # a fresh controller, stopped in the transient (limits active)
+    res = simulate(case.plant, [ampc], case.scenario, 1.5, progress=False)
+    d = res.diagnostics_frame("ampc")
+    assert "gate_rate" in d["active"].iloc[-1]  # the gate at its rate limit: a real QP
+    qp = ampc.last_qp
+    assert set(qp) == {"P", "c", "A", "b", "G", "h_l", "h_u", "x_l", "x_u", "x", "const"}
+    P = qp["P"]
+    assert abs(P - P.T).max() == 0.0  # full symmetric
+    x = _clarabel(qp)
+    z = qp["x"]
+
+    def obj(v):
+        return 0.5 * v @ (P @ v) + qp["c"] @ v
+
+    assert obj(x) == pytest.approx(obj(z), rel=1e-7, abs=1e-9)
+    assert obj(z) + qp["const"] == pytest.approx(d["objective"].iloc[-1], rel=1e-12)
+    L = ampc.layout
+    np.testing.assert_allclose(L.u(x)[0], L.u(z)[0], atol=2e-6)  # the applied move
+    np.testing.assert_allclose(L.u(x), L.u(z), atol=1e-4)  # and the plan
+    # PIQP's solution is feasible for the data handed over
+    np.testing.assert_allclose(qp["A"] @ z, qp["b"], atol=1e-7)
+    gz = qp["G"] @ z
+    assert np.all(gz <= qp["h_u"] + 1e-7) and np.all(gz >= qp["h_l"] - 1e-7)
+    assert np.all(z <= qp["x_u"] + 1e-7) and np.all(z >= qp["x_l"] - 1e-7)
+
+
+def test_the_pattern_is_fixed_at_set_up():
+    case = ieee24("vsps", "ampc", settings=AMPCSettings(N=15, Nc=5))
+    ampc = case.controllers[0]
+    seen = []
+    solve = ampc._solve_qp
+
+    def spy(qp):
+        seen.append({k: (qp[k].indices.copy(), qp[k].indptr.copy()) for k in ("P", "A", "G")})
+        return solve(qp)
+
+    ampc._solve_qp = spy
+    simulate(case.plant, case.controllers, case.scenario, 1.0, progress=False)
+    for s in seen[1:]:
+        for k in ("P", "A", "G"):
+            np.testing.assert_array_equal(s[k][0], seen[0][k][0])
+            np.testing.assert_array_equal(s[k][1], seen[0][k][1])
+
+
+def test_unconstrained_long_horizon_first_move_is_the_lqr_law(stock):
+    """No active constraint, a long horizon, the quadratic objective: the first move equals
+    dlqr's on the same discrete model (state augmented with the last command, input the move)
+    and weights. One unit: with two, moving power from one unit to the other leaves the cost
+    unchanged (a neutral direction the finite and the infinite horizon resolve differently).
+    Measured: 4e-5 and 5e-4 relative, from the QP's linearization at the perturbed estimate
+    (it scales with the perturbation)."""
+    s = AMPCSettings(N=300, Nc=300, objective="literal", no_reverse=False, plan_weight=0.0,
+                     prediction="lti", p_pcc=1e4, p_i=10.0, r_p=1.0, r_g=1.0)
+    plant = build_plant(ieee24_grid(), [stock], [200.0], "vsps")
+    ampc = AMPC(plant, s)
+    mp = ampc.model_plant
+    m = mp.model
+    dx = np.zeros(len(m.states))
+    dx[m.index("state", "omega_pcc")] = -2e-4  # a small initial deviation: nothing binds
+    dx[m.index("state", "omega_r[1]")] = 1e-4
+    u0 = mp.u0[ampc._iu_ctrl]
+    out = ampc.plan_for(mp.x0 + dx, 0.0, u0)
+    assert out["status"] == "solved"
+    assert out["diagnostics"]["n_active"] == 0
+    du = out["u0"] - u0
+    # the same problem as an LQR
+    st = ampc.predictor.at(mp.x0, mp.u0)
+    Ad, Bd = st.Ad[0], st.Bd[0][:, ampc._iu_ctrl]
+    nx, nu = Ad.shape[0], Bd.shape[1]
+    Aa = np.block([[Ad, Bd], [np.zeros((nu, nx)), np.eye(nu)]])
+    Ba = np.vstack([Bd, np.eye(nu)])
+    C = st.C[0]
+    rows = [m.index("output", "omega_pcc"), m.index("output", "omega_r[1]")]
+    Q = np.zeros((nx + nu, nx + nu))
+    Q[:nx, :nx] = C[rows].T @ np.diag([s.p_pcc, s.p_i]) @ C[rows]
+    K, _, _ = control.dlqr(Aa, Ba, Q, np.diag([s.r_p, s.r_g]))
+    du_lqr = -K @ np.concatenate([dx, np.zeros(nu)])
+    np.testing.assert_allclose(du, du_lqr, rtol=2e-3)
+    assert abs(du[0]) > 1e-3  # a real move, not two zeros
+
+
+def test_the_kalman_filters_steady_gain_equals_dlqe():
+    """At the steady state (a fixed model), the AMPC's own time-varying filter converges to the
+    stationary filter of control.dlqe (predictor gain A_a K, prior covariance P)."""
+    case = ieee24("vsps", "ampc", settings=AMPCSettings(N=10, Nc=3))
+    ampc = case.controllers[0]
+    simulate(case.plant, case.controllers, Scenario("none"), 40.0, progress=False)
+    mp, m = ampc.model_plant, ampc.model_plant.model
+    st = ampc.predictor.at(mp.x0, mp.u0)
+    nx = len(m.states)
+    Aa = np.eye(nx + 1)
+    Aa[:nx, :nx] = st.Ad[0]
+    Aa[:nx, nx] = st.Bd[0][:, ampc._iu_load]
+    C = np.hstack([st.C[0][ampc._iy_meas], np.zeros((len(ampc._iy_meas), 1))])
+    L, P, _ = control.dlqe(Aa, np.eye(nx + 1), C, ampc.process_cov, ampc.measurement_cov)
+    # the filter's recursion on the fixed model converges to it ...
+    kf = KalmanFilter(np.zeros(nx + 1), np.eye(nx + 1) * 1e-6, ampc.process_cov,
+                      ampc.measurement_cov)
+    for _ in range(5000):
+        kf.correct(np.zeros(len(C)), np.zeros(len(C)), C)
+        kf.predict(np.zeros(nx + 1), Aa)
+    # (entries below 1e-7 of the largest are at the Riccati solvers' rounding level: the
+    # covariances span ten decades)
+    tol_L, tol_P = 1e-7 * np.abs(L).max(), 1e-7 * np.abs(P).max()
+    np.testing.assert_allclose(Aa @ kf.gain, L, rtol=1e-5, atol=tol_L)
+    np.testing.assert_allclose(kf.P, P, rtol=1e-5, atol=tol_P)
+    # ... and so does the AMPC's own filter in the loop (400 samples, the model moving with
+    # the estimate)
+    np.testing.assert_allclose(Aa @ ampc.kf.gain, L, rtol=2e-3, atol=10 * tol_L)
+    K, P2 = ampc.kf.stationary(Aa, C, ampc.process_cov, ampc.measurement_cov)
+    np.testing.assert_allclose(P2, P, rtol=1e-6, atol=tol_P)
+    np.testing.assert_allclose(Aa @ K, L, rtol=1e-6, atol=tol_L)
+
+
+def test_the_discretization_is_exact():
+    """ZOH by one expm of the augmented matrix: A_d, B_d equal control.c2d; the affine term at
+    a point off equilibrium equals integrating the linearized ODE over the sample."""
+    case = ieee24("vsps", "ampc")
+    ampc = case.controllers[0]
+    plant = case.plant
+    T = ampc.sample_time
+    st = ampc.predictor.at(plant.x0, plant.u0)
+    d = control.c2d(linearize(plant), T, "zoh")
+    np.testing.assert_allclose(st.Ad[0], d.A, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(st.Bd[0], d.B, rtol=1e-9, atol=1e-12)
+    x = plant.x0.copy()
+    x[plant.model.index("state", "omega_pcc")] -= 0.01
+    x[plant.model.index("state", "q[1]")] += 0.02
+    u = plant.u0.copy()
+    u[plant.model.index("input", "P_load")] = 1.5
+    f, _, A, B, _, _ = plant.model.linearization(x, u)
+    st = ampc.predictor.at(x, u)
+    sol = solve_ivp(lambda t, e: A @ e + f, (0.0, T), np.zeros(len(x)), method="Radau",
+                    rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(st.g[0], sol.y[:, -1], rtol=1e-6, atol=1e-11)
+
+
+def test_the_stock_case_keeps_every_limit_and_beats_vic(stock_runs):
+    case, res = stock_runs["ampc"]
+    _, vic = stock_runs["vic"]
+    for i, u in enumerate(case.plant.units, start=1):
+        d = u.dfim
+        assert res[f"I_r[{i}]"].max() <= d.i_r_max
+        assert res[f"I_s[{i}]"].max() <= d.i_s_max
+        assert res[f"U_r[{i}]"].max() <= d.u_r_max
+        assert d.speed_min <= res[f"omega_r[{i}]"].min() and res[f"omega_r[{i}]"].max() <= \
+            d.speed_max
+        assert u.servo.g_min <= res[f"G[{i}]"].min() and res[f"G[{i}]"].max() <= u.servo.g_max
+        assert np.abs(res[f"G_rate[{i}]"]).max() <= u.servo.rate_max * (1 + 1e-6)
+        c = u.converter
+        assert c.p_min <= res[f"P_ref[{i}]"].min() and res[f"P_ref[{i}]"].max() <= c.p_max
+    ampc = frequency_metrics(res)["max_deviation_hz"]
+    assert ampc < frequency_metrics(vic)["max_deviation_hz"]
+    d = res.diagnostics_frame("ampc")
+    assert (d["status"] == "solved").all() and (d["fallback"] == "none").all()
+    assert d["slack_max"].max() < 1e-6
+    # the KF finds the 300 MW (3 pu on 100 MVA) imbalance within two samples
+    assert d["d_hat"].iloc[2:].to_numpy() == pytest.approx(3.0, rel=0.01)
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 8])
+def test_one_to_eight_units(stock, n):
+    plant = build_plant(ieee24_grid(), [stock] * n, [200.0] * n, "vsps")
+    ampc = AMPC(plant, AMPCSettings(N=15, Nc=5))
+    assert ampc.outputs == tuple(o for i in range(1, n + 1) for o in (f"P_ref[{i}]",
+                                                                      f"G_ref[{i}]"))
+    res = simulate(plant, [ampc], Scenario("step", (LoadStep(0.0, 50.0 * n),)), 1.0,
+                   progress=False)
+    d = res.diagnostics_frame("ampc")
+    assert len(d) == 11 and (d["status"] == "solved").all()
+    for i in range(1, n + 1):  # every unit answers the step with more power
+        assert res[f"P_e[{i}]"][-1] > res[f"P_e[{i}]"][0] + 0.01
+
+
+def test_injected_solver_failures_fall_back_and_the_run_completes():
+    case = ieee24("vsps", "ampc", settings=AMPCSettings(max_failures=2))
+    ampc = case.controllers[0]
+    solve = ampc._solve_qp
+    calls = {"n": 0}
+
+    def failing(qp):
+        calls["n"] += 1
+        z, status, it = solve(qp)
+        if 5 <= calls["n"] < 12:  # steps 4..10 (t = 0.4..1.0 s) fail: status, then NaN
+            return (z, "injected failure", it) if calls["n"] < 9 else (z * np.nan, status, it)
+        return z, status, it
+
+    ampc._solve_qp = failing
+    res = simulate(case.plant, case.controllers, case.scenario, 3.0, progress=False)
+    d = res.diagnostics_frame("ampc")
+    fb = d["fallback"].to_numpy()
+    assert list(fb[4:11]) == ["shifted_plan", "shifted_plan", "droop", "droop", "droop",
+                              "droop", "droop"]
+    assert d["status"].iloc[4] == "injected failure"
+    assert d["status"].iloc[9] == "non-finite solution"
+    assert (fb[11:] == "none").all() and (fb[:4] == "none").all()
+    # the shifted plan applies the failed step's move of the last plan
+    assert np.all(np.isfinite(res["P_ref[1]"])) and res.t[-1] == pytest.approx(3.0)
+    assert controller_summary(res)["ampc"]["fallbacks"] == 7
+
+
+def test_a_time_budget_counts_as_failure_and_the_droop_law_is_safe():
+    case = ieee24("vsps", "ampc", settings=AMPCSettings(time_budget=1e-9))
+    res = simulate(case.plant, case.controllers, case.scenario, 8.0, progress=False)
+    d = res.diagnostics_frame("ampc")
+    assert d["status"].iloc[1].startswith("time budget exceeded")
+    assert (d["fallback"].iloc[1:] == "droop").all()
+    # the droop law on the speed governors holds the units inside their speed range and
+    # still answers the step
+    for i in (1, 2):
+        assert res[f"omega_r[{i}]"].min() >= case.plant.units[0].dfim.speed_min - 1e-3
+        assert res[f"P_e[{i}]"].max() > res[f"P_e[{i}]"][0] + 0.01
+
+
+def test_literal_eq2_cuts_power_first_the_default_does_not():
+    """Eq. (2) as printed (both-sided tracking, no no-reverse bound, no proximal term, the
+    paper's LTI prediction) lowers the power command below the dispatch right after the load
+    step (it banks rotor energy for the frequency's later fall) and chatters; the default
+    never lowers it below the dispatch during the under-frequency and does not chatter."""
+    literal = AMPCSettings(objective="literal", no_reverse=False, plan_weight=0.0,
+                           prediction="lti")
+    out = {}
+    for name, s in (("literal", literal), ("default", AMPCSettings())):
+        case = ieee24("vsps", "ampc", settings=s)
+        res = simulate(case.plant, case.controllers, case.scenario, 6.0, progress=False)
+        p = res["P_ref[1]"]
+        out[name] = (p[0], p[res.t <= 1.0].min(), np.abs(np.diff(p[res.t >= 2.0])).mean())
+    p_set, low, chatter = out["literal"]
+    assert low < p_set - 0.1
+    p_set, low, chatter_d = out["default"]
+    assert low >= p_set - 1e-9
+    assert chatter_d < 0.2 * chatter
+
+
+def test_ltv_prediction_improves_on_lti(stock_runs):
+    _, ltv = stock_runs["ampc"]  # the default is "ltv"
+    case = ieee24("vsps", "ampc", settings=AMPCSettings(prediction="lti"))
+    lti = simulate(case.plant, case.controllers, case.scenario, 20.0, progress=False)
+    a, b = (frequency_metrics(r)["max_deviation_hz"] for r in (ltv, lti))
+    assert a < b  # measured: 0.753 Hz vs 0.792 Hz
+
+
+def test_linear_equivalent_is_discrete_and_predicts_a_small_step():
+    """The unconstrained controller (quadratic objective, no proximal term, LTI) in closed
+    loop with the ZOH-sampled plant: its response to a 3 MW step equals the nonlinear
+    simulation with the AMPC at the sample instants."""
+    s = AMPCSettings(objective="literal", plan_weight=0.0, prediction="lti")
+    case = ieee24("vsps", "ampc", settings=s, load_step_mw=1.0)
+    ampc = case.controllers[0]
+    K = ampc.linear_equivalent(case.plant)
+    assert K.dt == ampc.sample_time
+    assert list(K.input_labels) == list(ampc.measurements)
+    assert list(K.output_labels) == list(ampc.outputs)
+    lin = linearize(case.plant)
+    cl = closed_loop(lin, [K], ["P_load"], ["omega_pcc"])
+    assert cl.dt == ampc.sample_time
+    # stable but for one neutral mode: moving power from one unit to the other at equal speeds
+    # costs nothing in eq. (2) (|z| = 1 to 1e-9); every other mode decays
+    z = np.sort(np.abs(np.linalg.eigvals(cl.A)))
+    assert abs(z[-1] - 1.0) < 1e-8 and z[-2] < 0.999
+    assert sorted(m.real for m in modes(cl))[-2] < 0  # continuous equivalents of log z
+    res = simulate(case.plant, case.controllers, case.scenario, 6.0, progress=False,
+                   record_dt=ampc.sample_time)
+    n = len(res.t)
+    y = control.forced_response(cl * 0.03, T=np.arange(n) * ampc.sample_time,
+                                U=np.ones(n)).outputs.ravel()
+    dw = res["omega_pcc"] - 1.0
+    assert np.max(np.abs(y - dw)) < 0.05 * np.max(np.abs(dw))
+
+
+def test_diagnostics_reach_the_table_and_the_saved_files(tmp_path, stock_runs):
+    _, res = stock_runs["ampc"]
+    df = res.to_pandas()
+    for col in ("ampc.t_solve_s", "ampc.status", "ampc.active", "ampc.d_hat", "omega_pcc"):
+        assert col in df.columns
+    assert df["ampc.t_solve_s"].notna().all()
+    back = SimulationResult.load(res.save(tmp_path / "r"))
+    assert back.diagnostics["ampc"][5] == pytest.approx(res.diagnostics["ampc"][5]) or \
+        back.diagnostics["ampc"][5] == res.diagnostics["ampc"][5]
+    for key in ("t_estimate_s", "t_linearize_s", "t_discretize_s", "t_constraints_s",
+                "t_build_s", "t_solve_s", "iterations", "objective", "slack_max", "active",
+                "fallback", "status"):
+        assert key in res.diagnostics["ampc"][5], key
+
+
+def test_controllers_see_only_their_measurements_and_share_the_noise(stock):
+    class Recorder(Controller):
+        def __init__(self, name, dt, measurements):
+            super().__init__(dt)
+            self.name, self.measurements, self.outputs = name, measurements, ()
+
+        def reset(self, y0, u0):
+            self.seen = {}
+
+        def step(self, t, y):
+            self.seen[round(t, 6)] = dict(y)
+            return {}
+
+        def linear_equivalent(self, plant=None, x=None, u=None):
+            return control.ss([], [], [], np.zeros((0, len(self.measurements))), 0,
+                              inputs=list(self.measurements))
+
+    case = ieee24("vsps")
+    a = Recorder("a", 0.02, ("omega_pcc",))
+    b = Recorder("b", 0.05, ("omega_pcc", "P_e[1]"))
+    simulate(case.plant, [a, b], case.scenario, 1.0, progress=False,
+             noise=Noise({"omega_pcc": 1e-3}, seed=4))
+    assert all(set(y) == {"omega_pcc"} for y in a.seen.values())
+    assert all(set(y) == {"omega_pcc", "P_e[1]"} for y in b.seen.values())
+    common = sorted(set(a.seen) & set(b.seen))
+    assert len(common) == 11  # every 0.1 s
+    for t in common:
+        assert a.seen[t]["omega_pcc"] == b.seen[t]["omega_pcc"]
+    vals = [a.seen[t]["omega_pcc"] for t in sorted(a.seen)]
+    assert np.std(np.diff(vals)) > 5e-4  # and it is noise
+
+
+def test_settings_are_validated():
+    with pytest.raises(ParameterError, match="Nc = 50 must not exceed N = 40"):
+        AMPCSettings(Nc=50)
+    with pytest.raises(ParameterError, match=r"objective = 'quadratic': expected one of "
+                                              r"'one_sided', 'literal'"):
+        AMPCSettings(objective="quadratic")
+    with pytest.raises(ParameterError, match=r"N = 0 is outside the valid range \[1, 2000\]"):
+        AMPCSettings(N=0)
+    with pytest.raises(ParameterError, match="unknown setting 'horizon'"):
+        AMPCSettings.from_mapping({"horizon": 10})
+    with pytest.raises(ParameterError, match="measurement_std"):
+        AMPCSettings(measured=("omega_pcc", "q"))
+    case = ieee24("vsps")
+    with pytest.raises(ParameterError, match="no signal 'speed'"):
+        AMPC(case.plant, AMPCSettings(measured=("omega_pcc", "speed"),
+                                      measurement_std={"omega_pcc": 1e-5, "speed": 1e-4}))
+    with pytest.raises(ParameterError, match="never measured"):
+        AMPC(case.plant, AMPCSettings(measured=("omega_pcc", "dP[nuclear]"),
+                                      measurement_std={"omega_pcc": 1e-5,
+                                                       "dP[nuclear]": 1e-3}))
+    with pytest.raises(ParameterError, match="variable-speed units"):
+        AMPC(ieee24("fsps").plant)
+
+
+def test_cli_simulate_ampc(tmp_path):
+    f = tmp_path / "m.json"
+    p = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "ieee24",
+                        "--units", "vsps", "--controller", "ampc", "--set", "N=20",
+                        "--duration", "3", "--json", str(f), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    doc = json.loads(f.read_text())
+    assert doc["controller"] == "ampc" and doc["settings"]["N"] == 20
+    d = doc["diagnostics"]["ampc"]
+    assert d["steps"] == 31 and d["fallbacks"] == 0
+    assert 0 < d["solve_time_median_ms"] <= d["solve_time_p99_ms"]
+    assert d["most_active"][0]["constraint"].startswith(("gate_rate", "rotor_speed"))
+    assert "solve time median" in p.stdout
+    bad = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "ieee24",
+                          "--controller", "ampc", "--set", "N=zero"], capture_output=True,
+                         text=True, timeout=120)
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+    assert "'zero' is not a valid int" in bad.stderr
