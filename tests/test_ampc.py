@@ -111,7 +111,7 @@ def test_unconstrained_long_horizon_first_move_is_the_lqr_law(stock):
     Measured: 4e-5 and 5e-4 relative, from the QP's linearization at the perturbed estimate
     (it scales with the perturbation)."""
     s = AMPCSettings(N=300, Nc=300, objective="literal", no_reverse=False, plan_weight=0.0,
-                     prediction="lti", p_pcc=1e4, p_i=10.0, r_p=1.0, r_g=1.0)
+                     prediction="lti", p_pcc=1e4, p_i=10.0, r_p=1.0, r_g=1.0, p_share=2.0)
     plant = build_plant(ieee24_grid(), [stock], [200.0], "vsps")
     ampc = AMPC(plant, s)
     mp = ampc.model_plant
@@ -134,6 +134,7 @@ def test_unconstrained_long_horizon_first_move_is_the_lqr_law(stock):
     rows = [m.index("output", "omega_pcc"), m.index("output", "omega_r[1]")]
     Q = np.zeros((nx + nu, nx + nu))
     Q[:nx, :nx] = C[rows].T @ np.diag([s.p_pcc, s.p_i]) @ C[rows]
+    Q[nx, nx] = s.p_share  # the power command from its share: a cost on the command state
     K, _, _ = control.dlqr(Aa, Ba, Q, np.diag([s.r_p, s.r_g]))
     du_lqr = -K @ np.concatenate([dx, np.zeros(nu)])
     np.testing.assert_allclose(du, du_lqr, rtol=2e-3)
@@ -315,11 +316,14 @@ def test_linear_equivalent_is_discrete_and_predicts_a_small_step():
     lin = linearize(case.plant)
     cl = closed_loop(lin, [K], ["P_load"], ["omega_pcc"])
     assert cl.dt == ampc.sample_time
-    # stable but for one neutral mode: moving power from one unit to the other at equal speeds
-    # costs nothing in eq. (2) (|z| = 1 to 1e-9); every other mode decays
-    z = np.sort(np.abs(np.linalg.eigvals(cl.A)))
-    assert abs(z[-1] - 1.0) < 1e-8 and z[-2] < 0.999
-    assert sorted(m.real for m in modes(cl))[-2] < 0  # continuous equivalents of log z
+    # asymptotically stable: without p_share one mode stays neutral (moving power from one
+    # unit to the other at equal speeds costs nothing in eq. (2), |z| = 1 to 1e-9)
+    assert np.abs(np.linalg.eigvals(cl.A)).max() < 0.999
+    assert max(m.real for m in modes(cl)) < 0  # continuous equivalents of log z
+    s0 = s.replace(p_share=0.0)
+    K0 = AMPC(case.plant, s0).linear_equivalent(case.plant)
+    z0 = np.sort(np.abs(np.linalg.eigvals(closed_loop(lin, [K0], ["P_load"], ["omega_pcc"]).A)))
+    assert abs(z0[-1] - 1.0) < 1e-8 and z0[-2] < 0.999
     res = simulate(case.plant, case.controllers, case.scenario, 6.0, progress=False,
                    record_dt=ampc.sample_time)
     n = len(res.t)

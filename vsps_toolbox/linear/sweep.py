@@ -174,10 +174,13 @@ def _analyze(unit: UnitParameters, point: AnalysisPoint, grid: GridParameters,
                     for m in modes(cl, upper_half=False)]
     out["margins"] = {name: loop_margins(loop_transfer(lin, ctr, name)).to_dict()
                       for name in loops}
-    fr = control.frequency_response(cl, BODE_OMEGA)
-    out["bode"] = {"mag": np.abs(np.asarray(fr.complex).ravel()).tolist(),
-                   "phase_deg": np.degrees(np.unwrap(np.angle(np.asarray(fr.complex).ravel())))
-                   .tolist()}
+    # a discrete loop's response exists up to its Nyquist frequency: NaN beyond
+    w_ok = BODE_OMEGA < (np.pi / cl.dt if cl.dt else np.inf)
+    resp = np.full(len(BODE_OMEGA), np.nan, complex)
+    resp[w_ok] = np.asarray(control.frequency_response(cl, BODE_OMEGA[w_ok]).complex).ravel()
+    out["bode"] = {"mag": np.abs(resp).tolist(),
+                   "phase_deg": np.degrees(np.unwrap(np.angle(resp[w_ok]))).tolist()
+                   + [float("nan")] * int((~w_ok).sum())}
     out["dcgain"] = float(np.real(control.dcgain(cl)))
     # margins only mean something for a stable closed loop: NaN where it is unstable
     out["closed_loop_stable"] = bool(max(m["real"] for m in out["modes"]) < 0.0)

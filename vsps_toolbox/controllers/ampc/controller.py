@@ -170,7 +170,8 @@ class AMPC(Controller):
     def _weights(s: AMPCSettings) -> dict:
         rho = 1.0 if s.objective == "literal" else s.overshoot_weight
         return {"p_pcc": s.p_pcc, "rho": rho, "p_i": s.p_i, "r_p": s.r_p, "r_g": s.r_g,
-                "w1": s.slack_linear, "w2": s.slack_quadratic, "w_plan": s.plan_weight}
+                "w1": s.slack_linear, "w2": s.slack_quadratic, "w_plan": s.plan_weight,
+                "p_share": s.p_share}
 
     # -- the contract --------------------------------------------------------------------
     def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
@@ -285,14 +286,15 @@ class AMPC(Controller):
                 hi = np.minimum(hi, np.maximum(self.p_set, last))
         return lo, hi
 
-    def _targets(self, d_hat: float) -> tuple[float, np.ndarray]:
-        """``domega*_PCC`` (eq. 1) and each unit's optimal speed at its share of ``d_hat``."""
+    def _targets(self, d_hat: float) -> tuple[float, np.ndarray, np.ndarray]:
+        """``domega*_PCC`` (eq. 1), each unit's power command at its share of ``d_hat`` and the
+        optimal speed there (the hill chart's, at the static head)."""
         dw = -d_hat / self.droop_sum
-        w = np.empty(self.n)
+        w, p = np.empty(self.n), np.empty(self.n)
         for i, (u, gov) in enumerate(zip(self.model_plant.units, self.governors, strict=True)):
-            p = gov.power_command(-dw / self.settings.droop * u.rated_power_pu)
-            w[i] = gov.optimum(p)[0]
-        return dw, w
+            p[i] = gov.power_command(-dw / self.settings.droop * u.rated_power_pu)
+            w[i] = gov.optimum(p[i])[0]
+        return dw, w, p
 
     def _stages(self, x_hat: np.ndarray, u_lin: np.ndarray, rec: dict) -> StageModels:
         pr = self.predictor
@@ -347,14 +349,15 @@ class AMPC(Controller):
         st = self._stages(x_hat, u_lin, rec)
         t0 = time.perf_counter()
         rows = self._rows(st)
-        dw, w_opt = self._targets(d_hat)
+        dw, w_opt, p_star = self._targets(d_hat)
         t1 = time.perf_counter()
         u_plan = None
         if self.plan is not None:
             k = np.minimum(np.arange(1, self.layout.N + 1), self.layout.N - 1)
             u_plan = self.plan["u"][k]
         qp = self.problem.assemble(st, x_hat, u_lin, self.u_prev, dw, w_opt, *rows,
-                                   p_bounds=self._power_bounds(d_hat), u_plan=u_plan)
+                                   p_bounds=self._power_bounds(d_hat), u_plan=u_plan,
+                                   p_target=p_star)
         t2 = time.perf_counter()
         rec.update({"t_constraints_s": t1 - t0, "t_build_s": t2 - t1, "domega_target": dw})
         self._qp, self._z = qp, None
@@ -549,8 +552,8 @@ class AMPC(Controller):
         def first_move(x_hat, d_hat, u_prev):
             ul = u_lin.copy()
             ul[self._iu_load] = d_hat
-            dw, w_opt = self._targets(d_hat)
-            qp = lit.assemble(st, x_hat, ul, u_prev, dw, w_opt, *rows)
+            dw, w_opt, p_star = self._targets(d_hat)
+            qp = lit.assemble(st, x_hat, ul, u_prev, dw, w_opt, *rows, p_target=p_star)
             return qp
 
         d0 = float(u_lin[self._iu_load])

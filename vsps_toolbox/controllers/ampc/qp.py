@@ -18,7 +18,8 @@ Problem (PIQP: ``min 1/2 z'Pz + c'z`` s.t. ``Az = b``, ``h_l <= Gz <= h_u``, ``x
                          + sum_i 1/2 p_i (omega_r,i,m - omega_r,i*)^2
                          + sum_i (w_1 s_m,i + 1/2 w_2 s_m,i^2) ]
        + sum_{m=0}^{N-1} sum_i 1/2 [ r_p dP_ref,i,m^2 + r_g dG_ref,i,m^2 ]
-       + sum_{m=0}^{N-1} 1/2 w_plan |u_m - u_m^prev|^2
+       + sum_{m=0}^{N-1} [ 1/2 w_plan |u_m - u_m^prev|^2
+                           + sum_i 1/2 p_share (P_ref,i,m - P_ref,i*)^2 ]
     s.t. x_{m+1} = A_d,m x_m + B_d,m u_m + c_m                     (dynamics)
          u_m = u_{m-1}, m >= Nc                                     (move blocking)
          t_m + e_m >= 0,  e_m = omega_pcc,m - 1 - domega*_PCC       (one-sided tracking)
@@ -34,7 +35,8 @@ Problem (PIQP: ``min 1/2 z'Pz + c'z`` s.t. ``Az = b``, ``h_l <= Gz <= h_u``, ``x
            converter_power: p_min <= P_ref,i,m <= p_max     (bounds)
 
 with ``d`` the move from the previous step (the first move from the applied command),
-``u^prev`` the previous plan shifted one step (absent at the first step), ``rho = 1`` for the
+``u^prev`` the previous plan shifted one step (absent at the first step), ``P_ref,i*`` unit
+``i``'s share of the imbalance by eq. (1), ``rho = 1`` for the
 literal eq. (2) (the cost is then ``1/2 p_pcc e_m^2``) and
 ``rho = overshoot_weight`` for the one-sided form, and ``dy_m`` the deviations of
 ``(P_e,i, omega_pcc, omega_r,i)`` from the point where the rows were evaluated. The soft rows'
@@ -262,7 +264,8 @@ class MPCProblem:
                  u_prev: np.ndarray, dw_target: float, wr_target: np.ndarray,
                  rows_A: np.ndarray, rows_lo: np.ndarray, rows_up: np.ndarray,
                  p_bounds: tuple[np.ndarray, np.ndarray] | None = None,
-                 u_plan: np.ndarray | None = None) -> dict:
+                 u_plan: np.ndarray | None = None, p_target: np.ndarray | None = None
+                 ) -> dict:
         """The QP's data for this step.
 
         Parameters
@@ -289,6 +292,9 @@ class MPCProblem:
         u_plan : ndarray, optional
             ``(N, nu)``: the previous plan's commands, shifted one step; with the weight
             ``w_plan`` the plan is kept close to it (a proximal term).
+        p_target : ndarray, optional
+            Each unit's steady-state power command (its share of eq. (1)); with the weight
+            ``p_share`` the power commands are drawn towards it.
 
         Returns
         -------
@@ -403,6 +409,11 @@ class MPCProblem:
         const = float(0.5 * np.sum(p * rho * e0[out_pt] ** 2)
                       + 0.5 * w["p_i"] * np.sum(bw[out_pt] ** 2)
                       + 0.5 * np.sum(r * (ulc - u_prev) ** 2))
+        if p_target is not None and w.get("p_share", 0.0) > 0.0:
+            bp = ulc[0::2] - p_target  # each unit's command from its share, at the origin
+            uu[:, 0::2] += w["p_share"]
+            c[L.iu[:, None] + 2 * np.arange(n)] += w["p_share"] * bp
+            const += float(0.5 * w["p_share"] * N * np.sum(bp ** 2))
         if u_plan is not None and w.get("w_plan", 0.0) > 0.0:
             dev = u_plan - ulc[None]  # the previous plan in the command variables
             uu = uu + w["w_plan"]

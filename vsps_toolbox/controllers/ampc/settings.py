@@ -39,6 +39,11 @@ class AMPCSettings(Settings):
         Weight of the grid-frequency error ``omega_pcc - 1 - domega*_PCC`` (eq. 2).
     p_i : float
         Weight of each unit's rotor-speed error ``omega_r[i] - omega_r*[i]`` (eq. 2).
+    p_share : float
+        Weight of each unit's power command from its share of the imbalance by eq. (1): small,
+        it fixes how the plant's power is split between its units (eq. (2) alone weighs only
+        the speeds and the frequency, so moving power from one unit to another at equal speeds
+        costs nothing and the closed loop keeps a neutral mode).
     r_p, r_g : float
         Weights of the moves of the power command ``P_ref[i]`` and of the gate command
         ``G_ref[i]`` from one step to the next (the first move from the applied command).
@@ -117,6 +122,8 @@ class AMPCSettings(Settings):
                          kind=int), 10)
     p_pcc: float = param(_nonneg("1/pu^2", "weight of the grid-frequency error"), 1e5)
     p_i: float = param(_nonneg("1/pu^2", "weight of each unit's rotor-speed error"), 0.1)
+    p_share: float = param(_nonneg("1/pu^2", "weight of each unit's power from its share"),
+                           1.0)
     r_p: float = param(_nonneg("1/pu^2", "weight of the power-command moves"), 1.0)
     r_g: float = param(_nonneg("1/pu^2", "weight of the gate-command moves"), 1.0)
     plan_weight: float = param(_nonneg("1/pu^2", "weight of the distance from the last plan"),
