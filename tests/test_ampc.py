@@ -184,7 +184,9 @@ def test_the_discretization_is_exact():
     st = ampc.predictor.at(plant.x0, plant.u0)
     d = control.c2d(linearize(plant), T, "zoh")
     np.testing.assert_allclose(st.Ad[0], d.A, rtol=1e-9, atol=1e-12)
-    np.testing.assert_allclose(st.Bd[0], d.B, rtol=1e-9, atol=1e-12)
+    cols = ampc.predictor.columns  # the commands and the disturbance (the others are held)
+    assert sorted(cols) == sorted([*ampc._iu_ctrl, ampc._iu_load])
+    np.testing.assert_allclose(st.Bd[0][:, cols], d.B[:, cols], rtol=1e-9, atol=1e-12)
     x = plant.x0.copy()
     x[plant.model.index("state", "omega_pcc")] -= 0.01
     x[plant.model.index("state", "q[1]")] += 0.02

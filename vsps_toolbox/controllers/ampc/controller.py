@@ -127,7 +127,8 @@ class AMPC(Controller):
             limits.append(UnitLimits(u.dfim.speed_min, u.dfim.speed_max, u.servo.g_min,
                                      u.servo.g_max, band, u.converter.p_min, u.converter.p_max))
         self.limits = limits
-        self.predictor = Predictor(m, s.sample_time, gate, power)
+        self.predictor = Predictor(m, s.sample_time, gate, power,
+                                   columns=[*self._iu_ctrl, self._iu_load])
         self.layout = MPCLayout(s.N, s.Nc, nx, n)
         self.weights = self._weights(s)
         self.problem = MPCProblem(self.layout, out, c_pattern, self._iu_ctrl, limits,
@@ -320,6 +321,8 @@ class AMPC(Controller):
         return st
 
     def _rows(self, st: StageModels):
+        """The equivalent-constraint rows of every unit at every point of ``st`` (one
+        generated-code call per distinct unit: units sharing parameters share the call)."""
         o = self._out
         S = len(st.h)
         k = 4 if self.has_dynamic else 3
@@ -327,16 +330,25 @@ class AMPC(Controller):
         lo = np.empty((S, self.n, k))
         up = np.empty((S, self.n, k))
         pcc = st.h[:, o["pcc"]]
+        groups: dict[int, list[int]] = {}
         for i, ec in enumerate(self.constraints):
-            pe, wr = st.h[:, o["P_e"][i]], st.h[:, o["omega_r"][i]]
-            if S == 1:
+            groups.setdefault(id(ec), []).append(i)
+        for members in groups.values():
+            ec = self.constraints[members[0]]
+            pe = st.h[:, [o["P_e"][i] for i in members]].T.ravel()
+            wr = st.h[:, [o["omega_r"][i] for i in members]].T.ravel()
+            if len(pe) == 1:
                 r = ec.rows(float(pe[0]), float(wr[0]), float(pcc[0]))
-                A[0, i], lo[0, i], up[0, i] = r.A, r.lower, r.upper
+                a, lw, hi = r.A[None], r.lower[None], r.upper[None]
             else:
-                A[:, i], lo[:, i], up[:, i] = ec.rows_batch(pe, wr, pcc)
-            # the margin: each bound moves inward by a fraction of its limit
-            d = self.model_plant.units[i].dfim
-            cut = self.settings.margin * np.array([d.i_r_max, d.i_s_max, d.u_r_max, d.u_r_max])[:k]
+                a, lw, hi = ec.rows_batch(pe, wr, np.tile(pcc, len(members)))
+            for j, i in enumerate(members):
+                A[:, i], lo[:, i], up[:, i] = (v[j * S:(j + 1) * S] for v in (a, lw, hi))
+        # the margin: each bound moves inward by a fraction of its limit
+        for i, unit in enumerate(self.model_plant.units):
+            d = unit.dfim
+            cut = self.settings.margin * np.array([d.i_r_max, d.i_s_max, d.u_r_max,
+                                                   d.u_r_max])[:k]
             up[:, i] -= cut
             lo[:, i] += cut
         return A, lo, up
@@ -400,6 +412,9 @@ class AMPC(Controller):
             # the cost's weights span 1e-1 .. 1e5: without cost scaling PIQP stalls on some
             # steps (duality gap stuck) that Clarabel solves in 20 iterations
             st.preconditioner_scale_cost = True
+            # the data's magnitudes change little from step to step: the scaling computed at
+            # set-up serves every update (a fresh one costs half a millisecond each)
+            st.preconditioner_reuse_on_update = True
             st.verbose = False
             solver.setup(**data)  # keywords only: PIQP's positional order is a trap
             self._solver = solver

@@ -26,10 +26,12 @@ class FixedPattern:
     def __init__(self, shape: tuple[int, int]) -> None:
         self.shape = (int(shape[0]), int(shape[1]))
         self._blocks: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._constants: dict[str, np.ndarray] = {}
         self._frozen = False
 
-    def add(self, name: str, rows, cols) -> None:
-        """Declare block ``name``: entries at ``(rows, cols)`` (broadcast to one shape)."""
+    def add(self, name: str, rows, cols, value=None) -> None:
+        """Declare block ``name``: entries at ``(rows, cols)`` (broadcast to one shape); with
+        ``value``, a constant block whose values are set once here."""
         if self._frozen:
             raise RuntimeError("the pattern is frozen")
         r, c = np.broadcast_arrays(np.asarray(rows, np.int64), np.asarray(cols, np.int64))
@@ -37,6 +39,8 @@ class FixedPattern:
                        or c.max() >= self.shape[1]):
             raise IndexError(f"block {name!r} reaches outside {self.shape}")
         self._blocks[name] = (r.copy(), c.copy())
+        if value is not None:
+            self._constants[name] = np.broadcast_to(np.asarray(value, float), r.shape).copy()
 
     def block_shape(self, name: str) -> tuple[int, ...]:
         """The shape of the values block ``name`` takes."""
@@ -52,12 +56,28 @@ class FixedPattern:
         counts = np.bincount(uniq // self.shape[0], minlength=self.shape[1])
         self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
         self.nnz = len(uniq)
-        self._order = list(self._blocks)
+        sizes = [r.size for r, _ in self._blocks.values()]
+        ends = np.cumsum(sizes)
+        where = {n: slice(e - k, e) for n, k, e in zip(self._blocks, sizes, ends, strict=True)}
+        const = np.zeros(int(ends[-1]) if len(ends) else 0)
+        for n, v in self._constants.items():
+            const[where[n]] = v.ravel()
+        self._const_data = np.bincount(self._inv, weights=const, minlength=self.nnz)
+        self._order = [n for n in self._blocks if n not in self._constants]
+        self._inv_var = np.concatenate([self._inv[where[n]] for n in self._order]) \
+            if self._order else np.zeros(0, np.int64)
         self._frozen = True
 
     def matrix(self, values: dict[str, np.ndarray]) -> sp.csc_matrix:
-        """The CSC matrix for the blocks' values (every block, in its declared shape)."""
-        flat = np.concatenate([np.broadcast_to(values[n], self._blocks[n][0].shape).ravel()
-                               for n in self._order])
-        data = np.bincount(self._inv, weights=flat, minlength=self.nnz)
-        return sp.csc_matrix((data, self.indices, self.indptr), shape=self.shape)
+        """The CSC matrix for the variable blocks' values (each in its declared shape; the
+        constant blocks keep the values they were declared with)."""
+        if self._order:
+            flat = np.concatenate([np.broadcast_to(values[n], self._blocks[n][0].shape).ravel()
+                                   for n in self._order])
+            data = self._const_data + np.bincount(self._inv_var, weights=flat,
+                                                  minlength=self.nnz)
+        else:
+            data = self._const_data.copy()
+        m = sp.csc_matrix((self.shape[0], self.shape[1]))
+        m.data, m.indices, m.indptr = data, self.indices, self.indptr
+        return m

@@ -67,7 +67,7 @@ class StageModels:
         All model inputs at the points.
     Ad : ndarray, ``(S, nx, nx)``
     Bd : ndarray, ``(S, nx, nu)``
-        All input columns.
+        All input columns (zero but for the predictor's ``columns``).
     g : ndarray, ``(S, nx)``
     h : ndarray, ``(S, ny)``
         Outputs at the points.
@@ -97,15 +97,21 @@ class Predictor:
         (``rate_max / k_a``).
     power : list of tuple
         Per unit ``(i_P_ref, p_min, p_max)``.
+    columns : sequence of int, optional
+        The inputs whose columns of ``B_d`` are needed (the commands and the disturbance);
+        the others are held and their columns left zero, which keeps the matrix exponential
+        small. Default all.
     """
 
     #: Fraction of the linear band (and of the converter range) used at the linearization
     #: point: strictly inside, where the clips' derivatives are those of their linear part.
     INSIDE = 0.999
 
-    def __init__(self, model: Model, T: float, gate, power) -> None:
+    def __init__(self, model: Model, T: float, gate, power, columns=None) -> None:
         self.model, self.T = model, float(T)
         self.gate, self.power = list(gate), list(power)
+        n_in = len(model.inputs)
+        self.columns = np.arange(n_in) if columns is None else np.asarray(columns, int)
 
     def linearization_input(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``u`` with each gate command moved into its servo's linear band around the gate
@@ -130,7 +136,9 @@ class Predictor:
     def discretize(self, lin: tuple[np.ndarray, ...]) -> StageModels:
         """The stage models of a :meth:`linearize` result (one stacked ``expm``)."""
         X, U, f, h, A, B, C = lin
-        Ad, Bd, g = zoh(A, B, f, self.T)
+        Ad, Bk, g = zoh(A, B[..., self.columns], f, self.T)
+        Bd = np.zeros(B.shape)
+        Bd[..., self.columns] = Bk
         return StageModels(X.copy(), U.copy(), Ad, Bd, g, h, C)
 
     def at(self, x: np.ndarray, u: np.ndarray) -> StageModels:

@@ -190,12 +190,12 @@ class MPCProblem:
         # equalities
         A = FixedPattern((L.n_eq, L.nz))
         dyn = np.arange(N)[:, None] * nx + jx  # (N, nx) row of x_{m+1}'s equation
-        A.add("I", dyn, L.ix[:, None] + jx)
+        A.add("I", dyn, L.ix[:, None] + jx, 1.0)
         A.add("Ad", dyn[1:, :, None], (L.ix[:-1, None] + jx)[:, None, :])
         A.add("Bd", dyn[:, :, None], (L.iu[:, None] + ju)[:, None, :])
         blk = N * nx + np.arange(N - L.Nc)[:, None] * nu + ju
-        A.add("blk+", blk, L.iu[L.Nc:, None] + ju)
-        A.add("blk-", blk, L.iu[L.Nc - 1:-1, None] + ju)
+        A.add("blk+", blk, L.iu[L.Nc:, None] + ju, 1.0)
+        A.add("blk-", blk, L.iu[L.Nc - 1:-1, None] + ju, -1.0)
         A.freeze()
         self.A = A
         # inequalities
@@ -204,11 +204,11 @@ class MPCProblem:
         G.add("x", rx0 + self._gx_r, L.ix[:, None] + self._gx_c)
         soft = np.arange(8 * n)
         slack = np.array([_SLACK_OF[k % 8] * n + k // 8 for k in soft])
-        G.add("s", rx0 + soft, L.isl[:, None] + slack)
-        G.add("t", rx0[:, 0] + 8 * n, L.it)
+        G.add("s", rx0 + soft, L.isl[:, None] + slack, _SIGN[soft % 8])
+        G.add("t", rx0[:, 0] + 8 * n, L.it, 1.0)
         ru0 = N * L.rx + np.arange(N)[:, None] * L.ru
         units = np.arange(n)
-        G.add("rate_u", ru0 + units, L.iu[:, None] + 2 * units + 1)
+        G.add("rate_u", ru0 + units, L.iu[:, None] + 2 * units + 1, 1.0)
         gcols = [np.nonzero(self._gate_pattern()[i])[0] for i in range(n)]
         gr = np.concatenate([np.full(len(c), i) for i, c in enumerate(gcols)])
         gc = np.concatenate(gcols)
@@ -222,11 +222,14 @@ class MPCProblem:
         # cost, upper triangle
         P = FixedPattern((L.nz, L.nz))
         P.add("xx", L.ix[:, None] + self._pxx[0], L.ix[:, None] + self._pxx[1])
-        P.add("tt", L.it, L.it)
+        w = self.w
+        r = np.tile([w["r_p"], w["r_g"]], n)
+        P.add("tt", L.it, L.it, w["p_pcc"] * (1.0 + w["rho"]))
         P.add("tx", L.ix[:, None] + self._pcc_cols, L.it[:, None])
-        P.add("ss", L.isl[:, None] + np.arange(L.ns), L.isl[:, None] + np.arange(L.ns))
+        P.add("ss", L.isl[:, None] + np.arange(L.ns), L.isl[:, None] + np.arange(L.ns),
+              w["w2"])
         P.add("uu", L.iu[:, None] + ju, L.iu[:, None] + ju)
-        P.add("uu-", L.iu[:-1, None] + ju, L.iu[1:, None] + ju)
+        P.add("uu-", L.iu[:-1, None] + ju, L.iu[1:, None] + ju, -r)
         P.freeze()
         self.P = P
 
@@ -316,8 +319,7 @@ class MPCProblem:
         cst = (-dx + np.einsum("sij,sj->si", Ad, dx) + np.einsum("sij,sj->si", stages.Bd, du)
                + stages.g)
         b = np.concatenate([cst[dyn_pt].ravel(), np.zeros((N - L.Nc) * L.nu)])
-        A = self.A.matrix({"I": 1.0, "Ad": -Ad[dyn_pt[1:]], "Bd": -Bd[dyn_pt],
-                           "blk+": 1.0, "blk-": -1.0})
+        A = self.A.matrix({"Ad": -Ad[dyn_pt[1:]], "Bd": -Bd[dyn_pt]})
         # outputs: y_m = ybase_m + Cs_m delta x_m
         Cs = stages.C[:, self.sel, :]  # (S, n_sel, nx)
         ybase = stages.h[:, self.sel] + np.einsum("sij,sj->si", Cs, dx)
@@ -362,8 +364,7 @@ class MPCProblem:
         g_lin = ulc[1::2]
         ru_lo[:, :n] = -band - g_lin + g_at
         ru_hi[:, :n] = band - g_lin + g_at
-        vals = {"x": gx, "s": _SIGN[np.arange(8 * n) % 8], "t": 1.0, "rate_u": 1.0,
-                "rate_x": rate_x}
+        vals = {"x": gx, "rate_x": rate_x}
         if self.has_dynamic:
             K = rows_A[:, :, 3, 3][dyn_pt]  # (N, n)
             vals["dyn_u"] = K
@@ -420,8 +421,7 @@ class MPCProblem:
             c[L.iu[:, None] + np.arange(L.nu)] -= w["w_plan"] * dev
             const += float(0.5 * w["w_plan"] * np.sum(dev ** 2))
         P = self.P.matrix({"xx": Hxx[:, self._pxx[0], self._pxx[1]][out_pt],
-                           "tt": p * (1.0 + rho), "tx": (p * rho * cp[:, self._pcc_cols])[out_pt],
-                           "ss": w["w2"], "uu": uu, "uu-": -r})
+                           "tx": (p * rho * cp[:, self._pcc_cols])[out_pt], "uu": uu})
 
         return {"P": P, "c": c, "A": A, "b": b, "G": G, "h_l": h_l, "h_u": h_u, "x_l": x_l,
                 "x_u": x_u, "const": const}

@@ -1,0 +1,181 @@
+"""AMPC step cost: the full step against the bare PIQP solve, python-control's MPC and do-mpc.
+
+For each horizon ``N`` and number of units ``n``, in one run:
+
+* **full step**: the AMPC's whole step in closed loop on the plant (estimate, linearize,
+  discretize, constraints, build, solve, diagnostics), median and 99th percentile over the
+  steps of a load-step transient (the gate at its rate limit: a QP with active constraints);
+* **bare solve**: PIQP's ``solve()`` alone on the same QP (its last step's data, set up once
+  on a fresh solver with the same settings), median of repeated solves;
+* **python-control**: ``control.optimal.create_mpc_iosystem`` on the same linear problem
+  (the AMPC's discrete model at the operating point, the same weights on the frequency and the
+  speeds, the power and gate commands within their ranges; its own solver: SciPy's SLSQP over
+  the input sequence), one MPC evaluation, for ``N <= 20`` and ``n <= 2`` (beyond, a single
+  evaluation takes minutes);
+* **do-mpc** (if it imports; ``pip install vsps-toolbox[bench]``): the same linear problem in
+  do-mpc (CasADi and IPOPT), one ``make_step``.
+
+Requirement checked: the full step costs at most 2x the bare solve at ``N = 20, n = 2``, and
+grows no faster than linearly in ``N``. ``--json FILE`` writes ``{"rows": [...]}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import time
+import warnings
+
+import control
+import control.optimal as opt
+import numpy as np
+import piqp
+import scipy.sparse as sp
+
+from vsps_toolbox import load_unit
+from vsps_toolbox.cases import ieee24_grid
+from vsps_toolbox.controllers import AMPC, AMPCSettings
+from vsps_toolbox.models import build_plant
+from vsps_toolbox.simulation import LoadStep, Scenario, simulate
+
+
+def full_and_bare(n: int, N: int, steps: int, repeats: int):
+    unit = load_unit("paper-250MW")
+    plant = build_plant(ieee24_grid(), [unit] * n, [200.0] * n, "vsps")
+    ampc = AMPC(plant, AMPCSettings(N=N, Nc=min(10, N)))
+    res = simulate(plant, [ampc], Scenario("step", (LoadStep(0.0, 150.0 * n),)),
+                   steps * ampc.sample_time, progress=False)
+    d = res.diagnostics_frame("ampc")
+    if not (d["status"] == "solved").all():
+        raise RuntimeError(f"N = {N}, n = {n}: a step did not solve: {set(d['status'])}")
+    res_t = d["t_step_s"].to_numpy()
+    qp = ampc.last_qp
+    solver = piqp.SparseSolver()
+    st = solver.settings
+    st.eps_abs, st.eps_rel, st.max_iter = (ampc.settings.eps_abs, ampc.settings.eps_rel,
+                                           ampc.settings.max_iter)
+    st.kkt_solver = getattr(piqp.KKTSolver, ampc.settings.kkt_solver)
+    st.preconditioner_scale_cost = True
+    solver.setup(P=sp.triu(qp["P"]).tocsc(), c=qp["c"], A=qp["A"], b=qp["b"], G=qp["G"],
+                 h_l=qp["h_l"], h_u=qp["h_u"], x_l=qp["x_l"], x_u=qp["x_u"])
+    bare = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        status = solver.solve()
+        bare.append(time.perf_counter() - t0)
+    assert status == piqp.PIQP_SOLVED
+    return ampc, res_t, np.array(bare), d
+
+
+def linear_problem(ampc: AMPC):
+    """The AMPC's problem as a plain linear MPC: the discrete model at the operating point,
+    the cost on omega_pcc and the speeds, the commands' ranges; deviation variables."""
+    mp = ampc.model_plant
+    m = mp.model
+    st = ampc.predictor.at(mp.x0, mp.u0)
+    Ad, Bd, C = st.Ad[0], st.Bd[0][:, ampc._iu_ctrl], st.C[0]
+    rows = [m.index("output", "omega_pcc")] + [m.index("output", f"omega_r[{i + 1}]")
+                                              for i in range(ampc.n)]
+    s = ampc.settings
+    W = np.diag([s.p_pcc] + [s.p_i] * ampc.n)
+    Q = C[rows].T @ W @ C[rows]
+    R = np.diag([s.r_p, s.r_g] * ampc.n)
+    u0 = mp.u0[ampc._iu_ctrl]
+    lo = np.concatenate([[lim.p_min, lim.g_min] for lim in ampc.limits]) - u0
+    hi = np.concatenate([[lim.p_max, lim.g_max] for lim in ampc.limits]) - u0
+    x0 = np.zeros(len(m.states))
+    x0[m.index("state", "omega_pcc")] = -0.005  # a frequency dip to answer
+    return Ad, Bd, Q, R, lo, hi, x0
+
+
+def python_control_time(ampc: AMPC, N: int) -> float:
+    Ad, Bd, Q, R, lo, hi, x0 = linear_problem(ampc)
+    sysd = control.ss(Ad, Bd, np.eye(len(Ad)), 0, ampc.sample_time)
+    cost = opt.quadratic_cost(sysd, Q, R)
+    ctrl = opt.create_mpc_iosystem(sysd, np.arange(N) * ampc.sample_time, cost,
+                                   [opt.input_range_constraint(sysd, lo, hi)])
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ctrl.output(0.0, np.zeros(ctrl.nstates), x0)
+    return time.perf_counter() - t0
+
+
+def do_mpc_time(ampc: AMPC, N: int) -> float | None:
+    if importlib.util.find_spec("do_mpc") is None:
+        return None
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        import do_mpc  # noqa: PLC0415  (an optional extra, imported only if present)
+    Ad, Bd, Q, R, lo, hi, x0 = linear_problem(ampc)
+    model = do_mpc.model.Model("discrete")
+    x = model.set_variable("_x", "x", (len(Ad), 1))
+    u = model.set_variable("_u", "u", (Bd.shape[1], 1))
+    model.set_rhs("x", Ad @ x + Bd @ u)
+    model.setup()
+    mpc = do_mpc.controller.MPC(model)
+    mpc.settings.n_horizon = N
+    mpc.settings.t_step = ampc.sample_time
+    mpc.settings.store_full_solution = False
+    mpc.settings.nlpsol_opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes"}
+    stage = x.T @ Q @ x
+    mpc.set_objective(lterm=stage, mterm=stage)
+    mpc.set_rterm(u=np.diag(R))
+    mpc.bounds["lower", "_u", "u"] = lo
+    mpc.bounds["upper", "_u", "u"] = hi
+    mpc.setup()
+    mpc.x0 = x0
+    mpc.set_initial_guess()
+    t0 = time.perf_counter()
+    mpc.make_step(x0)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--horizons", default="10,20,50,100")
+    ap.add_argument("--units", default="1,2,4,8")
+    ap.add_argument("--steps", type=int, default=30, help="AMPC steps per configuration")
+    ap.add_argument("--repeats", type=int, default=30, help="bare solves per configuration")
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    rows = []
+    print(f"{'N':>4} {'n':>2} {'full med ms':>11} {'full p99':>9} {'bare med':>9} {'ratio':>6} "
+          f"{'python-control ms':>17} {'do-mpc ms':>10}")
+    for N in map(int, args.horizons.split(",")):
+        for n in map(int, args.units.split(",")):
+            ampc, full, bare, _ = full_and_bare(n, N, args.steps, args.repeats)
+            full = full[1:]  # the first step sets the solver up
+            pc = python_control_time(ampc, N) * 1e3 if N <= 20 and n <= 2 else None
+            dm = do_mpc_time(ampc, N)
+            row = {"N": N, "units": n, "full_median_ms": float(np.median(full) * 1e3),
+                   "full_p99_ms": float(np.percentile(full, 99) * 1e3),
+                   "bare_median_ms": float(np.median(bare) * 1e3),
+                   "python_control_median_ms": pc,
+                   "do_mpc_median_ms": None if dm is None else dm * 1e3}
+            rows.append(row)
+            fmt = (lambda v: "-" if v is None else f"{v:.1f}")  # noqa: E731
+            print(f"{N:>4} {n:>2} {row['full_median_ms']:>11.2f} {row['full_p99_ms']:>9.2f} "
+                  f"{row['bare_median_ms']:>9.2f} "
+                  f"{row['full_median_ms'] / row['bare_median_ms']:>6.2f} {fmt(pc):>17} "
+                  f"{fmt(row['do_mpc_median_ms']):>10}", flush=True)
+    ref = [r for r in rows if r["N"] == 20 and r["units"] == 2]
+    if ref:
+        ratio = ref[0]["full_median_ms"] / ref[0]["bare_median_ms"]
+        print(f"requirement: full step / bare solve at N = 20, n = 2: {ratio:.2f} (<= 2: "
+              f"{'met' if ratio <= 2 else 'NOT met'})")
+    for n in sorted({r["units"] for r in rows}):
+        rs = sorted((r for r in rows if r["units"] == n), key=lambda r: r["N"])
+        if len(rs) > 1:
+            a, b = rs[0], rs[-1]
+            growth = (b["full_median_ms"] / a["full_median_ms"]) / (b["N"] / a["N"])
+            print(f"n = {n}: full step from N = {a['N']} to {b['N']} grows {growth:.2f}x "
+                  f"linear ({'at most linear' if growth <= 1.0 else 'faster than linear'})")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as fh:
+            json.dump({"rows": rows}, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()
