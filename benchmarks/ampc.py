@@ -16,7 +16,8 @@ For each horizon ``N`` and number of units ``n``, in one run:
   do-mpc (CasADi and IPOPT), one ``make_step``.
 
 Requirement checked: the full step costs at most 2x the bare solve at ``N = 20, n = 2``, and
-grows no faster than linearly in ``N``. ``--json FILE`` writes ``{"rows": [...]}``.
+grows no faster than linearly in ``N``; the growth is split into the step's own work, PIQP's
+time per iteration and its iteration count. ``--json FILE`` writes ``{"rows": [...]}``.
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ def full_and_bare(n: int, N: int, steps: int, repeats: int):
     d = res.diagnostics_frame("ampc")
     if not (d["status"] == "solved").all():
         raise RuntimeError(f"N = {N}, n = {n}: a step did not solve: {set(d['status'])}")
-    res_t = d["t_step_s"].to_numpy()
+    res_t = d[["t_step_s", "t_solve_s", "iterations"]].to_numpy()
     qp = ampc.last_qp
     solver = piqp.SparseSolver()
     st = solver.settings
@@ -64,8 +65,9 @@ def full_and_bare(n: int, N: int, steps: int, repeats: int):
         t0 = time.perf_counter()
         status = solver.solve()
         bare.append(time.perf_counter() - t0)
-    assert status == piqp.PIQP_SOLVED
-    return ampc, res_t, np.array(bare), d
+    if status != piqp.PIQP_SOLVED:
+        raise RuntimeError(f"N = {N}, n = {n}: the bare re-solve failed: {status}")
+    return ampc, res_t, np.array(bare), int(solver.result.info.iter)
 
 
 def linear_problem(ampc: AMPC):
@@ -142,23 +144,31 @@ def main() -> None:
     args = ap.parse_args()
     rows = []
     print(f"{'N':>4} {'n':>2} {'full med ms':>11} {'full p99':>9} {'bare med':>9} {'ratio':>6} "
-          f"{'python-control ms':>17} {'do-mpc ms':>10}")
+          f"{'iters':>5} {'ms/iter':>7} {'overhead':>8} {'python-control ms':>17} "
+          f"{'do-mpc ms':>10}")
     for N in map(int, args.horizons.split(",")):
         for n in map(int, args.units.split(",")):
-            ampc, full, bare, _ = full_and_bare(n, N, args.steps, args.repeats)
-            full = full[1:]  # the first step sets the solver up
+            ampc, steps, bare, bare_iter = full_and_bare(n, N, args.steps, args.repeats)
+            steps = steps[1:]  # the first step sets the solver up
+            full, solve, iters = steps[:, 0], steps[:, 1], steps[:, 2]
             pc = python_control_time(ampc, N) * 1e3 if N <= 20 and n <= 2 else None
             dm = do_mpc_time(ampc, N)
             row = {"N": N, "units": n, "full_median_ms": float(np.median(full) * 1e3),
                    "full_p99_ms": float(np.percentile(full, 99) * 1e3),
                    "bare_median_ms": float(np.median(bare) * 1e3),
+                   "bare_iterations": bare_iter,
+                   "overhead_median_ms": float(np.median(full - solve) * 1e3),
+                   "iterations_median": float(np.median(iters)),
+                   "solve_per_iteration_ms": float(np.median(solve / iters) * 1e3),
                    "python_control_median_ms": pc,
                    "do_mpc_median_ms": None if dm is None else dm * 1e3}
             rows.append(row)
             fmt = (lambda v: "-" if v is None else f"{v:.1f}")  # noqa: E731
             print(f"{N:>4} {n:>2} {row['full_median_ms']:>11.2f} {row['full_p99_ms']:>9.2f} "
                   f"{row['bare_median_ms']:>9.2f} "
-                  f"{row['full_median_ms'] / row['bare_median_ms']:>6.2f} {fmt(pc):>17} "
+                  f"{row['full_median_ms'] / row['bare_median_ms']:>6.2f} "
+                  f"{row['iterations_median']:>5.0f} {row['solve_per_iteration_ms']:>7.3f} "
+                  f"{row['overhead_median_ms']:>8.2f} {fmt(pc):>17} "
                   f"{fmt(row['do_mpc_median_ms']):>10}", flush=True)
     ref = [r for r in rows if r["N"] == 20 and r["units"] == 2]
     if ref:
@@ -169,9 +179,14 @@ def main() -> None:
         rs = sorted((r for r in rows if r["units"] == n), key=lambda r: r["N"])
         if len(rs) > 1:
             a, b = rs[0], rs[-1]
-            growth = (b["full_median_ms"] / a["full_median_ms"]) / (b["N"] / a["N"])
-            print(f"n = {n}: full step from N = {a['N']} to {b['N']} grows {growth:.2f}x "
-                  f"linear ({'at most linear' if growth <= 1.0 else 'faster than linear'})")
+            k = b["N"] / a["N"]
+            parts = {key: (b[key] / a[key]) / k for key in
+                     ("full_median_ms", "overhead_median_ms", "solve_per_iteration_ms")}
+            print(f"n = {n}, N = {a['N']} -> {b['N']}, growth over linear: full step "
+                  f"{parts['full_median_ms']:.2f}, the step without the solve "
+                  f"{parts['overhead_median_ms']:.2f}, PIQP per iteration "
+                  f"{parts['solve_per_iteration_ms']:.2f}; iterations "
+                  f"{a['iterations_median']:.0f} -> {b['iterations_median']:.0f}")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump({"rows": rows}, fh, indent=2)

@@ -186,6 +186,7 @@ class AMPC(Controller):
         self.u_prev = self.u_full[self._iu_ctrl].copy()
         self.plan = None
         self.failures = 0
+        self.retries = 0
         self.mode = "mpc"
         self._solver = None
         self._z = None
@@ -224,7 +225,8 @@ class AMPC(Controller):
             self._predict(x_hat, d_hat, u_cmd)
         except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
             rec["predict_error"] = f"{type(exc).__name__}: {exc}"
-        rec.update({"d_hat": d_hat, "failures": self.failures, "mode": self.mode,
+        rec.update({"d_hat": d_hat, "failures": self.failures, "retries": self.retries,
+                    "mode": self.mode,
                     "t_step_s": time.perf_counter() - tic})
         self.diagnostics = rec
         return dict(zip(self.outputs, (float(v) for v in u_cmd), strict=True))
@@ -401,32 +403,46 @@ class AMPC(Controller):
         return u_plan[0].copy(), status
 
     def _solve_qp(self, qp: dict) -> tuple[np.ndarray, str, int]:
-        """Solve with PIQP on the pattern fixed at the first step (``update`` afterwards)."""
+        """Solve with PIQP on the pattern fixed at the first step (``update`` afterwards).
+
+        An updated solver that fails is set up afresh and tried once more: its scaling, kept
+        from the set-up, can go stale (seen once on 8 units, N = 100: "primal infeasible" on a
+        QP that a fresh set-up, and Clarabel, solve in 17 iterations).
+        """
         data = {k: qp[k] for k in ("P", "c", "A", "b", "G", "h_l", "h_u", "x_l", "x_u")}
-        if self._solver is None:
-            solver = piqp.SparseSolver()
-            st = solver.settings
-            st.eps_abs, st.eps_rel = self.settings.eps_abs, self.settings.eps_rel
-            st.max_iter = self.settings.max_iter
-            st.kkt_solver = getattr(piqp.KKTSolver, self.settings.kkt_solver)
-            # the cost's weights span 1e-1 .. 1e5: without cost scaling PIQP stalls on some
-            # steps (duality gap stuck) that Clarabel solves in 20 iterations
-            st.preconditioner_scale_cost = True
-            # the data's magnitudes change little from step to step: the scaling computed at
-            # set-up serves every update (a fresh one costs half a millisecond each)
-            st.preconditioner_reuse_on_update = True
-            st.verbose = False
-            solver.setup(**data)  # keywords only: PIQP's positional order is a trap
-            self._solver = solver
+        fresh = self._solver is None
+        if fresh:
+            self._solver = self._new_solver(data)
         else:
             self._solver.update(**data)
         status = self._solver.solve()
+        iters = int(self._solver.result.info.iter)
+        if status != _STATUS_SOLVED and not fresh:
+            self.retries += 1
+            self._solver = self._new_solver(data)
+            status = self._solver.solve()
+            iters += int(self._solver.result.info.iter)
         res = self._solver.result
         ok = status == _STATUS_SOLVED
         if not ok:
-            self._solver = None  # set up afresh after a failure
-        return np.array(res.x), ("solved" if ok else str(status).split(".")[-1]), int(
-            res.info.iter)
+            self._solver = None  # set up afresh at the next step
+        return np.array(res.x), ("solved" if ok else str(status).split(".")[-1]), iters
+
+    def _new_solver(self, data: dict) -> piqp.SparseSolver:
+        solver = piqp.SparseSolver()
+        st = solver.settings
+        st.eps_abs, st.eps_rel = self.settings.eps_abs, self.settings.eps_rel
+        st.max_iter = self.settings.max_iter
+        st.kkt_solver = getattr(piqp.KKTSolver, self.settings.kkt_solver)
+        # the cost's weights span 1e-1 .. 1e5: without cost scaling PIQP stalls on some steps
+        # (duality gap stuck) that Clarabel solves in 20 iterations
+        st.preconditioner_scale_cost = True
+        # the data's magnitudes change little from step to step: the scaling computed at
+        # set-up serves every update (a fresh one costs half a millisecond each)
+        st.preconditioner_reuse_on_update = True
+        st.verbose = False
+        solver.setup(**data)  # keywords only: PIQP's positional order is a trap
+        return solver
 
     def _fallback(self, x_hat: np.ndarray, y: Mapping[str, float], rec: dict) -> np.ndarray:
         s = self.settings
