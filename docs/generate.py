@@ -50,6 +50,7 @@ def main(out: str) -> None:
            f"$\\omega_r$ = {c.worst['omega_r']:.3f} pu.\n")
     parameter_tables(out)
     simulation_outputs(out)
+    controller_outputs(out)
 
 
 def parameter_tables(out: str) -> None:
@@ -109,6 +110,103 @@ def simulation_outputs(out: str) -> None:
     head = ["| units | plant | max deviation (Hz) | at (s) | RoCoF (Hz/s, 0.5 s) | "
             "quasi-steady at 20 s (Hz) | real-time factor |", "|---|---|---|---|---|---|---|"]
     _write(os.path.join(out, "ieee24_metrics.md"), "\n".join(head + rows) + "\n")
+
+
+def settings_table(cls) -> str:
+    """A settings dataclass as a table: key, unit, valid range, default, meaning."""
+    import dataclasses
+
+    defaults = cls()
+    lines = ["| setting | unit | valid range | default | meaning |", "|---|---|---|---|---|"]
+    for f in dataclasses.fields(cls):
+        spec = f.metadata.get("spec")
+        value = getattr(defaults, f.name)
+        if spec is None:
+            kind = "true/false" if isinstance(value, bool) else type(value).__name__
+            lines.append(f"| `{f.name}` | | {kind} | `{value!r}` | see above |")
+        else:
+            lines.append(f"| `{f.name}` | {spec.unit} | {spec.range_text()} | `{value!r}` | "
+                         f"{spec.meaning} |")
+    return "\n".join(lines) + "\n"
+
+
+def controller_outputs(out: str) -> None:
+    """Every controller on the stock case (figure and table), the settings tables and the
+    AMPC's first diagnostics, from runs of the code."""
+    import numpy as np
+    from matplotlib.figure import Figure
+
+    from vsps_toolbox.cases import ieee24
+    from vsps_toolbox.controllers import AMPCSettings, VICSettings
+    from vsps_toolbox.simulation import simulate
+    from vsps_toolbox.simulation.metrics import (
+        controller_summary,
+        frequency_metrics,
+        limit_utilization,
+    )
+
+    _write(os.path.join(out, "vic_settings.md"), settings_table(VICSettings))
+    _write(os.path.join(out, "ampc_settings.md"), settings_table(AMPCSettings))
+    runs = [("FSPS, governor", "fsps", "governor", "reduced", None),
+            ("VSPS, constant power (speed governor)", "vsps", "governor", "reduced", None),
+            ("VSPS, VIC", "vsps", "vic", "reduced", None),
+            ("VSPS, AMPC (LTI prediction, the paper's)", "vsps", "ampc", "reduced",
+             AMPCSettings(prediction="lti")),
+            ("VSPS, AMPC (default: LTV prediction)", "vsps", "ampc", "reduced", None),
+            ("VSPS, AMPC, detailed DFIM plant", "vsps", "ampc", "detailed", None)]
+    fig = Figure(figsize=(8, 9), layout="constrained")
+    ax = fig.subplots(4, 1, sharex=True)
+    rows = ["| units, controller | max deviation (Hz) | at (s) | RoCoF (Hz/s) | I_r, I_s, U_r "
+            "peak (% of limit) | omega_r min (pu) | G max (pu) | solve median (ms) |",
+            "|---|---|---|---|---|---|---|---|"]
+    base = None
+    for label, kind, controller, plant, settings in runs:
+        case = ieee24(kind, controller, plant=plant, settings=settings)
+        res = simulate(case.plant, case.controllers, case.scenario, 20.0, progress=False)
+        m = frequency_metrics(res)
+        lim = limit_utilization(res, case.plant.units, kind)["unit1"]
+        f0 = res.meta["frequency_hz"]
+        ax[0].plot(res.t, f0 * (res["omega_pcc"] - 1.0), label=label)
+        s_mva = case.plant.units[0].unit.rated_apparent_power_mva
+        ax[1].plot(res.t, s_mva * res["P_e[1]"], label=label)
+        ax[2].plot(res.t, res["omega_r[1]"], label=label)
+        ax[3].plot(res.t, res["G[1]"], label=label)
+        dfim = "-" if lim["i_r"] is None else ", ".join(
+            f"{100 * lim[k]:.0f}" for k in ("i_r", "i_s", "u_r"))
+        summ = controller_summary(res).get("ampc", {})
+        solve = f"{summ['solve_time_median_ms']:.1f}" if summ else "-"
+        rows.append(f"| {label} | {m['max_deviation_hz']:.3f} | {m['time_s']:.2f} | "
+                    f"{m['rocof_hz_s']:.3f} | {dfim} | {lim['omega_r_min']:.4f} | "
+                    f"{lim['G_max']:.3f} | {solve} |")
+        if base is None:
+            base = m["max_deviation_hz"]
+        if controller == "ampc" and plant == "reduced" and settings is None:
+            d = res.diagnostics_frame("ampc").iloc[:6]
+            diag = ["| t (s) | status | iterations | solve (ms) | step (ms) | d_hat (pu) | "
+                    "target (Hz) | active constraints |", "|---|---|---|---|---|---|---|---|"]
+            for t, r in d.iterrows():
+                act = str(r["active"])
+                act = act if len(act) <= 90 else act[:87] + "..."
+                diag.append(f"| {t:.1f} | {r['status']} | {r['iterations']} | "
+                            f"{1e3 * r['t_solve_s']:.1f} | {1e3 * r['t_step_s']:.1f} | "
+                            f"{r['d_hat']:.3f} | {f0 * r['domega_target']:+.3f} | "
+                            f"{act or 'none'} |")
+            _write(os.path.join(out, "ampc_diagnostics.md"), "\n".join(diag) + "\n")
+    for a, y in zip(ax, ("frequency deviation (Hz)", "unit 1 P_e (MW)", "unit 1 omega_r (pu)",
+                         "unit 1 gate G (pu)"), strict=True):
+        a.set_ylabel(y)
+        a.grid(alpha=0.3)
+    ax[2].axhline(case.plant.units[0].dfim.speed_min, color="k", lw=0.8, ls="--")
+    ax[0].legend(fontsize=7)
+    ax[-1].set_xlabel("t (s)")
+    fig.suptitle("+300 MW (100 MW at each of buses 5, 8, 14), modified IEEE 24-bus system")
+    save_figure(fig, os.path.join(out, "controllers_step.png"), overwrite=True, dpi=90)
+    rows.append("")
+    rows.append(f"Relative to the FSPS units ({base:.3f} Hz), a smaller maximum deviation by: " +
+                ", ".join(f"{lab.split(', ', 1)[1]} {100 * (1 - float(r.split('|')[2]) / base):.1f} %"
+                          for (lab, *_), r in zip(runs[1:], rows[3:], strict=False)) + ".")
+    _write(os.path.join(out, "controllers_metrics.md"), "\n".join(rows) + "\n")
+    del np
 
 
 def _write(path: str, text: str) -> None:

@@ -124,7 +124,9 @@ class AMPC(Controller):
             gate.append((int(self._iu_ctrl[2 * i + 1]), m.index("state", signal("G", i + 1)),
                          band))
             power.append((int(self._iu_ctrl[2 * i]), u.converter.p_min, u.converter.p_max))
-            limits.append(UnitLimits(u.dfim.speed_min, u.dfim.speed_max, u.servo.g_min,
+            d = u.dfim  # the speed range, narrowed by the margin's share of each side
+            limits.append(UnitLimits(d.speed_min + s.margin * (1.0 - d.speed_min),
+                                     d.speed_max - s.margin * (d.speed_max - 1.0), u.servo.g_min,
                                      u.servo.g_max, band, u.converter.p_min, u.converter.p_max))
         self.limits = limits
         self.predictor = Predictor(m, s.sample_time, gate, power,
@@ -496,11 +498,10 @@ class AMPC(Controller):
 
     @property
     def last_qp(self) -> dict:
-        """The QP of the last step, in PIQP's form::
+        """The QP of the last step, in PIQP's form.
 
-            min 1/2 x'Px + c'x  s.t.  A x = b,  h_l <= G x <= h_u,  x_l <= x <= x_u
-
-        keys ``P`` (the **full symmetric** matrix, scipy CSC; PIQP was given its upper
+        ``min 1/2 x'Px + c'x`` subject to ``A x = b``, ``h_l <= G x <= h_u``,
+        ``x_l <= x <= x_u``; keys ``P`` (the **full symmetric** matrix, scipy CSC; PIQP was given its upper
         triangle), ``c``, ``A``, ``b``, ``G``, ``h_l``, ``h_u``, ``x_l``, ``x_u`` (numpy;
         infinite bounds are ``-inf``/``inf``) and ``x``, PIQP's solution (``None`` if the solve
         failed). The objective printed in the diagnostics adds a constant, ``const``.

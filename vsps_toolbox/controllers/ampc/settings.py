@@ -73,10 +73,12 @@ class AMPCSettings(Settings):
         Droop of the VSPS units in eq. (1) (pu frequency per pu of rated active power): the
         units' share of the steady-state power and the frequency target follow from it.
     margin : float
-        Fraction of each DFIM limit (``i_r_max``, ``i_s_max``, ``u_r_max``) the rows keep free:
-        the rows are first-order expansions of the limits, and the currents are convex in the
-        deviations, so a row touching its limit lets the exact current exceed it by the
-        expansion's second-order term.
+        Fraction of each DFIM limit (``i_r_max``, ``i_s_max``, ``u_r_max``) the rows keep free,
+        and of each side of the speed range (``1 - speed_min``, ``speed_max - 1``): the rows are
+        first-order expansions of the limits, and the currents are convex in the deviations,
+        so a row touching its limit lets the exact current exceed it by the expansion's
+        second-order term; the prediction model's power loop ignores the rotor losses of the
+        detailed machine, whose speed then ends a little below the predicted one.
     slack_linear, slack_quadratic : float
         Exact-penalty weights of the slack on every softened constraint (per pu of violation
         and step; linear and quadratic). The linear weight above the constraints' multipliers
