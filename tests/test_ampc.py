@@ -425,3 +425,50 @@ def test_cli_simulate_ampc(tmp_path):
                          text=True, timeout=120)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
     assert "'zero' is not a valid int" in bad.stderr
+
+
+def test_the_detailed_plant_under_the_ampc_keeps_every_limit():
+    """The verification plant (dq DFIM with vector control) under the AMPC, whose prediction
+    model is the reduced plant of the same grid, units and dispatch: every limit holds (the
+    machine's own currents and voltage), the nadir within 2 % of the reduced plant's."""
+    case = ieee24("vsps", "ampc", plant="detailed")
+    ampc = case.controllers[0]
+    assert ampc.model_plant is not case.plant and ampc.model_plant.level == "reduced"
+    res = simulate(case.plant, case.controllers, case.scenario, 20.0, progress=False)
+    for i, u in enumerate(case.plant.units, start=1):
+        d = u.dfim
+        assert res[f"I_r[{i}]"].max() <= d.i_r_max and res[f"I_s[{i}]"].max() <= d.i_s_max
+        assert res[f"U_r[{i}]"].max() <= d.u_r_max
+        assert res[f"omega_r[{i}]"].min() >= d.speed_min
+    red = ieee24("vsps", "ampc")
+    ref = simulate(red.plant, red.controllers, red.scenario, 20.0, progress=False)
+    a, b = (frequency_metrics(r)["max_deviation_hz"] for r in (res, ref))
+    assert a == pytest.approx(b, rel=0.02)  # measured 0.764 Hz against 0.756 Hz
+
+
+def test_discrete_loop_margins_of_the_ampc(stock):
+    """vsps analyze's path for the AMPC: the loop is discrete (the plant sampled by a ZOH),
+    and its margins equal python-control's stability_margins of the same loop's response on
+    another grid (linear in frequency, up to Nyquist). python-control's margins straight from
+    the 50-state discrete system fall back from its polynomial method and report phase
+    crossings at frequencies where the response has none."""
+    from vsps_toolbox.controllers import analysis_controllers
+    from vsps_toolbox.linear import AnalysisPoint, analyze_point, loop_margins, loop_transfer
+
+    r = analyze_point(stock, AnalysisPoint(power=0.8, controller="ampc"), ieee24_grid(),
+                      analysis_controllers)
+    assert r["ok"] and r["timebase"] == AMPCSettings().sample_time
+    assert r["closed_loop_stable"] and {"P_ref[1]", "G_ref[1]"} <= set(r["margins"])
+    case = ieee24("vsps", "ampc")
+    K = case.controllers[0].linear_equivalent(case.plant)
+    L = loop_transfer(linearize(case.plant), [K], "P_ref[1]")
+    assert L.dt == K.dt
+    m = loop_margins(L)
+    w = np.linspace(1e-4, np.pi / L.dt, 40001)
+    resp = np.asarray(control.frequency_response(L, w).complex).ravel()
+    gm, pm, *_ = control.stability_margins(control.frd(resp, w))
+    assert np.isfinite(m.gm_db) and m.gm_db == pytest.approx(20 * np.log10(gm), rel=1e-3)
+    assert (m.pm_deg == pm == np.inf) or m.pm_deg == pytest.approx(pm, rel=1e-3)
+    assert m.sm == pytest.approx(np.min(np.abs(1 + resp)), rel=1e-3)
+    alpha = 1 / np.max(np.abs((1 - resp) / (2 * (1 + resp))))  # balanced disk margin
+    assert m.disk == pytest.approx(alpha, rel=1e-2)

@@ -248,17 +248,20 @@ def loop_margins(L: control.StateSpace, omega: np.ndarray | None = None) -> Loop
     """Gain, phase, stability and disk margins of a SISO loop gain ``L``.
 
     Computed from the frequency response on a dense grid (default 4000 points over
-    ``1e-4 .. 1e3`` rad/s, for a discrete loop up to just below its Nyquist frequency
-    ``pi / dt``), not from a transfer-function polynomial: a plant of some forty states turned
+    ``1e-4 .. 1e3`` rad/s, for a discrete loop up to its Nyquist frequency ``pi / dt``, where
+    the response of a real loop is real: a crossing of -180 deg there counts), not from a
+    transfer-function polynomial: a plant of some forty states turned
     into polynomials loses its accuracy. A discrete loop's margins are those of its response on
     the unit circle, ``z = exp(j omega dt)``.
     """
     if L.ninputs != 1 or L.noutputs != 1:
         raise ParameterError(f"loop gain must be SISO, got {L.noutputs}x{L.ninputs}")
     if omega is None:
-        top = 3.0 if not L.dt else np.log10(0.999 * np.pi / L.dt)
+        top = 3.0 if not L.dt else np.log10(np.pi / L.dt)
         omega = np.logspace(-4, top, 4000)
     omega = np.asarray(omega, float)
+    if L.dt:
+        omega = np.minimum(omega, np.pi / L.dt)
     frd = control.frequency_response(L, omega)
     resp = np.asarray(frd.complex).ravel()
     gm, pm, _, _, wgc, _ = control.stability_margins(control.frd(resp, omega))
