@@ -220,6 +220,11 @@ def test_the_stock_case_keeps_every_limit_and_beats_vic(stock_runs):
     assert d["slack_max"].max() < 1e-6
     # the KF finds the 300 MW (3 pu on 100 MVA) imbalance within two samples
     assert d["d_hat"].iloc[2:].to_numpy() == pytest.approx(3.0, rel=0.01)
+    # eq. (1): the target is the droop sharing of the grid's groups, the units and the load
+    grid = case.plant.grid
+    share = grid.droop_sum + sum(u.unit.rated_power_mw / 100.0 / AMPCSettings().droop
+                                 for u in case.plant.units) + grid.d_sys
+    np.testing.assert_allclose(d["domega_target"], -d["d_hat"] / share, rtol=1e-12)
 
 
 @pytest.mark.parametrize("n", [1, 2, 4, 8])
@@ -288,7 +293,8 @@ def test_literal_eq2_cuts_power_first_the_default_does_not():
         case = ieee24("vsps", "ampc", settings=s)
         res = simulate(case.plant, case.controllers, case.scenario, 6.0, progress=False)
         p = res["P_ref[1]"]
-        out[name] = (p[0], p[res.t <= 1.0].min(), np.abs(np.diff(p[res.t >= 2.0])).mean())
+        p_set = case.plant.u0[case.plant.model.index("input", "P_ref[1]")]  # the dispatch
+        out[name] = (p_set, p[res.t <= 1.0].min(), np.abs(np.diff(p[res.t >= 2.0])).mean())
     p_set, low, chatter = out["literal"]
     assert low < p_set - 0.1
     p_set, low, chatter_d = out["default"]
@@ -472,3 +478,89 @@ def test_discrete_loop_margins_of_the_ampc(stock):
     assert m.sm == pytest.approx(np.min(np.abs(1 + resp)), rel=1e-3)
     alpha = 1 / np.max(np.abs((1 - resp) / (2 * (1 + resp))))  # balanced disk margin
     assert m.disk == pytest.approx(alpha, rel=1e-2)
+
+
+def test_the_rows_bound_the_exact_currents_of_the_plan(stock):
+    """A unit whose converter lets it exceed its currents (p_max = 1.4 pu), a large imbalance,
+    rotors with energy to spare: the plan's exact stator and rotor currents (the derivation's
+    limit functions along the predicted P_e, omega_r, omega_pcc) end at the rows' bound,
+    the limit less the margin, once the rows are relinearized along the plan (LTV iterations);
+    the first plan, linearized at the estimate only, overshoots by the expansions' second-order
+    term (measured: 1.088 after one iteration, 0.990 after three)."""
+    import dataclasses
+
+    from vsps_toolbox import EquivalentConstraints
+    from vsps_toolbox.params.plant import ConverterParameters
+    from vsps_toolbox.symbolic import OperatingPoint
+
+    unit = dataclasses.replace(stock, converter=ConverterParameters(p_min=0.1, p_max=1.4))
+    plant = build_plant(ieee24_grid(), [unit, unit], [200.0, 200.0], "vsps")
+    ampc = AMPC(plant, AMPCSettings(plan_weight=0.0))
+    m = ampc.model_plant.model
+    x = ampc.model_plant.x0.copy()
+    for i in (1, 2):
+        x[m.index("state", f"omega_r[{i}]")] = 1.1
+    x[m.index("state", "omega_pcc")] = 0.99
+    ec = EquivalentConstraints(unit)
+    d = unit.dfim
+
+    def peak(out, name, limit):
+        X = out["plan"]["x"]
+        return max(ec.exact(OperatingPoint(X[k, m.index("state", "P_e[1]")],
+                                           X[k, m.index("state", "omega_r[1]")],
+                                           X[k, m.index("state", "omega_pcc")]))[name]
+                   for k in range(len(X))) / limit
+
+    first = ampc.plan_for(x, 6.0)
+    assert "stator_current unit 1" in first["diagnostics"]["active"]
+    assert peak(first, "I_s", d.i_s_max) > 1.0
+    out = ampc.plan_for(x, 6.0, iterations=4)
+    assert out["status"] == "solved"
+    margin = ampc.settings.margin
+    for name, limit in (("I_s", d.i_s_max), ("I_r", d.i_r_max)):
+        assert peak(out, name, limit) == pytest.approx(1.0 - margin, abs=2e-3), name
+
+
+def test_no_reverse_keeps_the_power_command_from_going_against_the_imbalance():
+    """Without the proximal term the quadratic objective lowers the power command after the
+    load step (banking rotor energy); the no-reverse bound keeps it at or above the dispatch."""
+    out = {}
+    for no_reverse in (True, False):
+        s = AMPCSettings(plan_weight=0.0, prediction="lti", no_reverse=no_reverse)
+        case = ieee24("vsps", "ampc", settings=s)
+        res = simulate(case.plant, case.controllers, case.scenario, 1.0, progress=False)
+        p_set = case.plant.u0[case.plant.model.index("input", "P_ref[1]")]  # the dispatch
+        out[no_reverse] = (p_set, res["P_ref[1]"].min())
+    assert out[True][1] >= out[True][0] - 1e-9
+    assert out[False][1] < out[False][0] - 0.1
+
+
+def test_the_proximal_term_stops_the_chatter():
+    """Two units on one penstock take turns between mirror-image plans without the proximal
+    term: the power commands chatter sample to sample; with it they do not."""
+    out = {}
+    for w in (0.0, AMPCSettings().plan_weight):
+        case = ieee24("vsps", "ampc", settings=AMPCSettings(plan_weight=w))
+        res = simulate(case.plant, case.controllers, case.scenario, 12.0, progress=False)
+        p = res["P_ref[1]"][res.t >= 6.0]
+        out[w] = np.abs(np.diff(p)).mean()
+    assert out[0.0] > 1e-3 and out[AMPCSettings().plan_weight] < 0.05 * out[0.0]
+
+
+def test_one_sided_tracking_is_eq2_below_the_target_and_weighs_less_above():
+    """At the load step's first instant the frequency is above its new target: eq. (2)
+    literally penalizes that and plans less power at first than the one-sided form; with the
+    overshoot weight at 1 the one-sided form is eq. (2) exactly (1/2 p e^2 through t >= -e)."""
+    case = ieee24("vsps")
+    plans = {}
+    for name, kw in (("literal", {"objective": "literal"}),
+                     ("one_sided", {"objective": "one_sided"}),
+                     ("one_sided_1", {"objective": "one_sided", "overshoot_weight": 1.0})):
+        a = AMPC(case.plant, AMPCSettings(no_reverse=False, plan_weight=0.0, prediction="lti",
+                                          **kw))
+        out = a.plan_for(a.model_plant.x0, 3.0)
+        assert out["status"] == "solved"
+        plans[name] = (out["plan"]["u"], out["diagnostics"]["objective"])
+    assert plans["literal"][0][0, 0] < plans["one_sided"][0][0, 0] - 0.02
+    np.testing.assert_allclose(plans["one_sided_1"][0], plans["literal"][0], atol=1e-5)
+    assert plans["one_sided_1"][1] == pytest.approx(plans["literal"][1], rel=1e-6)

@@ -234,7 +234,7 @@ class AMPC(Controller):
         return dict(zip(self.outputs, (float(v) for v in u_cmd), strict=True))
 
     def plan_for(self, x_hat: np.ndarray, d_hat: float = 0.0, u_prev: np.ndarray | None = None,
-                 t: float = 0.0) -> dict:
+                 t: float = 0.0, iterations: int = 1) -> dict:
         """The plan from an estimate: steps 2-6 of :meth:`step` (linearize, discretize,
         constraints, build, solve) without the Kalman filter and without a fallback.
 
@@ -249,6 +249,10 @@ class AMPC(Controller):
             last applied, or the steady state's).
         t : float
             The time stamp of the plan, s.
+        iterations : int
+            With ``prediction="ltv"``, solve again this many times at the same instant, each
+            time linearized along the last plan (as a sequential QP): the plan converges to
+            one consistent with the nonlinear model along it.
 
         Returns
         -------
@@ -264,8 +268,16 @@ class AMPC(Controller):
         if u_prev is not None:
             self.u_prev = np.asarray(u_prev, float).copy()
             self.u_full[self._iu_ctrl] = self.u_prev
-        rec: dict = {}
-        u0, status = self._optimize(float(t), np.asarray(x_hat, float), float(d_hat), rec)
+        x_hat = np.asarray(x_hat, float)
+        for k in range(max(int(iterations), 1)):
+            if k and self.plan is not None:  # a step reads the plan one step on: undo the shift
+                self.plan = {"t": self.plan["t"],
+                             "x": np.vstack([x_hat[None], self.plan["x"][:-1]]),
+                             "u": np.vstack([self.plan["u"][:1], self.plan["u"][:-1]])}
+            rec: dict = {}
+            u0, status = self._optimize(float(t), x_hat, float(d_hat), rec)
+            if u0 is None:
+                break
         return {"status": status, "u0": u0, "plan": self.plan if u0 is not None else None,
                 "diagnostics": rec}
 
