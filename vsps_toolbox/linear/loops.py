@@ -17,6 +17,7 @@ import control
 import numpy as np
 
 from ..errors import ParameterError
+from ..models.signals import tag
 from ..models.turbine import hill_chart_of, optimal_point
 from ..params import UnitParameters
 
@@ -45,7 +46,7 @@ def fsps_governor(unit: UnitParameters, index: int) -> control.StateSpace:
         e = -d omega_r - r_p dG ;  dG_ref = (k_p + k_i / s) e
     """
     p = unit.fsps
-    t = f"[{index}]"
+    t = tag(index)
     return control.ss([[0.0]], [[-p.k_i, -p.k_i * p.r_p]], [[1.0]], [[-p.k_p, -p.k_p * p.r_p]],
                       inputs=[f"omega_r{t}", f"G{t}"], outputs=[f"G_ref{t}"],
                       states=[f"gov_int{t}"], name=f"fsps_governor{t}")
@@ -65,7 +66,7 @@ def vsps_speed_governor(unit: UnitParameters, index: int, p0: float | None = Non
     the gate and the speed reference. Without it the power command is constant.
     """
     g = unit.speed_governor
-    t = f"[{index}]"
+    t = tag(index)
     if p0 is None:
         return control.ss([[0.0]], [[-g.k_p / g.t_i]], [[1.0]], [[-g.k_p]],
                           inputs=[f"omega_r{t}"], outputs=[f"G_ref{t}"], states=[f"spd_int{t}"],
@@ -95,7 +96,7 @@ def vic(index: int, k_vi: float, k_d: float = 0.0, t_f: float = 0.03) -> control
     if not (0 <= k_vi < np.inf and 0 <= k_d < np.inf and 0 < t_f < np.inf):
         raise ParameterError(f"vic: k_vi = {k_vi:g}, k_d = {k_d:g} must be >= 0, t_f = {t_f:g} "
                              "> 0")
-    t = f"[{index}]"
+    t = tag(index)
     # -(k_vi s + k_d)/(t_f s + 1) = -k_vi/t_f + (k_vi/t_f - k_d)/(t_f s + 1)
     return control.ss([[-1.0 / t_f]], [[1.0 / t_f]], [[k_vi / t_f - k_d]], [[-k_vi / t_f]],
                       inputs=["omega_pcc"], outputs=[f"P_ref{t}"], states=[f"vic_f{t}"],

@@ -23,6 +23,7 @@ from ..params import write_atomic
 from ..params.bases import SYSTEM_BASE_MVA
 from .blocks import battery, hygov, ieeeg1, low_order_reheat, tgov1
 from .core import ModelBuilder
+from .signals import tag as signal_tag
 
 __all__ = ["GenerationGroup", "GridParameters", "add_group_response"]
 
@@ -182,7 +183,7 @@ class GridParameters:
 def add_group_response(b: ModelBuilder, g: GenerationGroup, domega):
     """Add group ``g``'s governor/turbine states; return its power deviation on the system base."""
     scale = g.capacity_mw / SYSTEM_BASE_MVA
-    tag = f"[{g.name}]"
+    tag = signal_tag(g.name)
     base0 = g.dispatch_mw / g.capacity_mw
     head_up = 1.0 - base0
     if g.kind in ("wind", "solar"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ..errors import ParameterError
+from ..models.signals import signal
 from ..params.bases import SYSTEM_BASE_MVA
 
 __all__ = ["LoadStep", "InputStep", "UnitTrip", "RenewableRamp", "Scenario"]
@@ -51,14 +52,14 @@ class UnitTrip:
     unit: int
 
     def apply(self, inputs: dict[str, float]) -> None:
-        key = f"online[{self.unit}]"
+        key = signal("online", self.unit)
         if key not in inputs:
             raise ParameterError(f"UnitTrip: no unit {self.unit} in the plant")
         inputs[key] = 0.0
 
     def targets(self) -> list[str]:
         """The plant inputs this event sets."""
-        return [f"online[{self.unit}]"]
+        return [signal("online", self.unit)]
 
 
 @dataclass(frozen=True)

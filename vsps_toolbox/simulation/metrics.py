@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ParameterError
+from ..models.signals import signal
 from .results import SimulationResult
 
 __all__ = ["frequency_metrics", "limit_utilization", "controller_summary"]
@@ -59,21 +60,20 @@ def limit_utilization(res: SimulationResult, units, kind: str) -> dict[str, dict
     """
     out: dict[str, dict[str, float]] = {}
     for i, u in enumerate(units):
-        tag = f"[{i + 1}]"
-        w = res[f"omega_r{tag}"]
-        g = res[f"G{tag}"]
+        w = res[signal("omega_r", i + 1)]
+        g = res[signal("G", i + 1)]
         sv = u.servo
         d = {"omega_r_min": float(w.min()), "omega_r_max": float(w.max()),
              "G_min": float(g.min()), "G_max": float(g.max()),
              "G_position": float((g.max() - sv.g_min) / (sv.g_max - sv.g_min)),
-             "G_rate": float(np.max(np.abs(res[f"G_rate{tag}"]))) / sv.rate_max,
+             "G_rate": float(np.max(np.abs(res[signal("G_rate", i + 1)]))) / sv.rate_max,
              # the DFIM limits do not apply to a synchronous machine: null for FSPS units
              "i_r": None, "i_s": None, "u_r": None}
         if kind == "vsps":
             dm = u.dfim
-            d.update({"i_r": float(np.max(res[f"I_r{tag}"])) / dm.i_r_max,
-                      "i_s": float(np.max(res[f"I_s{tag}"])) / dm.i_s_max,
-                      "u_r": float(np.max(res[f"U_r{tag}"])) / dm.u_r_max,
+            d.update({"i_r": float(np.max(res[signal("I_r", i + 1)])) / dm.i_r_max,
+                      "i_s": float(np.max(res[signal("I_s", i + 1)])) / dm.i_s_max,
+                      "u_r": float(np.max(res[signal("U_r", i + 1)])) / dm.u_r_max,
                       "speed_range": float(max((w.max() - 1.0) / (dm.speed_max - 1.0),
                                                (1.0 - w.min()) / (1.0 - dm.speed_min)))})
         out[f"unit{i + 1}"] = d

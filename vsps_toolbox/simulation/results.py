@@ -13,6 +13,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import ParameterError, ParameterFileError
+from ..models.signals import unit_signals
 from ..params import write_atomic
 
 __all__ = ["SimulationResult"]
@@ -100,7 +101,7 @@ class SimulationResult:
             n = len(self.meta.get("units", []))
             names = ["omega_pcc"]
             for group in ("P_e", "P_m", "omega_r", "G"):
-                names += [f"{group}[{i + 1}]" for i in range(n)]
+                names += unit_signals(group, n)
         groups: dict[str, list[str]] = {}
         for name in names:
             self[name]
