@@ -183,8 +183,9 @@ class AMPC(Controller):
         P0 = np.diag([s.initial_std ** 2] * self.nx + [s.disturbance_std ** 2])
         self.kf = KalmanFilter(z0, P0, self.process_cov, self.measurement_cov)
         self.u_full = mp.u0.copy()
-        for name, v in u0.items():
-            self.u_full[mp.model.index("input", name)] = v
+        for name, k in zip(self.outputs, self._iu_ctrl, strict=True):
+            if name in u0:  # its own outputs' steady values (a simulator may pass more)
+                self.u_full[k] = float(u0[name])
         self.u_prev = self.u_full[self._iu_ctrl].copy()
         self.plan = None
         self.failures = 0
