@@ -305,3 +305,23 @@ def test_random_units_rows_equal_the_taylor_expansion(unit, p, w, wp, sup):
     assert np.sign(dyn.coefficients["dP_ref"]) == (1.0 if ref["u_rd"] >= 0 else -1.0)
     assert dyn.value == pytest.approx(ref["U_r"], rel=1e-6)
     assert abs(dyn.coefficients["dP_ref"]) == cs["rotor_voltage_dynamic_up"].coefficients["dP_ref"]
+
+
+def test_the_fast_paths_check_their_point(ec):
+    """matrices() and rows() refuse what at() refuses (non-finite, out of range), naming the
+    value and the range; rows(check=False) evaluates a controller's predicted points beyond
+    the speed range but still refuses non-finite ones."""
+    for bad, match in (((float("nan"), 0.9), "P_e = nan: expected a finite number"),
+                       ((5.0, 0.9), r"P_e = 5 is outside the valid range \(0, 1.5\]"),
+                       ((0.8, 0.0), r"omega_r = 0 is outside the speed range"),
+                       ((0.8, float("inf")), "omega_r = inf"),
+                       ((0.8, 0.9, 1.3), r"omega_pcc = 1.3 is outside the valid range")):
+        for fn in (ec.matrices, ec.rows):
+            with pytest.raises(OperatingPointError, match=match):
+                fn(*bad)
+    below = ec.rows(0.8, ec.unit.dfim.speed_min - 0.01, check=False)
+    assert np.all(np.isfinite(below.A))
+    with pytest.raises(OperatingPointError, match="finite"):
+        ec.rows(float("nan"), 0.9, check=False)
+    with pytest.raises(OperatingPointError, match="non-finite"):
+        ec.rows_batch([0.8, float("nan")], [0.9, 0.9], [1.0, 1.0])

@@ -1,7 +1,10 @@
 """vsps-toolbox: control design for variable-speed pumped-storage plants in primary frequency control.
 
-The public API is re-exported here; see the documentation for a tour.
+The public API is re-exported here (loaded on first use, so that ``import vsps_toolbox`` and the
+``vsps`` command start fast); see the documentation for a tour.
 """
+
+import importlib
 
 from .errors import (
     AssumptionError,
@@ -11,39 +14,29 @@ from .errors import (
     ParameterFileError,
     VSPSError,
 )
-from .params import PerUnitBase, UnitParameters, load_unit, save_unit, stock_units
-from .symbolic import (
-    Assumptions,
-    ConstraintRow,
-    ConstraintSet,
-    Derivation,
-    EquivalentConstraints,
-    OperatingPoint,
-    correction_factor,
-    derive,
-)
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "AssumptionError",
-    "InfeasibleUnitError",
-    "OperatingPointError",
-    "ParameterError",
-    "ParameterFileError",
-    "VSPSError",
-    "PerUnitBase",
-    "UnitParameters",
-    "load_unit",
-    "save_unit",
-    "stock_units",
-    "Assumptions",
-    "ConstraintRow",
-    "ConstraintSet",
-    "Derivation",
-    "EquivalentConstraints",
-    "OperatingPoint",
-    "correction_factor",
-    "derive",
-    "__version__",
-]
+#: Public names and the modules they come from (imported on first access).
+_EXPORTS = {
+    **dict.fromkeys(("PerUnitBase", "UnitParameters", "load_unit", "save_unit", "stock_units",
+                     "stock_unit_path"), ".params"),
+    **dict.fromkeys(("Assumptions", "ConstraintRow", "ConstraintSet", "Derivation",
+                     "EquivalentConstraints", "OperatingPoint", "correction_factor", "derive"),
+                    ".symbolic"),
+}
+
+__all__ = ["AssumptionError", "InfeasibleUnitError", "OperatingPointError", "ParameterError",
+           "ParameterFileError", "VSPSError", *_EXPORTS, "__version__"]
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

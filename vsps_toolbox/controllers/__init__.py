@@ -1,13 +1,31 @@
 """Controllers on one contract (:class:`Controller`): the baseline governors, virtual inertia
-control and the adaptive MPC, and the catalogue of which a plant gets."""
+control and the adaptive MPC, and the catalogue of which a plant gets.
 
-from .ampc import AMPC, AMPCSettings
-from .base import Controller, SampledLTI
-from .catalog import CONTROLLERS, analysis_controllers, for_plant
-from .governor import FSPSGovernor, VSPSSpeedGovernor
-from .settings import Settings
-from .vic import VIC, VICSettings
+Names are loaded on first access (the controllers pull in CasADi, python-control and PIQP).
+"""
 
-__all__ = ["Controller", "SampledLTI", "Settings", "FSPSGovernor", "VSPSSpeedGovernor", "VIC",
-           "VICSettings", "AMPC", "AMPCSettings", "CONTROLLERS", "for_plant",
-           "analysis_controllers"]
+import importlib
+
+_EXPORTS = {
+    "AMPC": ".ampc", "AMPCSettings": ".ampc",
+    "Controller": ".base", "SampledLTI": ".base",
+    "CONTROLLERS": ".names",
+    "analysis_controllers": ".catalog", "for_plant": ".catalog",
+    "FSPSGovernor": ".governor", "VSPSSpeedGovernor": ".governor",
+    "Settings": ".settings",
+    "VIC": ".vic", "VICSettings": ".vic",
+}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

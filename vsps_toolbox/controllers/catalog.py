@@ -16,18 +16,13 @@ from ..models.signals import signal
 from .ampc import AMPC, AMPCSettings
 from .base import Controller
 from .governor import FSPSGovernor, VSPSSpeedGovernor
+from .names import CONTROLLERS
 from .settings import Settings
 from .vic import VIC, VICSettings
 
 __all__ = ["CONTROLLERS", "for_plant", "analysis_controllers"]
 
 ControllerName = Literal["governor", "vic", "ampc"]
-#: The controllers of VSPS units, and what each is.
-CONTROLLERS: dict[str, str] = {
-    "governor": "constant power command; speed governor with the optimizer's feedforward",
-    "vic": "virtual inertia control with droop over the speed governor (paper ref. [11])",
-    "ampc": "adaptive model predictive control of all units (paper section II)",
-}
 _SETTINGS: dict[str, type[Settings]] = {"vic": VICSettings, "ampc": AMPCSettings}
 
 

@@ -1,13 +1,16 @@
-"""Reading and writing unit parameter files (TOML), and the stock sets.
+"""Reading and writing unit parameter files (TOML), the stock sets, and atomic outputs.
 
 Files are read with :mod:`tomllib` and written with ``tomli_w``, atomically
-(a temporary file in the same folder, then :func:`os.replace`); an existing
-file is never overwritten unless ``overwrite=True``.
+(a temporary file in the same folder, then :func:`os.replace`), with the permissions the
+process's umask gives a new file; an existing file is never overwritten unless
+``overwrite=True``. :class:`OutputSet` writes a command's whole result set all or nothing.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import shutil
 import tempfile
 import tomllib
 from importlib import resources
@@ -18,7 +21,8 @@ import tomli_w
 from ..errors import ParameterError, ParameterFileError
 from .unit import UnitParameters
 
-__all__ = ["load_unit", "save_unit", "stock_units", "write_atomic"]
+__all__ = ["load_unit", "save_unit", "stock_units", "stock_unit_path", "write_atomic",
+           "OutputSet"]
 
 _STOCK_PACKAGE = "vsps_toolbox.params"
 
@@ -28,6 +32,14 @@ def stock_units() -> list[str]:
     folder = resources.files(_STOCK_PACKAGE) / "stock"
     return sorted(p.name.removesuffix(".toml") for p in folder.iterdir()
                   if p.name.endswith(".toml"))
+
+
+def stock_unit_path(name: str) -> Path:
+    """The file of stock set ``name`` (to read or copy as a template)."""
+    if name not in stock_units():
+        raise ParameterFileError(f"{name!r} is not a stock unit; stock units are: "
+                                 f"{', '.join(stock_units())}")
+    return Path(str(resources.files(_STOCK_PACKAGE) / "stock" / f"{name}.toml"))
 
 
 def load_unit(path_or_name: str | os.PathLike[str]) -> UnitParameters:
@@ -106,6 +118,7 @@ def write_atomic(path: str | os.PathLike[str], data: bytes, *, overwrite: bool =
     except OSError as exc:
         raise ParameterFileError(f"{target}: cannot write ({exc.strerror or exc})") from None
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600: give what open() would
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
@@ -115,6 +128,121 @@ def write_atomic(path: str | os.PathLike[str], data: bytes, *, overwrite: bool =
         Path(tmp).unlink(missing_ok=True)
         raise
     return target
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+class OutputSet:
+    """The files of one command, written all or nothing.
+
+    Each destination is checked when it is added (before the work that produces it): an
+    existing file is refused without ``force``, and a staging folder is created beside it
+    (in its nearest existing folder), so a destination that cannot be written fails at once.
+    The files are written into the staging folders (:meth:`add` returns where) and moved into
+    place by :meth:`commit`; on any error before that, nothing is moved and the staging
+    folders are removed (:meth:`abort`), so a failed command leaves no file behind and an
+    existing result set untouched. Use it as a context manager: commit on success, abort on
+    an exception.
+
+    Parameters
+    ----------
+    force : bool
+        Replace existing files.
+    hint : str
+        How the user allows replacing, for the message (``"pass --force to replace it"``).
+    """
+
+    def __init__(self, force: bool = False, hint: str = "pass overwrite=True to replace it"
+                 ) -> None:
+        self.force, self.hint = force, hint
+        self._staged: dict[Path, Path] = {}
+        self._stages: dict[Path, Path] = {}
+
+    def add(self, dest: str | os.PathLike[str]) -> Path:
+        """Register ``dest``; return the staging path to write it to."""
+        dest = Path(dest).absolute()
+        if dest in self._staged:
+            return self._staged[dest]
+        if dest.is_symlink() or (dest.exists() and not dest.is_file()):
+            raise ParameterFileError(f"{dest}: not a regular file; refusing to replace it")
+        if dest.exists() and not self.force:
+            raise ParameterFileError(f"{dest}: exists; {self.hint}")
+        anchor = dest.parent
+        while not anchor.exists():
+            anchor = anchor.parent
+        if not anchor.is_dir():
+            raise ParameterFileError(f"{dest}: {anchor} is not a folder")
+        stage = self._stages.get(anchor)
+        if stage is None:
+            try:
+                stage = Path(tempfile.mkdtemp(prefix=".vsps-staging-", dir=anchor))
+            except OSError as exc:
+                raise ParameterFileError(f"{dest}: cannot write in {anchor} "
+                                         f"({exc.strerror or exc})") from None
+            self._stages[anchor] = stage
+        staged = stage / f"{len(self._staged)}" / dest.name
+        staged.parent.mkdir()
+        self._staged[dest] = staged
+        return staged
+
+    def commit(self) -> list[Path]:
+        """Move every staged file into place (each by :func:`os.replace`); return the files.
+
+        Raises
+        ------
+        ParameterFileError
+            If a file was not written, or a move fails (the files moved so far are put back).
+        """
+        missing = [d for d, s in self._staged.items() if not s.is_file()]
+        if missing:
+            self.abort()
+            raise ParameterFileError(f"{missing[0]}: was not written")
+        done: list[tuple[Path, Path | None]] = []
+        made: list[Path] = []  # folders this commit creates
+        try:
+            for dest, staged in self._staged.items():
+                backup = None
+                missing_dirs = [p for p in (dest.parent, *dest.parent.parents) if not p.exists()]
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                made += missing_dirs
+                if dest.exists():
+                    backup = staged.with_name(staged.name + ".previous")
+                    os.replace(dest, backup)
+                os.replace(staged, dest)
+                done.append((dest, backup))
+        except OSError as exc:
+            for dest, backup in reversed(done):
+                if backup is not None:
+                    os.replace(backup, dest)
+                else:
+                    dest.unlink(missing_ok=True)
+            for folder in sorted(made, key=lambda p: len(p.parts), reverse=True):
+                with contextlib.suppress(OSError):
+                    folder.rmdir()
+            self.abort()
+            raise ParameterFileError(f"cannot move the results into place "
+                                     f"({exc.strerror or exc}); nothing was changed") from None
+        self.abort()
+        return [d for d, _ in done]
+
+    def abort(self) -> None:
+        """Remove the staging folders and what they hold."""
+        for stage in self._stages.values():
+            shutil.rmtree(stage, ignore_errors=True)
+        self._stages.clear()
+
+    def __enter__(self) -> OutputSet:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.commit()
+        else:
+            self.abort()
 
 
 def save_unit(unit: UnitParameters, path: str | os.PathLike[str], *,

@@ -378,26 +378,49 @@ class EquivalentConstraints:
         A += 0.0  # no negative zeros in the output
         return A, self._limits - val, val, r
 
+    def _check_fast(self, P_e, omega_r, omega_pcc, U_s, Q) -> None:
+        """The fast paths' check: the valid ranges of :meth:`at` (a fraction of a microsecond:
+        chained comparisons; NaN fails every one)."""
+        d = self.unit.dfim
+        if (0.0 < P_e <= 1.5 and d.speed_min <= omega_r <= d.speed_max
+                and 0.9 <= omega_pcc <= 1.1 and 0.8 <= U_s <= 1.2 and -1.0 <= Q <= 1.0):
+            return
+        OperatingPoint(P_e=P_e, omega_r=omega_r, omega_pcc=omega_pcc, U_s=U_s, Q=Q).check(
+            self.unit)  # raises with the offending name, value and range
+        raise OperatingPointError(f"P_e = {P_e!r}, omega_r = {omega_r!r}, omega_pcc = "
+                                  f"{omega_pcc!r}, U_s = {U_s!r}, Q = {Q!r}: not a valid point")
+
     def matrices(self, P_e: float, omega_r: float, omega_pcc: float = 1.0, U_s: float = 1.0,
                  Q: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
         """Fast path: ``(A, b)`` with ``A dx <= b`` over the distinct one-sided rows.
 
-        No validation and no objects. The rows are :attr:`matrix_row_names` (the branch and
-        direction rows of :data:`MATRIX_ROWS`, without the dynamic model the steady ones only):
-        none repeats another, unlike the named view of :meth:`at`, whose first four rows are
-        copies of the branch valid at the point.
+        No objects; the point is checked against the valid ranges of :meth:`at` (non-finite
+        values included) and :class:`~vsps_toolbox.errors.OperatingPointError` names what is
+        out of range. The rows are :attr:`matrix_row_names` (the branch and direction rows of
+        :data:`MATRIX_ROWS`, without the dynamic model the steady ones only): none repeats
+        another, unlike the named view of :meth:`at`, whose first four rows are copies of the
+        branch valid at the point.
         """
+        self._check_fast(P_e, omega_r, omega_pcc, U_s, Q)
         A, b, _, _ = self._evaluate(P_e, omega_pcc, omega_r, U_s, Q)
         return A[self._distinct], b[self._distinct]
 
     def rows(self, P_e: float, omega_r: float, omega_pcc: float = 1.0, U_s: float = 1.0,
-             Q: float = 0.0) -> LinearRows:
+             Q: float = 0.0, *, check: bool = True) -> LinearRows:
         """Fast path for a controller: the minimal two-sided rows, ``lower <= A dx <= upper``.
 
         The rotor-voltage branch rows become one row ``|r_Ur C_rd| <= u_r_max`` linearized,
         the direction rows one row ``|u_rd0 + K_P2Ur dP_ref| <= u_r_max``; the currents keep
-        their one upper bound. No validation (see :meth:`at` for that): microseconds.
+        their one upper bound. Microseconds. The point is checked as in :meth:`matrices`;
+        ``check=False`` skips the range check (a controller evaluating predicted points that
+        may leave the speed range by a soft constraint's slack), and a point without a steady
+        state still raises :class:`~vsps_toolbox.errors.OperatingPointError`.
         """
+        if check:
+            self._check_fast(P_e, omega_r, omega_pcc, U_s, Q)
+        elif not (math.isfinite(P_e) and math.isfinite(omega_r) and math.isfinite(omega_pcc)):
+            raise OperatingPointError(f"P_e = {P_e!r}, omega_r = {omega_r!r}, omega_pcc = "
+                                      f"{omega_pcc!r}: expected finite numbers")
         A, b, val, _ = self._evaluate(P_e, omega_pcc, omega_r, U_s, Q)
         k = self._qp
         lim = self._limits[k]
@@ -426,11 +449,15 @@ class EquivalentConstraints:
         Raises
         ------
         OperatingPointError
-            If a point has no steady state (a non-finite row).
+            If a point is not finite or has no steady state (a non-finite row). The ranges of
+            :meth:`at` are not checked (a controller's predicted points).
         """
         P_e, omega_r, omega_pcc = np.broadcast_arrays(*(np.atleast_1d(np.asarray(a, float))
                                                         for a in (P_e, omega_r, omega_pcc)))
         S = P_e.shape[0]
+        if not (np.all(np.isfinite(P_e)) and np.all(np.isfinite(omega_r))
+                and np.all(np.isfinite(omega_pcc))):
+            raise OperatingPointError("rows_batch: non-finite P_e, omega_r or omega_pcc")
         with np.errstate(all="ignore"):
             out = self._f.vector(P_e, omega_pcc, omega_r, np.full(S, U_s), np.zeros(S),
                                  np.zeros(S), *self._params)

@@ -355,7 +355,7 @@ class AMPC(Controller):
             pe = st.h[:, [o["P_e"][i] for i in members]].T.ravel()
             wr = st.h[:, [o["omega_r"][i] for i in members]].T.ravel()
             if len(pe) == 1:
-                r = ec.rows(float(pe[0]), float(wr[0]), float(pcc[0]))
+                r = ec.rows(float(pe[0]), float(wr[0]), float(pcc[0]), check=False)
                 a, lw, hi = r.A[None], r.lower[None], r.upper[None]
             else:
                 a, lw, hi = ec.rows_batch(pe, wr, np.tile(pcc, len(members)))
