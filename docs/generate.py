@@ -99,16 +99,21 @@ def simulation_outputs(out: str) -> None:
         res = simulate(case.plant, case.controllers, case.scenario, 20.0, progress=False)
         m = frequency_metrics(res)
         ax.plot(res.t, res.meta["frequency_hz"] * (res["omega_pcc"] - 1.0), label=f"{units}, {plant}")
-        rows.append(f"| {units} | {plant} | {m['max_deviation_hz']:.4f} | {m['time_s']:.2f} | "
-                    f"{m['rocof_hz_s']:.3f} | {m['quasi_steady_deviation_hz']:+.4f} | "
-                    f"{res.meta['realtime_factor']:.1f} |")
+        rows.append(f"| {units} | {plant} | {m['max_deviation_hz']:.4f} | "
+                    f"{m['max_deviation_time_s']:.2f} | {m['rocof_hz_s']:.3f} | "
+                    f"{m['end_deviation_hz']:+.4f} | {m['drift_hz_s']:+.4f} | "
+                    f"{'yes' if m['settled'] else 'no'} | {res.meta['realtime_factor']:.1f} |")
+        if units == "vsps" and plant == "detailed":
+            save_figure(res.plot(title=case.title), os.path.join(out, "ieee24_detailed.png"),
+                        overwrite=True, dpi=90)
     ax.set_xlabel("t (s)")
     ax.set_ylabel("frequency deviation at the PCC (Hz)")
     ax.grid(alpha=0.3)
     ax.legend()
     save_figure(fig, os.path.join(out, "ieee24_step.png"), overwrite=True, dpi=90)
     head = ["| units | plant | max deviation (Hz) | at (s) | RoCoF (Hz/s, 0.5 s) | "
-            "quasi-steady at 20 s (Hz) | real-time factor |", "|---|---|---|---|---|---|---|"]
+            "end of run, mean of the last 2 s (Hz) | drift there (Hz/s) | settled | "
+            "real-time factor |", "|---|---|---|---|---|---|---|---|---|"]
     _write(os.path.join(out, "ieee24_metrics.md"), "\n".join(head + rows) + "\n")
 
 
@@ -175,12 +180,14 @@ def controller_outputs(out: str) -> None:
             f"{100 * lim[k]:.0f}" for k in ("i_r", "i_s", "u_r"))
         summ = controller_summary(res).get("ampc", {})
         solve = f"{summ['solve_time_median_ms']:.1f}" if summ else "-"
-        rows.append(f"| {label} | {m['max_deviation_hz']:.3f} | {m['time_s']:.2f} | "
+        rows.append(f"| {label} | {m['max_deviation_hz']:.3f} | {m['max_deviation_time_s']:.2f} | "
                     f"{m['rocof_hz_s']:.3f} | {dfim} | {lim['omega_r_min']:.4f} | "
                     f"{lim['G_max']:.3f} | {solve} |")
         if base is None:
             base = m["max_deviation_hz"]
         if controller == "ampc" and plant == "reduced" and settings is None:
+            save_figure(res.plot(title=case.title), os.path.join(out, "ieee24_ampc.png"),
+                        overwrite=True, dpi=90)
             d = res.diagnostics_frame("ampc").iloc[:6]
             diag = ["| t (s) | status | iterations | solve (ms) | step (ms) | d_hat (pu) | "
                     "target (Hz) | active constraints |", "|---|---|---|---|---|---|---|---|"]
@@ -196,6 +203,7 @@ def controller_outputs(out: str) -> None:
                          "unit 1 gate G (pu)"), strict=True):
         a.set_ylabel(y)
         a.grid(alpha=0.3)
+        a.ticklabel_format(axis="y", useOffset=False)
     ax[2].axhline(case.plant.units[0].dfim.speed_min, color="k", lw=0.8, ls="--")
     ax[0].legend(fontsize=7)
     ax[-1].set_xlabel("t (s)")

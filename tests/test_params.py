@@ -21,7 +21,7 @@ def test_stock_set_loads_with_its_documented_values(stock):
     assert "paper-250MW" in stock_units()
     assert stock.unit.rated_power_mw == 250.0
     assert stock.dfim.l_m == 4.362 and stock.dfim.r_r == 0.00607
-    # sigma ~ 0.047 and sigma L_r / R_r ~ 0.092 s at 60 Hz (MODELS.md section 3)
+    # sigma ~ 0.047 and sigma L_r / R_r ~ 0.092 s at 60 Hz (Sandia SAND2022-12375; docs/models.md, "Sources")
     assert stock.dfim.sigma == pytest.approx(0.0469, abs=5e-4)
     t_r = stock.dfim.sigma * stock.dfim.l_r / (stock.dfim.r_r * stock.omega_b)
     assert t_r == pytest.approx(0.0916, abs=5e-4)

@@ -87,9 +87,9 @@ def test_infeasible_dispatch_is_a_clear_error(stock):
     from vsps_toolbox.params.plant import ServoParameters
 
     grid = ieee24_grid()
-    with pytest.raises(InfeasibleDispatchError, match=r"optimal speed .* omega_r\* = 0.5.*outside "
+    with pytest.raises(InfeasibleDispatchError, match=r"held speed omega_r = 0.8 pu is outside "
                        r"the speed range \[0.85, 1.15\]"):
-        build_plant(grid, [stock, stock], [120.0, 200.0], "vsps")
+        build_plant(grid, [stock, stock], [120.0, 200.0], "vsps", speeds=[0.8, 0.9])
     with pytest.raises(InfeasibleDispatchError, match="outside the converter's power range"):
         build_plant(grid, [stock], [10.0], "vsps")
     small = dataclasses.replace(stock, servo=ServoParameters(g_max=0.5))
@@ -176,8 +176,16 @@ def test_cli_simulate_json_and_errors(tmp_path):
     doc = json.loads(f.read_text())
     assert {"case", "units", "plant", "duration_s", "metrics", "limits", "wall_time_s",
             "realtime_factor"} <= set(doc)
-    assert set(doc["metrics"]) >= {"max_deviation_hz", "max_deviation_pu", "time_s",
-                                   "rocof_hz_s", "quasi_steady_deviation_hz"}
+    import jsonschema
+
+    from vsps_toolbox.simulation.metrics import report_schema
+
+    jsonschema.validate(doc, report_schema())  # the published schema, every key documented
+    assert doc["units"] == doc["kind"] == "fsps" and doc["units_online"] == 2
+    assert doc["load_step_mw"] == 300.0 and "+300 MW" in doc["title"]
+    m = doc["metrics"]
+    assert m["time_s"] == m["max_deviation_time_s"] and m["nadir_hz"] == -m["max_deviation_hz"]
+    assert m["max_deviation_hz"] == pytest.approx(60.0 * m["max_deviation_pu"])
     assert set(doc["limits"]) == {"unit1", "unit2"}
     lim = doc["limits"]["unit1"]
     assert {"i_r", "i_s", "u_r", "omega_r_min", "omega_r_max", "G_position", "G_rate"} <= set(lim)
@@ -248,7 +256,8 @@ def test_detailed_plant_runs_the_case_as_the_reduced_one_predicts(stock):
     out = {}
     for plant in ("reduced", "detailed"):
         case = ieee24("vsps", "vic", plant=plant)
-        res = simulate(case.plant, case.controllers, case.scenario, 3.0, progress=False)
+        res = simulate(case.plant, case.controllers, case.scenario, 3.0, progress=False,
+                       record_dt=0.01)  # one time grid for both
         out[plant] = res
     red, det = out["reduced"], out["detailed"]
     dev = [np.max(np.abs(r["omega_pcc"] - 1.0)) for r in (red, det)]
@@ -359,3 +368,65 @@ def test_ieeeg1_group_droop_and_reheat(stock):
     g = grid.groups[0]
     assert res["dP[steam]"][-1] == pytest.approx(-g.droop_share * dw, rel=1e-3)
     assert dw == pytest.approx(-0.1 / (g.droop_share + 0.2), rel=1e-3)
+
+
+@pytest.mark.parametrize("power", [0.3, 0.5, 0.75, 0.8, 0.9, 1.0])
+def test_part_load_runs_at_the_lowest_speed(stock, power):
+    """Below the power whose optimal speed is the range's lowest, the unit runs there with the
+    hill chart's efficiency (variable speed at part load); the steady state balances power, the
+    plant says the speed is limited, and the governor's reference is that speed."""
+    from vsps_toolbox.controllers import VSPSSpeedGovernor
+    from vsps_toolbox.models.turbine import optimal_speed
+
+    mw = power * stock.unit.rated_power_mw
+    plant = build_plant(ieee24_grid(), [stock], [mw], "vsps")
+    assert plant.residual() < 1e-10
+    op = plant.unit_ops[0]
+    y = plant.outputs_at(plant.x0, plant.u0)
+    d = stock.dfim
+    p_h = stock.hydraulics.a_t * y["h[1]"] * y["q[1]"]
+    free = optimal_speed(p_h / stock.rated_power_pu, stock.hydraulics.h_0)
+    limited = not d.speed_min <= free <= d.speed_max
+    assert op.speed_limited == limited
+    expected_w = min(max(free, d.speed_min), d.speed_max) if limited else free
+    assert op.omega_r == pytest.approx(expected_w, abs=2e-3)
+    eta = efficiency(op.omega_r, p_h / stock.rated_power_pu, y["h[1]"], stock.turbine.k_eta)
+    assert y["P_m[1]"] == pytest.approx(eta * p_h, rel=1e-12)  # the chart's efficiency there
+    assert y["P_m[1]"] - y["P_e[1]"] == pytest.approx(stock.shaft.d_f * op.omega_r ** 2, abs=1e-12)
+    if limited:
+        assert eta < 1.0  # off the optimum
+    gov = VSPSSpeedGovernor(stock, 1, op.P_e)
+    assert gov.optimum(op.P_e)[0] == pytest.approx(op.omega_r, abs=1e-9 if limited else 2e-3)
+
+
+def test_detailed_stator_flux_mode_is_resolved_not_aliased(stock):
+    """The detailed DFIM's P_e ripple after the step is its stator-flux mode (the linearization's
+    pair near the grid frequency), recorded at 1 ms by default; at 10 ms it aliases into a
+    sample-to-sample alternation."""
+    from vsps_toolbox.linear.linearize import linearize
+
+    case = ieee24("vsps", plant="detailed")
+    assert case.plant.record_dt == pytest.approx(1e-3)
+    ev = np.linalg.eigvals(linearize(case.plant).A)
+    pair = ev[np.argmax(np.abs(ev.imag))]
+    f_mode, tau = abs(pair.imag) / (2 * np.pi), -1.0 / pair.real
+    assert 55.0 < f_mode < 62.0 and 0.1 < tau < 1.0
+
+    def ripple(res):
+        w = int(round(0.05 / (res.t[1] - res.t[0])))
+        return res["P_e[1]"] - np.convolve(res["P_e[1]"], np.ones(w) / w, mode="same")
+
+    res = simulate(case.plant, case.controllers, case.scenario, 1.2, progress=False)
+    assert res.t[1] - res.t[0] == pytest.approx(1e-3)
+    r, t = ripple(res), res.t
+    sel = (t > 0.05) & (t < 1.1)
+    spec = np.abs(np.fft.rfft(r[sel] - r[sel].mean()))
+    f_peak = np.fft.rfftfreq(int(sel.sum()), 1e-3)[1 + np.argmax(spec[1:])]
+    assert abs(f_peak - f_mode) < 2.0
+    early, late = (np.ptp(r[(t > a) & (t < a + 0.3)]) for a in (0.1, 0.6))
+    assert 1e-4 < early < 1e-3  # the ~3e-4 pu the 10 ms figure showed as chatter
+    assert np.exp(0.5 / tau) / 2 < early / late < 2 * np.exp(0.5 / tau)  # decays as the mode
+    coarse = simulate(case.plant, case.controllers, case.scenario, 1.2, progress=False,
+                      record_dt=0.01)
+    d = np.diff(coarse["P_e[1]"][(coarse.t > 0.05) & (coarse.t < 1.1)])
+    assert np.mean(np.sign(d[1:]) != np.sign(d[:-1])) > 0.5  # aliased: alternates

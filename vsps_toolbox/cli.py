@@ -1,7 +1,10 @@
 """The ``vsps`` command.
 
-Errors the user can cause print one line on stderr and exit with status 2;
-nothing the user gave is overwritten without ``--force``.
+Errors the user can cause print one line on stderr and exit with status 2. Every command's
+files are written all or nothing (:class:`~vsps_toolbox.params.OutputSet`): each destination
+is checked before the work starts, the files are staged and moved into place at the end, and
+nothing the user has is replaced without ``--force``. The numerical libraries are imported by
+the commands that use them, so ``vsps --help`` and ``vsps units`` start at once.
 """
 
 from __future__ import annotations
@@ -11,42 +14,23 @@ import dataclasses
 import json
 import math
 import os
+import re
 import sys
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-import numpy as np
-
 from . import __version__
-from .cases import ieee24, ieee24_grid
-from .controllers import CONTROLLERS, AMPCSettings, VICSettings, analysis_controllers
+from .controllers.names import CONTROLLERS
 from .errors import VSPSError
-from .linear import grid_points, sweep
-from .params import load_unit, stock_units, write_atomic
-from .plotting import (
-    plot_bode_family,
-    plot_correction_factor,
-    plot_feasible_region,
-    plot_margin_map,
-    plot_pole_migration,
-    save_figure,
-)
-from .simulation import simulate
-from .simulation.metrics import controller_summary, frequency_metrics, limit_utilization
-from .symbolic import (
-    ASSUMPTION_TEXT,
-    Assumptions,
-    EquivalentConstraints,
-    OperatingPoint,
-    correction_factor,
-    derive,
-    parse_operating_point,
-)
+from .params import OutputSet, load_unit, stock_unit_path, stock_units
 
 __all__ = ["main"]
 
 EXIT_USAGE = 2
+FORCE_HINT = "pass --force to replace it"
+#: Options whose value may start with a minus sign (a range of numbers).
+_RANGE_OPTIONS = ("--power", "--speed")
+_NUMBERS = re.compile(r"^-?(\d+\.?\d*|\.\d+)(e-?\d+)?(:-?(\d+\.?\d*|\.\d+)(e-?\d+)?){0,2}$")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,89 +40,152 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
+class _Help(argparse.HelpFormatter):
+    """Help that shows every default an option has (an unset option's help says what
+    happens without it)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        d = action.default
+        if (not action.option_strings or "%(default)" in text or d is argparse.SUPPRESS
+                or d is None or d is False or d == "" or d == []):
+            return text
+        return text + " (default: %(default)s)"
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="vsps", description="vsps-toolbox: variable-speed pumped storage in "
-                "primary frequency control")
+    p = _Parser(prog="vsps", formatter_class=_Help,
+                description="vsps-toolbox: variable-speed pumped storage in primary frequency "
+                "control. Everything inside is per unit on the machine base; powers given to "
+                "the commands say their base.")
     p.add_argument("--version", action="version", version=f"vsps-toolbox {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    d = sub.add_parser("derive", help="equivalent constraints of a unit at an operating point",
+    d = sub.add_parser("derive", formatter_class=_Help,
+                       help="equivalent constraints of a unit at an operating point",
                        description="Derive the linearized equivalent constraints (paper eqs. "
                        "(6), (9), (11), (14)) of a unit at an operating point. All numbers are "
-                       "per unit on the machine base.")
+                       "per unit on the machine base (rated apparent power).")
     d.add_argument("unit", metavar="UNIT", help="unit parameter file (TOML) or stock name ("
                    + ", ".join(stock_units()) + ")")
     d.add_argument("--at", default="", metavar="P_e=..,omega_r=..,omega_pcc=..",
-                   help="operating point, pu (also U_s=, and Q= with zero_reactive_power off); "
-                   "default: rated power at the lowest speed, omega_pcc = 1")
+                   help="operating point, pu of the machine base (also U_s=, and Q= with "
+                   "zero_reactive_power off); empty: rated power at the lowest speed, "
+                   "omega_pcc = 1")
     fmt = d.add_mutually_exclusive_group()
     fmt.add_argument("--json", action="store_true", help="print the rows as JSON")
     fmt.add_argument("--latex", action="store_true",
                      help="print the LaTeX of the derivation and of the rows")
     d.add_argument("--r-ur", default="range", metavar="range|pointwise|VALUE",
-                   help="correction factor of eq. (10): over the rated range (default), "
-                   "pointwise at the operating point, or a number")
+                   help="correction factor of eq. (10): over the rated range, pointwise at the "
+                   "operating point, or a number")
     d.add_argument("--assume", action="append", default=[], metavar="NAME=on|off",
-                   help="switch an assumption (repeatable): " + ", ".join(ASSUMPTION_TEXT))
+                   help="switch an assumption (repeatable): " + ", ".join(
+                       ("stator_voltage_orientation", "zero_stator_resistance",
+                        "steady_stator_flux", "zero_reactive_power", "lossless_rotor_power")))
     d.add_argument("--plot-r-ur", metavar="PNG", help="write the paper's Fig. 4 analogue")
     d.add_argument("--plot-region", metavar="PNG",
                    help="write the feasible region, exact versus linearized limits")
-    d.add_argument("--force", action="store_true", help="overwrite existing figure files")
+    d.add_argument("--force", action="store_true", help="replace existing figure files")
 
-    sim = sub.add_parser("simulate", help="simulate a test system in closed loop",
-                         description="Simulate the modified IEEE 24-bus system with two 250 MW "
-                         "pumped-storage units at bus 13 after +100 MW at each of buses 5, 8, 14.")
+    sim = sub.add_parser("simulate", formatter_class=_Help,
+                         help="simulate a test system in closed loop",
+                         description="Simulate the modified IEEE 24-bus system with "
+                         "pumped-storage units at bus 13 after +100 MW at each of buses 5, 8, "
+                         "14. Results, a figure and the metrics are written all or nothing.")
     sim.add_argument("case", choices=["ieee24"], help="test system")
-    sim.add_argument("--units", choices=["fsps", "vsps"], default="vsps",
-                     help="fixed-speed units (with their governors) or variable-speed units")
+    _kind_argument(sim)
     sim.add_argument("--controller", choices=list(CONTROLLERS), default="governor",
                      help="controller of the VSPS units: " + "; ".join(
                          f"{k}: {v}" for k, v in CONTROLLERS.items()))
     sim.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                      help="a setting of the controller (repeatable), e.g. --set N=30 --set "
-                     "prediction=ltv (AMPCSettings), --set k_vi=6 (VICSettings)")
+                     "prediction=lti (AMPCSettings), --set k_vi=6 (VICSettings)")
     sim.add_argument("--plant", choices=["reduced", "detailed"], default="reduced",
                      help="VSPS unit model: reduced power loop, or the detailed dq DFIM with "
                      "rotor-side vector control (the verification plant)")
     sim.add_argument("--unit", default="paper-250MW", metavar="UNIT",
-                     help="unit parameter file or stock name (default paper-250MW)")
+                     help="unit parameter file or stock name")
+    sim.add_argument("--units-online", type=int, default=2, metavar="N",
+                     help="pumped-storage units at bus 13 (bus 13 holds 591 MW)")
     sim.add_argument("--duration", type=float, default=20.0, help="simulated time, s")
     sim.add_argument("--dispatch", type=float, default=200.0,
                      help="each unit's output before the step, MW")
-    sim.add_argument("--out", metavar="DIR", help="write results (.npz + .json) and plots here")
-    sim.add_argument("--json", metavar="FILE", help="write the metrics as JSON")
-    sim.add_argument("--force", action="store_true", help="overwrite existing output files")
+    sim.add_argument("--record-dt", type=float, default=None, metavar="S",
+                     help="recording interval, s (default: the smallest controller sample "
+                     "time, at most 0.01 s; 0.001 s with --plant detailed, whose 59 Hz "
+                     "stator-flux mode aliases into chatter at 0.01 s)")
+    sim.add_argument("--out", metavar="DIR", help="write the result (.npz + .json) and a plot")
+    sim.add_argument("--json", metavar="FILE", help="write the report (metrics, limits, "
+                     "diagnostics) as JSON; its schema: vsps_toolbox.simulation.metrics."
+                     "report_schema()")
+    sim.add_argument("--force", action="store_true", help="replace existing output files")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    an = sub.add_parser("analyze", help="linear analysis over a grid of operating points",
-                        description="Linearize the plant (two units on the shared penstock of "
-                        "the modified IEEE 24-bus system) over a grid of operating points and "
+    an = sub.add_parser("analyze", formatter_class=_Help,
+                        help="linear analysis over a grid of operating points",
+                        description="Linearize the plant (units on the shared penstock of the "
+                        "modified IEEE 24-bus system) over a grid of operating points and "
                         "report modes and loop margins: tables (CSV, markdown), figures (PNG).")
     an.add_argument("unit", metavar="UNIT", help="unit parameter file or stock name")
     an.add_argument("--power", default="0.7:1.0:4", metavar="START:STOP:N",
-                    help="each unit's power, pu of rated active power (default 0.7:1.0:4)")
+                    help="each unit's power, pu of its rated active power (not of the machine "
+                    "base), or one value")
     an.add_argument("--speed", default=None, metavar="START:STOP:N",
-                    help="rotor speeds to hold, pu (VSPS; default: the optimizer's speed)")
-    an.add_argument("--units", choices=["fsps", "vsps"], default="vsps")
+                    help="rotor speeds to hold, pu of synchronous speed (VSPS); default: the "
+                    "optimizer's speed for each power")
+    _kind_argument(an)
     an.add_argument("--controller", choices=list(CONTROLLERS), default=None,
                     help="controller of the VSPS units (default governor, or vic with --vic); "
                     "the AMPC's loops are analysed in discrete time")
     an.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a setting of the controller (repeatable)")
     an.add_argument("--head", type=float, default=1.0, help="static head, pu")
-    an.add_argument("--units-online", type=int, default=2, help="units on the penstock, 1-8")
-    an.add_argument("--vic", metavar="K_VI[,K_D]", help="add a VIC loop on unit 1 (VSPS)")
-    an.add_argument("--workers", type=int, default=1, help="processes (default 1: serial)")
+    an.add_argument("--units-online", type=int, default=2, metavar="N",
+                    help="units on the penstock, 1-8")
+    an.add_argument("--vic", metavar="K_VI[,K_D]", help="VIC gains (selects --controller vic)")
+    an.add_argument("--workers", type=int, default=1, help="processes (1: serial)")
     an.add_argument("--out", metavar="DIR", help="write the report here")
     an.add_argument("--json", metavar="FILE", help="write every point's modes and margins")
-    an.add_argument("--force", action="store_true", help="overwrite existing output files")
+    an.add_argument("--force", action="store_true", help="replace existing output files")
     an.add_argument("--quiet", action="store_true", help="no progress bar")
 
-    sub.add_parser("units", help="list the stock unit parameter sets")
+    un = sub.add_parser("units", formatter_class=_Help, help="the stock unit parameter sets",
+                        description="List the stock unit parameter sets, show where one is, or "
+                        "copy one to a file to edit as your own unit.")
+    un.add_argument("--path", metavar="NAME", help="print the file of stock set NAME")
+    un.add_argument("--export", nargs=2, metavar=("NAME", "FILE"),
+                    help="copy stock set NAME to FILE (a template for your unit)")
+    un.add_argument("--force", action="store_true", help="replace FILE if it exists")
     return p
 
 
-def _assumptions(items: list[str]) -> Assumptions:
+def _kind_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--kind", "--units", dest="kind", choices=["fsps", "vsps"],
+                        default="vsps", help="kind of pumped-storage unit: fixed-speed "
+                        "(synchronous machine, with its governor) or variable-speed (doubly-"
+                        "fed); --units is the same option")
+
+
+def _with_negative_ranges(argv: list[str]) -> list[str]:
+    """``--power -0.2:0.5:3`` as ``--power=-0.2:0.5:3`` (argparse reads a leading minus as
+    an option)."""
+    out: list[str] = []
+    k = 0
+    while k < len(argv):
+        a = argv[k]
+        if a in _RANGE_OPTIONS and k + 1 < len(argv) and _NUMBERS.match(argv[k + 1]):
+            out.append(f"{a}={argv[k + 1]}")
+            k += 2
+            continue
+        out.append(a)
+        k += 1
+    return out
+
+
+def _assumptions(items: list[str]):
+    from .symbolic import Assumptions
+
     switches: dict[str, bool] = {}
     for item in items:
         name, sep, value = item.partition("=")
@@ -159,19 +206,32 @@ def _r_ur(text: str) -> str | float:
 
 
 def _derive(args: argparse.Namespace) -> int:
+    from .plotting import plot_correction_factor, plot_feasible_region, save_figure
+    from .symbolic import (
+        EquivalentConstraints,
+        OperatingPoint,
+        correction_factor,
+        derive,
+        parse_operating_point,
+    )
+
     unit = load_unit(args.unit)
     assumptions = _assumptions(args.assume)
     given = parse_operating_point(args.at)
+    outputs = OutputSet(args.force, FORCE_HINT)
+    figures = {k: outputs.add(v) for k, v in (("r_ur", args.plot_r_ur),
+                                               ("region", args.plot_region)) if v}
     defaults = {"P_e": round(unit.rated_power_pu, 6), "omega_r": unit.dfim.speed_min,
                 "omega_pcc": 1.0, "U_s": 1.0, "Q": 0.0}
     op = OperatingPoint(**{**defaults, **given})
-    ec = EquivalentConstraints(unit, assumptions, r_ur=_r_ur(args.r_ur))
-    cs = ec.at(op)
-    if args.plot_r_ur:
-        cf = ec.correction or correction_factor(unit, assumptions)
-        save_figure(plot_correction_factor(cf), args.plot_r_ur, overwrite=args.force)
-    if args.plot_region:
-        save_figure(plot_feasible_region(ec, op), args.plot_region, overwrite=args.force)
+    with outputs:
+        ec = EquivalentConstraints(unit, assumptions, r_ur=_r_ur(args.r_ur))
+        cs = ec.at(op)
+        if "r_ur" in figures:
+            cf = ec.correction or correction_factor(unit, assumptions)
+            save_figure(plot_correction_factor(cf), figures["r_ur"], overwrite=True)
+        if "region" in figures:
+            save_figure(plot_feasible_region(ec, op), figures["region"], overwrite=True)
     if args.json:
         print(cs.to_json())
     elif args.latex:
@@ -196,64 +256,92 @@ def _derive(args: argparse.Namespace) -> int:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    if not (math.isfinite(args.duration) and 0.5 <= args.duration <= 3600):
-        raise VSPSError(f"--duration {args.duration:g}: valid range [0.5, 3600] s")
+    if not (math.isfinite(args.duration) and 2.0 <= args.duration <= 3600):
+        raise VSPSError(f"--duration {args.duration:g}: valid range [2, 3600] s (the metrics "
+                        "average the last 2 s)")
+    if not 1 <= args.units_online <= 8:
+        raise VSPSError(f"--units-online {args.units_online}: valid range [1, 8]")
+    if args.record_dt is not None and not (math.isfinite(args.record_dt)
+                                           and 1e-4 <= args.record_dt <= 1.0):
+        raise VSPSError(f"--record-dt {args.record_dt:g}: valid range [0.0001, 1] s")
     unit = load_unit(args.unit)
-    if args.plant == "detailed" and args.units != "vsps":
-        raise VSPSError("--plant detailed is the doubly-fed machine: it needs --units vsps")
-    if args.units == "fsps" and (args.controller != "governor" or args.set):
-        raise VSPSError("--controller and --set apply to variable-speed units: use --units vsps")
+    if args.plant == "detailed" and args.kind != "vsps":
+        raise VSPSError("--plant detailed is the doubly-fed machine: it needs --kind vsps")
+    if args.kind == "fsps" and (args.controller != "governor" or args.set):
+        raise VSPSError("--controller and --set apply to variable-speed units: use --kind vsps")
     settings = _settings(args.controller, args.set)
-    targets = []
-    stem = None
-    if args.out:
-        tag = args.units if args.units == "fsps" else f"{args.units}-{args.controller}"
-        stem = Path(args.out) / f"{args.case}-{tag}-{args.plant}"
-        targets += [stem.with_name(stem.name + e) for e in (".npz", ".json", ".png")]
-        if Path(args.out).exists() and not Path(args.out).is_dir():
-            raise VSPSError(f"--out {args.out}: not a directory")
-    if args.json:
-        targets.append(Path(args.json))
-    _check_targets(targets, args.force)
-    try:
-        case = ieee24(args.units, args.controller, unit=unit, dispatch_mw=args.dispatch,
-                      plant=args.plant, settings=settings)
-    except VSPSError as exc:
-        if "dispatch" in str(exc) or "steady state" in str(exc):
-            raise VSPSError(f"--dispatch {args.dispatch:g}: {exc}") from None
-        raise
-    if settings is not None:
-        print(f"{type(settings).__name__}: " + ", ".join(
-            f"{k} = {v}" for k, v in settings.to_dict().items()))
-    res = simulate(case.plant, case.controllers, case.scenario, args.duration,
-                   progress=False if args.quiet else None)
-    fm = frequency_metrics(res)
-    summary = controller_summary(res)
-    report = {"case": args.case, "units": args.units, "plant": args.plant,
-              "controller": args.controller if args.units == "vsps" else "governor",
-              "controllers": res.meta["controllers"],
-              "duration_s": args.duration,
-              "metrics": fm, "limits": limit_utilization(res, case.plant.units, args.units),
-              "diagnostics": summary,
-              "wall_time_s": res.meta["wall_time_s"],
-              "realtime_factor": res.meta["realtime_factor"],
-              "scenario": case.scenario.name, "unit": unit.name,
-              "dispatch_mw": args.dispatch}
-    if settings is not None:
-        report["settings"] = settings.to_dict()
-    if stem is not None:
-        res.save(stem, overwrite=True)  # the targets were checked before the run
-        save_figure(res.plot(), stem.with_name(stem.name + ".png"), overwrite=True)
-    if args.json:
-        write_atomic(args.json, json.dumps(report, indent=2).encode(), overwrite=True)
+    if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise VSPSError(f"--out {args.out}: not a directory")
+    outputs = OutputSet(args.force, FORCE_HINT)
+    tag = args.kind if args.kind == "fsps" else f"{args.kind}-{args.controller}"
+    stem = Path(args.out) / f"{args.case}-{tag}-{args.plant}" if args.out else None
+    staged = {e: outputs.add(stem.with_name(stem.name + e)) for e in (".npz", ".json", ".png")} \
+        if stem is not None else {}
+    json_path = outputs.add(args.json) if args.json else None
+
+    from .cases import ieee24
+    from .plotting import save_figure
+    from .simulation import simulate
+    from .simulation.metrics import controller_summary, frequency_metrics, limit_utilization
+
+    with outputs:
+        try:
+            case = ieee24(args.kind, args.controller, unit=unit, dispatch_mw=args.dispatch,
+                          plant=args.plant, settings=settings, units_online=args.units_online)
+        except VSPSError as exc:
+            if str(exc).startswith("units_online ="):
+                raise VSPSError(str(exc).replace("units_online =", "--units-online", 1)) \
+                    from None
+            if "dispatch" in str(exc) or "steady state" in str(exc):
+                raise VSPSError(f"--dispatch {args.dispatch:g}: {exc}") from None
+            raise
+        if settings is not None:
+            print(f"{type(settings).__name__}: " + ", ".join(
+                f"{k} = {v}" for k, v in settings.to_dict().items()))
+        limited = [op.speed_limited for op in case.plant.unit_ops]
+        if any(limited):
+            print(f"part load: the optimizer's speed for {args.dispatch:g} MW lies outside the "
+                  "speed range; the units run at its end, with the hill chart's efficiency there")
+        res = simulate(case.plant, case.controllers, case.scenario, args.duration,
+                       progress=False if args.quiet else None, record_dt=args.record_dt)
+        res.meta["title"] = case.title
+        fm = frequency_metrics(res)
+        summary = controller_summary(res)
+        report = {"schema": "vsps-simulate-report/1", "case": args.case,
+                  "case_name": case.name, "title": case.title, "kind": args.kind, "units": args.kind,
+                  "units_online": case.plant.n_units, "unit": unit.name,
+                  "unit_parameters": unit.name, "plant": args.plant,
+                  "controller": args.controller if args.kind == "vsps" else "governor",
+                  "controllers": res.meta["controllers"], "duration_s": args.duration,
+                  "dispatch_mw": args.dispatch, "speed_limited": limited,
+                  "scenario": case.scenario.name,
+                  "load_step_mw": sum(getattr(e, "mw", 0.0) for e in case.scenario.events),
+                  "metrics": fm, "limits": limit_utilization(res, case.plant.units, args.kind),
+                  "diagnostics": summary, "wall_time_s": res.meta["wall_time_s"],
+                  "realtime_factor": res.meta["realtime_factor"]}
+        if settings is not None:
+            report["settings"] = settings.to_dict()
+        if staged:
+            res.save(staged[".npz"], overwrite=True)  # writes the .npz and its .json sidecar
+            os.replace(staged[".npz"].with_suffix(".json"), staged[".json"])
+            save_figure(res.plot(), staged[".png"], overwrite=True)
+        if json_path is not None:
+            json_path.write_text(json.dumps(report, indent=2, default=_jsonable),
+                                 encoding="utf-8")
     print(f"{case.name}: {case.scenario.name}, {args.duration:g} s simulated in "
           f"{res.meta['wall_time_s']:.2f} s (real-time factor {res.meta['realtime_factor']:.1f})")
+    end = (f"settled at {fm['settled_deviation_hz']:+.4f} Hz" if fm["settled"] else
+           f"at the end of the run {fm['end_deviation_hz']:+.4f} Hz, still moving "
+           f"{fm['drift_hz_s']:+.4f} Hz/s (not settled)")
     print(f"max frequency deviation {fm['max_deviation_hz']:.4f} Hz "
-          f"({fm['max_deviation_pu']:.5f} pu) at t = {fm['time_s']:.2f} s; RoCoF "
-          f"{fm['rocof_hz_s']:.3f} Hz/s ({fm['rocof_window_s']:g} s window); quasi-steady "
-          f"{fm['quasi_steady_deviation_hz']:+.4f} Hz")
+          f"({fm['max_deviation_pu']:.5f} pu) at t = {fm['max_deviation_time_s']:.2f} s; RoCoF "
+          f"{fm['rocof_hz_s']:.3f} Hz/s ({fm['rocof_window_s']:g} s window); {end}")
     for name, lim in report["limits"].items():
-        print(f"{name}: " + ", ".join(f"{k} {v:.3f}" for k, v in lim.items() if v is not None))
+        use = ", ".join(f"{k} {lim[k]:.3f}" for k in ("i_r", "i_s", "u_r", "speed_range",
+                                                       "G_position", "G_rate")
+                        if lim.get(k) is not None)
+        print(f"{name}: use of limits {use}; omega_r {lim['omega_r_min_pu']:.4f}-"
+              f"{lim['omega_r_max_pu']:.4f} pu, G {lim['G_min_pu']:.3f}-{lim['G_max_pu']:.3f} pu")
     for name, d in summary.items():
         if "solve_time_median_ms" in d:
             top = ", ".join(f"{a['constraint']} ({100 * a['share']:.0f} %)"
@@ -264,16 +352,25 @@ def _simulate(args: argparse.Namespace) -> int:
     return 0
 
 
-_SETTINGS = {"vic": VICSettings, "ampc": AMPCSettings}
+def _jsonable(v):
+    """numpy scalars and tuples in the report as JSON."""
+    if hasattr(v, "item"):
+        return v.item()
+    if isinstance(v, tuple):
+        return list(v)
+    raise TypeError(f"{type(v).__name__} is not JSON serializable")
 
 
 def _settings(controller: str, items: list[str]):
     """Controller settings from ``--set KEY=VALUE`` items (typed by the settings class)."""
-    cls = _SETTINGS.get(controller)
-    if cls is None:
+    if controller not in ("vic", "ampc"):
         if items:
             raise VSPSError(f"--set: the {controller} controller takes no settings")
         return None
+    if controller == "vic":
+        from .controllers.vic import VICSettings as cls
+    else:
+        from .controllers.ampc.settings import AMPCSettings as cls
     fields = {f.name: f for f in dataclasses.fields(cls)}
     values: dict = {}
     for item in items:
@@ -302,13 +399,6 @@ def _settings(controller: str, items: list[str]):
     return cls.from_mapping(values)
 
 
-def _check_targets(paths: list[Path], force: bool) -> None:
-    """Refuse, before any work, to replace existing files without ``--force``."""
-    for p in paths:
-        if p.exists() and not force:
-            raise VSPSError(f"{p}: exists; pass --force to replace it")
-
-
 def _range(text: str, name: str) -> list[float]:
     parts = text.split(":")
     try:
@@ -322,14 +412,23 @@ def _range(text: str, name: str) -> list[float]:
         raise VSPSError(f"{name} {text!r}: expected START:STOP:N or one value") from None
     if not 1 <= n <= 200 or not all(map(math.isfinite, (a, b))):
         raise VSPSError(f"{name} {text!r}: N must be in [1, 200] and the ends finite")
-    return [float(v) for v in np.linspace(a, b, n)]
+    return [a + (b - a) * k / (n - 1) for k in range(n)] if n > 1 else [a]
 
 
 def _analyze(args: argparse.Namespace) -> int:
     unit = load_unit(args.unit)
     power = _range(args.power, "--power")
+    bad = [p for p in power if not 0.0 < p <= 1.0]
+    if bad:
+        raise VSPSError(f"--power {args.power}: {bad[0]:g} is outside (0, 1] pu of the rated "
+                        "active power")
     speeds = [None] if args.speed is None else _range(args.speed, "--speed")
-    if args.units == "fsps" and args.speed is not None:
+    lo, hi = unit.dfim.speed_min, unit.dfim.speed_max
+    bad = [w for w in speeds if w is not None and not lo <= w <= hi]
+    if bad:
+        raise VSPSError(f"--speed {args.speed}: {bad[0]:g} is outside the speed range "
+                        f"[{lo:g}, {hi:g}] pu of {unit.name}")
+    if args.kind == "fsps" and args.speed is not None:
         raise VSPSError("--speed holds a VSPS rotor speed; fixed-speed units run at 1 pu")
     if not 1 <= args.units_online <= 8:
         raise VSPSError(f"--units-online {args.units_online}: valid range [1, 8]")
@@ -349,95 +448,115 @@ def _analyze(args: argparse.Namespace) -> int:
             raise VSPSError(f"--vic {args.vic!r}: expected K_VI or K_VI,K_D") from None
         if not all(math.isfinite(v) and v >= 0 for v in gains.values()):
             raise VSPSError(f"--vic {args.vic!r}: gains must be finite and >= 0")
-        if args.units != "vsps":
-            raise VSPSError("--vic acts on the power command of a VSPS unit: use --units vsps")
+        if args.kind != "vsps":
+            raise VSPSError("--vic acts on the power command of a VSPS unit: use --kind vsps")
     controller = args.controller or ("vic" if args.vic else "governor")
     if args.vic and controller != "vic":
         raise VSPSError(f"--vic sets VIC gains: it needs --controller vic, not {controller}")
-    if args.units == "fsps" and (controller != "governor" or args.set):
-        raise VSPSError("--controller and --set apply to variable-speed units: use --units vsps")
+    if args.kind == "fsps" and (controller != "governor" or args.set):
+        raise VSPSError("--controller and --set apply to variable-speed units: use --kind vsps")
     extra = _settings(controller, args.set)
     if extra is not None:
-        changed = {k: v for k, v in extra.to_dict().items()
-                   if v != getattr(type(extra)(), k)}
-        gains.update(changed)
-    targets = []
-    if args.out:
-        out = Path(args.out)
+        gains.update({k: v for k, v in extra.to_dict().items()
+                      if v != getattr(type(extra)(), k)})
+    outputs = OutputSet(args.force, FORCE_HINT)
+    staged: dict[str, Path] = {}
+    out = Path(args.out) if args.out else None
+    if out is not None:
         if out.exists() and not out.is_dir():
             raise VSPSError(f"--out {args.out}: not a directory")
-        targets += [out / n for n in ("points.csv", "points.md", "poles.png", "bode.png")]
-        targets += list(out.glob("margins_*.png")) if out.is_dir() else []
-    if args.json:
-        targets.append(Path(args.json))
-    _check_targets(targets, args.force)
+        names = ["points.csv", "points.md", "poles.png", "bode.png"]
+        names += [p.name for p in out.glob("margins_*.png")] if out.is_dir() else []
+        staged = {n: outputs.add(out / n) for n in names}
+    json_path = outputs.add(args.json) if args.json else None
+
+    from .cases import ieee24_grid
+    from .controllers.catalog import analysis_controllers
+    from .linear import grid_points, sweep
+    from .plotting import plot_bode_family, plot_margin_map, plot_pole_migration, save_figure
+
     points = grid_points(power, speeds, head=args.head, units_online=args.units_online,
-                         kind=args.units, gains=gains, controller=controller)
-    if args.workers > 1:
-        with ProcessPoolExecutor(args.workers) as ex:
-            res = sweep(unit, points, ieee24_grid(), analysis_controllers, executor=ex,
+                         kind=args.kind, gains=gains, controller=controller)
+    with outputs:
+        if args.workers > 1:
+            from concurrent.futures import ProcessPoolExecutor
+
+            with ProcessPoolExecutor(args.workers) as ex:
+                res = sweep(unit, points, ieee24_grid(), analysis_controllers, executor=ex,
+                            progress=False if args.quiet else None)
+        else:
+            res = sweep(unit, points, ieee24_grid(), analysis_controllers,
                         progress=False if args.quiet else None)
-    else:
-        res = sweep(unit, points, ieee24_grid(), analysis_controllers,
-                    progress=False if args.quiet else None)
-    table = res.table
-    if not table["ok"].any():
-        raise VSPSError("no operating point of the grid has a steady state: "
-                        + str(table["error"].iloc[0]))
-    if args.out:  # the targets were checked before the sweep
-        write_atomic(out / "points.csv", table.to_csv(index=False).encode(), overwrite=True)
-        write_atomic(out / "points.md", table.to_markdown(index=False).encode()
-                     if _has_tabulate() else table.to_string(index=False).encode(),
-                     overwrite=True)
-        save_figure(plot_pole_migration(res), out / "poles.png", overwrite=True)
-        save_figure(plot_bode_family(res), out / "bode.png", overwrite=True)
-        if args.speed is not None:
-            loops = next(r["margins"] for r in res.results if r["ok"])
-            for loop in loops:
-                for metric in ("pm_deg", "gm_db", "disk"):
-                    stem = loop.replace("[", "").replace("]", "")
-                    save_figure(plot_margin_map(res, loop, metric),
-                                out / f"margins_{stem}_{metric}.png", overwrite=True)
-    if args.json:
-        write_atomic(args.json, res.to_json().encode(), overwrite=True)
+        table = res.table
+        if not table["ok"].any():
+            raise VSPSError("no operating point of the grid has a steady state: "
+                            + str(table["error"].iloc[0]))
+        if out is not None:
+            staged["points.csv"].write_text(table.to_csv(index=False), encoding="utf-8")
+            staged["points.md"].write_text(table.to_markdown(index=False) if _has_tabulate()
+                                           else table.to_string(index=False), encoding="utf-8")
+            save_figure(plot_pole_migration(res), staged["poles.png"], overwrite=True)
+            save_figure(plot_bode_family(res), staged["bode.png"], overwrite=True)
+            if args.speed is not None:
+                loops = next(r["margins"] for r in res.results if r["ok"])
+                for loop in loops:
+                    for metric in ("pm_deg", "gm_db", "disk"):
+                        name = f"margins_{loop.replace('[', '').replace(']', '')}_{metric}.png"
+                        path = staged.get(name) or outputs.add(out / name)
+                        save_figure(plot_margin_map(res, loop, metric), path, overwrite=True)
+        if json_path is not None:
+            json_path.write_text(res.to_json(), encoding="utf-8")
     ok = int(table["ok"].sum())
     print(f"{unit.name}: {len(points)} operating points ({ok} with a steady state), "
-          f"{args.units}, controller {controller}, head {args.head:g} pu, "
-          f"{args.units_online} units online; margins by the channel where each loop is opened"
-          + (" (discrete time)" if controller == "ampc" else ""))
-    cols = [c for c in table.columns if c in ("power", "omega_r", "closed_loop_stable",
-                                              "min_damping", "min_damping_hz", "max_real")
+          f"{args.kind}, controller {controller}, head {args.head:g} pu, "
+          f"{args.units_online} units online; power in pu of rated active power; margins by "
+          "the channel where each loop is opened" + (" (discrete time)" if controller == "ampc"
+                                                     else ""))
+    good = table[table["ok"]]
+    cols = [c for c in good.columns if c in ("power", "omega_r_used", "speed_limited",
+                                             "closed_loop_stable", "min_damping",
+                                             "min_damping_hz", "max_real")
             or c.endswith((".pm_deg", ".gm_db", ".disk"))]
-    print(table[cols].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    print(good[cols].to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+    for r in res.results:
+        if not r["ok"]:
+            print(f"no steady state: {r['error']}")
     return 0
 
 
 def _has_tabulate() -> bool:
-    try:
-        import tabulate  # noqa: F401, PLC0415
-    except ImportError:
-        return False
-    return True
+    import importlib.util
+
+    return importlib.util.find_spec("tabulate") is not None
+
+
+def _units(args: argparse.Namespace) -> int:
+    if args.path:
+        print(stock_unit_path(args.path))
+        return 0
+    if args.export:
+        name, dest = args.export
+        text = stock_unit_path(name).read_text(encoding="utf-8")
+        with OutputSet(args.force, FORCE_HINT) as outputs:
+            outputs.add(dest).write_text(text, encoding="utf-8")
+        print(f"{name} copied to {dest}: edit it and pass the file as UNIT")
+        return 0
+    for name in stock_units():
+        u = load_unit(name)
+        print(f"{name}: {u.unit.rated_power_mw:g} MW, {u.unit.rated_apparent_power_mva:g} MVA, "
+              f"{u.unit.frequency_hz:g} Hz, speed {u.dfim.speed_min:g}-{u.dfim.speed_max:g} pu "
+              f"({stock_unit_path(name)})")
+    return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``vsps`` command; returns the exit status."""
     parser = _parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_with_negative_ranges(list(sys.argv[1:] if argv is None
+                                                        else argv)))
+    commands = {"derive": _derive, "simulate": _simulate, "analyze": _analyze, "units": _units}
     try:
-        if args.command == "derive":
-            return _derive(args)
-        if args.command == "simulate":
-            return _simulate(args)
-        if args.command == "analyze":
-            return _analyze(args)
-        if args.command == "units":
-            for name in stock_units():
-                u = load_unit(name)
-                print(f"{name}: {u.unit.rated_power_mw:g} MW, {u.unit.rated_apparent_power_mva:g}"
-                      f" MVA, {u.unit.frequency_hz:g} Hz, speed {u.dfim.speed_min:g}-"
-                      f"{u.dfim.speed_max:g} pu")
-            return 0
+        return commands[args.command](args)
     except VSPSError as exc:
         print(f"vsps {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
@@ -448,7 +567,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         # not a VSPSError: a case our validation did not foresee; still one line, exit 2
         print(f"vsps {args.command}: error: {type(exc).__name__}: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    return EXIT_USAGE
 
 
 if __name__ == "__main__":

@@ -31,6 +31,10 @@ from ..simulation.events import LoadStep, Scenario
 
 __all__ = ["Case", "ieee24", "ieee24_grid", "mix_table", "H_SYS0", "D_SYS0", "PLANT_BUS"]
 
+#: How a figure title names a VSPS controller.
+CONTROLLER_TITLES = {"governor": "constant power", "vic": "VIC", "ampc": "AMPC"}
+#: Generation capacity at bus 13 in the RTS (MW): the pumped-storage units and solar.
+BUS13_MW = 591.0
 H_SYS0 = 54.39
 D_SYS0 = 0.2
 PLANT_BUS = 13
@@ -52,12 +56,17 @@ MIX = {
 
 @dataclass
 class Case:
-    """A case: a plant, its controllers and a scenario (what the simulator needs)."""
+    """A case: a plant, its controllers and a scenario (what the simulator needs).
+
+    ``name`` is the file-name tag (``ieee24-vsps-ampc-reduced``), ``title`` the line a reader
+    recognises (test system, units, controller, disturbance), used on figures.
+    """
 
     name: str
     plant: Plant
     controllers: list[Controller]
     scenario: Scenario
+    title: str = ""
 
 
 def _rts_units():
@@ -128,7 +137,7 @@ def mix_table(grid: GridParameters) -> list[dict]:
 def ieee24(kind: str = "vsps", controller: str = "governor", *,
            unit: UnitParameters | None = None, dispatch_mw: float = 200.0,
            load_step_mw: float = 100.0, sample_time: float = 0.01, plant: str = "reduced",
-           settings: Settings | dict | None = None) -> Case:
+           settings: Settings | dict | None = None, units_online: int = 2) -> Case:
     """The paper's case: +100 MW at each of buses 5, 8 and 14 at t = 0.
 
     Parameters
@@ -151,6 +160,8 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
         VSPS unit model: reduced power loop, or the detailed DFIM with vector control.
     settings : VICSettings, AMPCSettings or dict, optional
         The controller's settings.
+    units_online : int
+        Identical units at bus 13 (1 to 8; bus 13 holds 591 MW, the rest stays solar).
     """
     if kind not in ("vsps", "fsps"):
         raise ParameterError(f"kind = {kind!r}: expected 'vsps' or 'fsps'")
@@ -158,12 +169,27 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
     if not (np.isfinite(dispatch_mw) and 0.0 < dispatch_mw <= unit.unit.rated_power_mw):
         raise InfeasibleDispatchError(f"dispatch = {dispatch_mw!r} MW is outside the unit's "
                                       f"rating (0, {unit.unit.rated_power_mw:g}] MW")
-    grid = ieee24_grid(2 * dispatch_mw, 2, unit.unit.rated_power_mw)
-    model = build_plant(grid, [unit, unit], [dispatch_mw, dispatch_mw], kind, plant)
+    if isinstance(units_online, bool) or not isinstance(units_online, (int, np.integer)) \
+            or not 1 <= units_online <= 8:
+        raise ParameterError(f"units_online = {units_online!r}: valid range 1 to 8 units")
+    n = int(units_online)
+    room = int(BUS13_MW // unit.unit.rated_power_mw)
+    if n > room:
+        raise ParameterError(f"units_online = {n}: bus {PLANT_BUS} holds {BUS13_MW:g} MW, room "
+                             f"for at most {room} units of {unit.unit.rated_power_mw:g} MW")
+    grid = ieee24_grid(n * dispatch_mw, n, unit.unit.rated_power_mw)
+    model = build_plant(grid, [unit] * n, [dispatch_mw] * n, kind, plant)
     ctrl: list[Controller] = for_plant(model, controller, settings=settings,
                                        sample_time=sample_time)
     scenario = Scenario(f"+{3 * load_step_mw:g} MW: {load_step_mw:g} MW at each of buses 5, 8, "
                         "14 at t = 0",
                         tuple(LoadStep(0.0, load_step_mw, bus) for bus in (5, 8, 14)))
     name = f"ieee24-{kind}-{plant}" if kind == "fsps" else f"ieee24-{kind}-{controller}-{plant}"
-    return Case(name, model, ctrl, scenario)
+    what = ("FSPS with governors" if kind == "fsps" else
+            f"VSPS, {CONTROLLER_TITLES.get(controller, controller)}")
+    size = f"{n} × {unit.unit.rated_power_mw:g} MW" if n > 1 else \
+        f"one {unit.unit.rated_power_mw:g} MW"
+    title = (f"Modified IEEE 24-bus system, {size} {what} at bus {PLANT_BUS}"
+             + (" (detailed DFIM)" if plant == "detailed" else "")
+             + f": {scenario.name}")
+    return Case(name, model, ctrl, scenario, title)

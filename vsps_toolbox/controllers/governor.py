@@ -14,7 +14,7 @@ import numpy as np
 
 from ..linear.loops import fsps_governor, vsps_speed_governor
 from ..models.signals import signal
-from ..models.turbine import hill_chart_of, optimal_point
+from ..models.turbine import unit_optimum
 from ..params import UnitParameters
 from .base import Controller, SampledLTI
 
@@ -84,12 +84,10 @@ class VSPSSpeedGovernor(Controller):
         self.law = SampledLTI(vsps_speed_governor(unit, index), self.sample_time)
 
     def optimum(self, p_cmd: float) -> tuple[float, float]:
-        """The optimizer: ``(omega_r*, G*)`` for a power command at the static head."""
-        u = self.unit
-        w, g, _ = optimal_point(p_cmd, self.h_s, rated_power_pu=u.rated_power_pu,
-                                d_f=u.shaft.d_f, a_t=u.hydraulics.a_t, q_nl=u.hydraulics.q_nl,
-                                chart=hill_chart_of(u))
-        return w, g
+        """The optimizer: ``(omega_r*, G*)`` for a power command at the static head (the speed
+        held within the unit's speed range: at part load its lowest speed)."""
+        o = unit_optimum(self.unit, p_cmd, self.h_s)
+        return o.omega_r, o.gate
 
     def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
         self.resume(u0[self.outputs[0]], self.p_set)

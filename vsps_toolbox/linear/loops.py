@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..models.signals import tag
-from ..models.turbine import hill_chart_of, optimal_point
+from ..models.turbine import unit_optimum
 from ..params import UnitParameters
 
 __all__ = ["fsps_governor", "vsps_speed_governor", "vic", "LinearEquivalent", "closed_loop",
@@ -75,9 +75,8 @@ def vsps_speed_governor(unit: UnitParameters, index: int, p0: float | None = Non
     step = 1e-6
 
     def opt(p):
-        return optimal_point(p, h, rated_power_pu=unit.rated_power_pu, d_f=unit.shaft.d_f,
-                             a_t=unit.hydraulics.a_t, q_nl=unit.hydraulics.q_nl,
-                             chart=hill_chart_of(unit))
+        o = unit_optimum(unit, p, h)
+        return o.omega_r, o.gate, o.p_m
 
     (w1, g1, _), (w0, g0, _) = opt(p0 + step), opt(p0 - step)
     dw, dg = (w1 - w0) / (2 * step), (g1 - g0) / (2 * step)

@@ -97,6 +97,13 @@ class AnalysisPoint:
         """The keys of ``gains`` meant for the controller's settings."""
         return {k: v for k, v in self.gains.items() if k not in self.unit_gains}
 
+    def describe(self) -> str:
+        """The point in the terms it was given (for messages)."""
+        speed = "the optimizer's speed" if self.omega_r is None else \
+            f"omega_r = {self.omega_r:g} pu held"
+        return (f"power = {self.power:g} pu of rated active power, {speed}, head = "
+                f"{self.head:g} pu, {self.units_online} units online")
+
     def coordinates(self) -> dict:
         """The point as flat data."""
         return {"power": self.power, "omega_r": self.omega_r, "head": self.head,
@@ -135,20 +142,23 @@ def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParamete
     -------
     dict
         The point's coordinates, ``ok`` (False, with ``error``, if no steady state exists
-        there), ``modes`` (each ``real``, ``imag``, ``frequency_hz``, ``damping``,
-        ``dominant_states``), ``margins`` by loop, named by the channel where the loop is
-        opened (``"G_ref[1]"``, ``"P_ref[1]"``: each actuator channel of unit 1 that a
-        controller closes; each ``gm_db``, ``pm_deg``, ``sm``, ``disk``, ``wc``),
-        ``timebase`` (0 continuous, the sample time for a discrete controller) and ``bode``
-        (magnitude and phase of ``P_load -> omega_pcc`` on :data:`BODE_OMEGA`).
+        there: the point in the units it was given and why), ``speed_limited`` (the
+        optimizer's speed held at an end of the speed range: part load), ``omega_r_used``
+        (unit 1's speed, pu: the held one or the optimizer's), ``modes`` (each ``real``,
+        ``imag``, ``frequency_hz``, ``damping``, ``dominant_states``), ``margins`` by loop,
+        named by the channel where the loop is opened (``"G_ref[1]"``, ``"P_ref[1]"``: each
+        actuator channel of unit 1 that a controller closes; each ``gm_db``, ``pm_deg``,
+        ``sm``, ``disk``, ``wc``), ``timebase`` (0 continuous, the sample time for a
+        discrete controller) and ``bode`` (magnitude and phase of ``P_load -> omega_pcc`` on
+        :data:`BODE_OMEGA`).
     """
     out: dict = {"point": point.coordinates(), "ok": False}
     try:
         return _analyze(unit, point, grid, controllers, out)
     except (VSPSError, ArithmeticError, ValueError) as exc:  # a bad point is a row, not a crash
         out.pop("modes", None)
-        out["error"] = f"{type(exc).__name__}: {exc}" if not isinstance(exc, VSPSError) \
-            else str(exc)
+        why = f"{type(exc).__name__}: {exc}" if not isinstance(exc, VSPSError) else str(exc)
+        out["error"] = f"{point.describe()}: {why}"
         return out
 
 
@@ -157,10 +167,15 @@ def _analyze(unit: UnitParameters, point: AnalysisPoint, grid: GridParameters,
     n = point.units_online
     if not (isinstance(n, int) and 1 <= n <= 8):
         raise ParameterError(f"units_online = {n!r}: valid range [1, 8]")
+    if not (np.isfinite(point.power) and 0.0 < point.power <= 1.0):
+        raise ParameterError(f"power = {point.power!r} pu of rated active power: valid range "
+                             "(0, 1]")
     u = _unit_for(unit, point)
     speeds = None if point.omega_r is None else [point.omega_r] * n
     plant = build_plant(grid, [u] * n, [point.power * u.unit.rated_power_mw] * n,
                         point.kind, speeds=speeds)
+    out["speed_limited"] = any(op.speed_limited for op in plant.unit_ops)
+    out["omega_r_used"] = float(plant.unit_ops[0].omega_r)
     lin = linearize(plant)
     ctr = unit_controllers(plant, factory(plant, point))
     # loops of unit 1's actuator channels that a controller closes (a constant output is none)
@@ -218,6 +233,8 @@ class SweepResult:
                             "min_damping_states": " ".join(least["dominant_states"]),
                             "max_real": max(m["real"] for m in r["modes"]),
                             "closed_loop_stable": r["closed_loop_stable"],
+                            "omega_r_used": r.get("omega_r_used"),
+                            "speed_limited": r.get("speed_limited", False),
                             "dcgain": r["dcgain"]})
                 for loop, m in r["margins"].items():
                     row.update({f"{loop}.{k}": v for k, v in m.items()})

@@ -30,7 +30,7 @@ __all__ = ["GenerationGroup", "GridParameters", "add_group_response"]
 GroupKind = Literal["steam_reheat", "steam", "ieeeg1", "hydro", "battery", "wind", "solar",
                     "low_order_reheat"]
 
-#: Governor parameter defaults per kind (MODELS.md sections 4-5).
+#: Governor parameter defaults per kind (sources: docs/models.md, "Sources").
 DEFAULTS: dict[str, dict[str, float]] = {
     "steam_reheat": {"r": 0.05, "t1": 0.5, "t2": 3.0, "t3": 10.0},       # TGOV1 typical
     "steam": {"r": 0.05, "t1": 0.5, "t2": 0.0, "t3": 0.1},               # TGOV1, no reheat

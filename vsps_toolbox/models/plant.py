@@ -25,7 +25,7 @@ from .core import Model, ModelBuilder
 from .dfim_detailed import detailed_dfim
 from .grid import GridParameters, add_group_response
 from .signals import signal, tag, unit_signals
-from .turbine import hill_chart_of, optimal_point
+from .turbine import hill_chart_of, unit_optimum
 
 __all__ = ["Plant", "build_plant", "InfeasibleDispatchError", "UnitOperatingPoint"]
 
@@ -48,6 +48,9 @@ class UnitOperatingPoint:
     q: float
     h: float
     delta: float = 0.0
+    #: Whether the optimizer's speed for the dispatch lay outside the speed range (part load:
+    #: the unit then runs at its lowest speed, with the hill chart's efficiency there).
+    speed_limited: bool = False
 
 
 @dataclass
@@ -79,6 +82,21 @@ class Plant:
     unit_ops: list[UnitOperatingPoint]
     level: PlantLevel = "reduced"
     dispatch_mw: list[float] | None = None
+
+    @property
+    def record_dt(self) -> float | None:
+        """The recording interval the plant's fastest oscillation needs, s, or None.
+
+        The detailed DFIM has a lightly damped stator-flux mode near the grid frequency (for
+        the stock unit 59.3 Hz, time constant 0.27 s, excited by every step): recorded at
+        10 ms it aliases (to about 41 Hz, near the 50 Hz Nyquist frequency) into a
+        sample-to-sample alternation of P_e. At 1 / (16 f_rated), rounded down to 0.1 ms
+        (1 ms at 60 Hz), it is resolved. The reduced models have no such mode: None.
+        """
+        if self.level != "detailed" or self.kind != "vsps":
+            return None
+        f = max(u.unit.frequency_hz for u in self.units)
+        return math.floor(1e4 / (16.0 * f)) / 1e4
 
     @property
     def n_units(self) -> int:
@@ -122,11 +140,12 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
     # VSPS: the speed is the optimizer's omega_r* for the dispatch at the static head h_s
     # (what the speed governor holds); the efficiency at that speed and the net head then
     # sets the hydraulic power: a fixed point in the flows, solved by iteration.
+    limited = [False] * n
     if kind == "vsps":
-        opt = [optimal_point(p, hyd.h_0, rated_power_pu=u.rated_power_pu, d_f=u.shaft.d_f,
-                             a_t=hyd.a_t, q_nl=hyd.q_nl, chart=hill_chart_of(u))
-               for u, p in zip(units, dispatch_pu, strict=True)]
-        w = [o[0] for o in opt] if speeds is None else [float(v) for v in speeds]
+        opt = [unit_optimum(u, p, hyd.h_0) for u, p in zip(units, dispatch_pu, strict=True)]
+        w = [o.omega_r for o in opt] if speeds is None else [float(v) for v in speeds]
+        if speeds is None:
+            limited = [o.speed_limited for o in opt]
         pm = [p + u.shaft.d_f * wi**2 for p, u, wi in zip(dispatch_pu, units, w, strict=True)]
     else:
         w, pm = [1.0] * n, list(dispatch_pu)
@@ -149,13 +168,12 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
                 "(its efficiency falls faster than the flow can make up)")
     _, q, heads = eta_of(eta)
     if kind == "vsps":
-        for u, p, wi in zip(units, dispatch_pu, w, strict=True):
+        for u, wi in zip(units, w, strict=True):
             d = u.dfim
             if not d.speed_min <= wi <= d.speed_max:
                 raise InfeasibleDispatchError(
-                    f"unit {u.name!r}: the optimal speed for P_e = {p:.4g} pu at head "
-                    f"{hyd.h_0:g} pu is omega_r* = {wi:.4g}, outside the speed range "
-                    f"[{d.speed_min:g}, {d.speed_max:g}] pu")
+                    f"unit {u.name!r}: the held speed omega_r = {wi:.4g} pu is outside the "
+                    f"speed range [{d.speed_min:g}, {d.speed_max:g}] pu")
     ops = []
     for i, u in enumerate(units):
         h = heads[i]
@@ -175,7 +193,7 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
                                               f"exceeds the synchronizing power")
             delta = math.asin(ratio)
         ops.append(UnitOperatingPoint(dispatch_pu[i], pm[i], w[i], float(g), float(q[i]),
-                                      float(h), delta))
+                                      float(h), delta, limited[i]))
     return ops
 
 

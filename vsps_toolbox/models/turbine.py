@@ -1,6 +1,6 @@
 """Pump-turbine: the optimal operating point and the efficiency surface.
 
-No public pump-turbine hill chart exists for the paper's unit (MODELS.md section 3), so the
+No public pump-turbine hill chart exists for the paper's unit (docs/models.md, "Sources"), so the
 toolbox uses an **assumed** smooth efficiency surface whose optimum lies on the published
 optimal-point law (Sandia SAND2022-12375)::
 
@@ -21,6 +21,7 @@ import csv
 import functools
 import math
 from pathlib import Path
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -28,7 +29,7 @@ import numpy as np
 from ..errors import ParameterError, ParameterFileError
 
 __all__ = ["optimal_speed", "efficiency", "gate_for_power", "optimal_point", "HillChart",
-           "hill_chart_of"]
+           "hill_chart_of", "Optimum", "unit_optimum"]
 
 
 def optimal_speed(p_rated_pu, head):
@@ -143,20 +144,72 @@ def hill_chart_of(unit) -> HillChart:
 
 
 def optimal_point(p_e: float, head: float, *, rated_power_pu: float, d_f: float, a_t: float,
-                  q_nl: float = 0.0, chart: HillChart | None = None
+                  q_nl: float = 0.0, chart: HillChart | None = None,
+                  speed_range: tuple[float, float] | None = None
                   ) -> tuple[float, float, float]:
     """``(omega_r*, G*, P_m)`` for an electrical power ``p_e`` (pu machine base) at a head.
 
     The law is evaluated at the hydraulic power ``P_m = p_e + d_f omega_r*^2`` (the friction
     loss depends on the speed): a fixed point, solved by iteration (a contraction:
-    ``d_f`` is small).
+    ``d_f`` is small). With ``speed_range`` the speed is held within it: at part load the
+    optimal speed falls below the range and the unit runs at its lowest speed, with the hill
+    chart's efficiency there; the gate ``G*`` then delivers ``P_m`` at that efficiency.
     """
+    o = _optimum(p_e, head, rated_power_pu, d_f, a_t, q_nl, chart, speed_range)
+    return o.omega_r, o.gate, o.p_m
+
+
+class Optimum(NamedTuple):
+    """The optimizer's point for a power command (pu on the machine base).
+
+    Attributes
+    ----------
+    omega_r : float
+        The speed: the hill chart's optimum, held within the speed range.
+    gate : float
+        The gate opening that delivers ``p_m`` at the head with the efficiency ``eta``.
+    p_m : float
+        The mechanical power, ``p_e`` plus the friction loss.
+    eta : float
+        The relative efficiency at ``omega_r`` (1 on the optimum).
+    speed_limited : bool
+        Whether the optimal speed lay outside the speed range (``omega_r`` is then its end).
+    """
+
+    omega_r: float
+    gate: float
+    p_m: float
+    eta: float
+    speed_limited: bool
+
+
+def _optimum(p_e, head, rated_power_pu, d_f, a_t, q_nl, chart, speed_range) -> Optimum:
     law = chart.optimal_speed if chart is not None else optimal_speed
-    w = law(p_e / rated_power_pu, head)
+    lo, hi = speed_range if speed_range is not None else (-math.inf, math.inf)
+    free = law(p_e / rated_power_pu, head)
+    w = min(max(free, lo), hi)
     for _ in range(60):
-        w_new = law((p_e + d_f * w**2) / rated_power_pu, head)
+        free = law((p_e + d_f * w**2) / rated_power_pu, head)
+        w_new = min(max(free, lo), hi)
         if abs(w_new - w) < 1e-15:
             break
         w = w_new
     pm = p_e + d_f * w**2
-    return w, gate_for_power(pm, head, a_t, q_nl), pm
+    limited = not lo <= free <= hi
+    eta = 1.0
+    if limited:  # off the optimum: the efficiency there and the hydraulic power it needs
+        eff = chart.eta if chart is not None else (lambda w_, p_, h_: efficiency(w_, p_, h_, 0.0))
+        for _ in range(100):
+            eta_new = float(eff(w, pm / eta / rated_power_pu, head))
+            if abs(eta_new - eta) < 1e-14:
+                break
+            eta = eta_new
+    return Optimum(w, gate_for_power(pm / eta, head, a_t, q_nl), pm, eta, limited)
+
+
+def unit_optimum(unit, p_e: float, head: float) -> Optimum:
+    """The optimizer's point of ``unit`` for a power command at a head: its hill chart, its
+    friction, its turbine constants and its speed range."""
+    return _optimum(p_e, head, unit.rated_power_pu, unit.shaft.d_f, unit.hydraulics.a_t,
+                    unit.hydraulics.q_nl, hill_chart_of(unit),
+                    (unit.dfim.speed_min, unit.dfim.speed_max))

@@ -163,8 +163,18 @@ class OutputSet:
         self._stages: dict[Path, Path] = {}
 
     def add(self, dest: str | os.PathLike[str]) -> Path:
-        """Register ``dest``; return the staging path to write it to."""
-        dest = Path(dest).absolute()
+        """Register ``dest``; return the staging path to write it to.
+
+        A refused destination aborts the whole set (the staging folders made so far are
+        removed) before the error is raised.
+        """
+        try:
+            return self._add(Path(dest).absolute())
+        except BaseException:
+            self.abort()
+            raise
+
+    def _add(self, dest: Path) -> Path:
         if dest in self._staged:
             return self._staged[dest]
         if dest.is_symlink() or (dest.exists() and not dest.is_file()):
@@ -201,6 +211,11 @@ class OutputSet:
         if missing:
             self.abort()
             raise ParameterFileError(f"{missing[0]}: was not written")
+        odd = [d for d in self._staged if d.is_symlink() or (d.exists() and not d.is_file())]
+        if odd:  # appeared since add(): never move a folder or a link aside
+            self.abort()
+            raise ParameterFileError(f"{odd[0]}: not a regular file; refusing to replace it "
+                                     "(nothing was changed)")
         done: list[tuple[Path, Path | None]] = []
         made: list[Path] = []  # folders this commit creates
         try:
@@ -234,6 +249,7 @@ class OutputSet:
         for stage in self._stages.values():
             shutil.rmtree(stage, ignore_errors=True)
         self._stages.clear()
+        self._staged.clear()
 
     def __enter__(self) -> OutputSet:
         return self

@@ -1,6 +1,6 @@
 """Parameter tables of the nonlinear plant (issue 3): servo, hydraulics, turbine, shaft,
 converter, governors. Each is an optional table of the unit file; a table that is absent takes
-the documented defaults below (the sources are in MODELS.md sections 3-5 and docs/models.md).
+the documented defaults below (their sources: docs/models.md, "Sources of the models and the stock values").
 All values per unit on the machine base unless a unit is given.
 """
 
@@ -38,7 +38,7 @@ class ServoParameters:
 
 @dataclass(frozen=True)
 class HydraulicParameters:
-    """Rigid water column on a shared penstock (common-conduit form, MODELS.md section 3)."""
+    """Rigid water column on a shared penstock (common-conduit form, assumed; docs/models.md, "Sources")."""
 
     t_w: float = param(_pos("s", "water starting time of the unit's own tunnel"), 1.29)
     t_wc: float = param(Spec("s", "water starting time of the shared conduit", 0.0, 100.0,

@@ -87,7 +87,10 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
     rtol, atol : float
         Integrator tolerances.
     record_dt : float, optional
-        Recording interval; default the smallest controller sample time (or 0.01 s).
+        Recording interval; default the smallest of the controllers' sample times, 0.01 s and
+        the plant's :attr:`~vsps_toolbox.models.plant.Plant.record_dt` (the detailed DFIM's
+        1 ms, which resolves its stator-flux mode near the grid frequency instead of aliasing
+        it into sample-to-sample chatter).
 
     Returns
     -------
@@ -119,7 +122,11 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
     for e in scenario.events:  # every event's target must exist before the run starts
         for name in getattr(e, "targets", lambda: [])():
             m.index("input", name)
-    dt_rec = record_dt or min([c.sample_time for c in controllers] + [0.01])
+    if record_dt is not None and not (np.isfinite(record_dt) and 0 < record_dt <= duration):
+        raise ParameterError(f"record_dt = {record_dt!r}: valid range (0, duration = "
+                             f"{duration:g}] s")
+    dt_rec = record_dt or min([c.sample_time for c in controllers] + [0.01]
+                              + ([plant.record_dt] if plant.record_dt else []))
     # breakpoints
     pts = [np.arange(0.0, duration + 1e-12, dt_rec)]
     for c in controllers:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -13,7 +14,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from ..errors import ParameterError, ParameterFileError
-from ..models.signals import unit_signals
+from ..models.signals import signal
 from ..params import write_atomic
 
 __all__ = ["SimulationResult"]
@@ -94,14 +95,64 @@ class SimulationResult:
         d = pd.DataFrame(self.diagnostics[controller])
         return d.set_index(pd.Index(d.pop("t"), name="t_s"))
 
-    def plot(self, names: list[str] | None = None) -> Figure:
-        """Stacked time plots of ``names`` (default: grid frequency and each unit's power,
-        speed and gate); returns the figure."""
-        if names is None:
-            n = len(self.meta.get("units", []))
-            names = ["omega_pcc"]
-            for group in ("P_e", "P_m", "omega_r", "G"):
-                names += unit_signals(group, n)
+    def plot(self, names: list[str] | None = None, *, title: str | None = None) -> Figure:
+        """Stacked time plots; returns the figure.
+
+        By default: the grid frequency in Hz (its deviation in pu on a second axis, the nadir
+        marked with its value and time), each unit's electrical and mechanical power in MW, its
+        speed and gate in pu. Units whose traces coincide are drawn as one line ("units 1-2");
+        otherwise each unit has its own line style. With ``names``, those signals in their
+        model units (pu). ``title`` defaults to the result's ``meta["title"]``, else the
+        model and the scenario.
+        """
+        fig_title = title or self.meta.get("title") or \
+            f"{self.meta.get('model', '')}: {self.meta.get('scenario', '')}"
+        if names is not None:
+            return self._plot_signals(names, fig_title)
+        n = len(self.meta.get("units", []))
+        bases = self.meta.get("unit_bases_mva", [1.0] * n)
+        panels = [("P_e", "electrical power (MW)", True), ("P_m", "mechanical power (MW)",
+                                                               True),
+                  ("omega_r", "rotor speed (pu)", False), ("G", "gate opening (pu)", False)]
+        fig = Figure(figsize=(8, 2.1 * (1 + len(panels))), layout="constrained")
+        axes = fig.subplots(1 + len(panels), 1, sharex=True, squeeze=False)[:, 0]
+        self._plot_frequency(axes[0])
+        styles = ["-", "--", ":", "-."]
+        for ax, (group, label, in_mw) in zip(axes[1:], panels, strict=True):
+            traces = [self[signal(group, i + 1)] * (bases[i] if in_mw else 1.0)
+                      for i in range(n)]
+            for members, y in _coincident(traces):
+                name = (f"unit {members[0] + 1}" if len(members) == 1 else
+                        f"units {members[0] + 1}-{members[-1] + 1}")
+                ax.plot(self.t, y, styles[members[0] % len(styles)], label=name)
+            ax.set_ylabel(label)
+            ax.grid(alpha=0.3)
+            ax.ticklabel_format(axis="y", useOffset=False, style="plain")
+            if n:
+                ax.legend(fontsize=8, loc="best")
+        axes[-1].set_xlabel("t (s)")
+        fig.suptitle(_wrap(fig_title), fontsize=10)
+        return fig
+
+    def _plot_frequency(self, ax) -> None:
+        f0 = float(self.meta.get("frequency_hz", 60.0))
+        dw = self["omega_pcc"] - 1.0
+        f = f0 * (1.0 + dw)
+        ax.plot(self.t, f, color="C0", label="grid frequency at the PCC")
+        k = int(np.argmax(np.abs(dw)))
+        ax.plot(self.t[k], f[k], "v" if dw[k] < 0 else "^", color="C3", ms=8,
+                label=f"{'nadir' if dw[k] < 0 else 'peak'} {f[k]:.3f} Hz "
+                      f"({f[k] - f0:+.3f} Hz) at {self.t[k]:.2f} s")
+        ax.axhline(f0, color="k", lw=0.6)
+        ax.set_ylabel("frequency (Hz)")
+        ax.ticklabel_format(axis="y", useOffset=False, style="plain")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+        sec = ax.secondary_yaxis("right", functions=(lambda x: x / f0 - 1.0,
+                                                     lambda p: (1.0 + p) * f0))
+        sec.set_ylabel("deviation (pu)")
+
+    def _plot_signals(self, names: list[str], fig_title: str) -> Figure:
         groups: dict[str, list[str]] = {}
         for name in names:
             self[name]
@@ -112,10 +163,11 @@ class SimulationResult:
             for name in members:
                 ax.plot(self.t, self.signals[name], label=name)
             ax.set_ylabel(f"{g} (pu)")
+            ax.ticklabel_format(axis="y", useOffset=False, style="plain")
             ax.grid(alpha=0.3)
             ax.legend(fontsize=8, loc="best")
         axes[-1].set_xlabel("t (s)")
-        fig.suptitle(f"{self.meta.get('model', '')}: {self.meta.get('scenario', '')}")
+        fig.suptitle(_wrap(fig_title), fontsize=10)
         return fig
 
     def save(self, path: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
@@ -146,6 +198,30 @@ class SimulationResult:
         except (OSError, KeyError, ValueError, TypeError) as exc:
             raise ParameterFileError(f"{base}: cannot load result ({exc})") from None
         return cls(t, sig, doc.get("meta", {}), doc.get("diagnostics", {}))
+
+
+def _coincident(traces: list[np.ndarray], rtol: float = 1e-4
+                ) -> list[tuple[list[int], np.ndarray]]:
+    """Group consecutive traces that coincide on a plot: ``[(members, trace), ...]``.
+
+    Two traces coincide when they differ nowhere by more than ``rtol`` of the first's span
+    (its max - min, or its magnitude when it is flat): well below a line's width.
+    """
+    groups: list[tuple[list[int], np.ndarray]] = []
+    for i, y in enumerate(traces):
+        for members, ref in groups:
+            span = float(np.ptp(ref)) or float(np.max(np.abs(ref)))
+            if members[-1] == i - 1 and np.max(np.abs(y - ref)) <= rtol * max(span, 1e-12):
+                members.append(i)
+                break
+        else:
+            groups.append(([i], y))
+    return groups
+
+
+def _wrap(title: str, width: int = 90) -> str:
+    """A figure title on as many lines as it needs (a case's title runs long)."""
+    return "\n".join(textwrap.wrap(title, width)) or title
 
 
 def _base(path) -> Path:
