@@ -16,3 +16,20 @@ def ec(stock):
     from vsps_toolbox import EquivalentConstraints
 
     return EquivalentConstraints(stock)
+
+
+def pytest_sessionstart(session):
+    """Under mutmut (which forks each mutant's test run from a process that has run the
+    suite), start with the models' caches empty, so that a mutant in a cached function runs."""
+    import os
+    import sys
+
+    if "MUTANT_UNDER_TEST" not in os.environ:
+        return
+    for name, module in list(sys.modules.items()):
+        if name.startswith(("vsps_toolbox.models", "vsps_toolbox.controllers",
+                            "vsps_toolbox.symbolic.constraints", "vsps_toolbox.linear.loops")):
+            for obj in list(vars(module).values()):
+                clear = getattr(obj, "cache_clear", None)
+                if callable(clear) and getattr(obj, "__module__", "") == name:
+                    clear()

@@ -412,6 +412,7 @@ def test_settings_are_validated():
         AMPC(ieee24("fsps").plant)
 
 
+@pytest.mark.cli
 def test_cli_simulate_ampc(tmp_path):
     f = tmp_path / "m.json"
     p = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "ieee24",

@@ -8,6 +8,8 @@ import pytest
 
 from vsps_toolbox.cli import main
 
+pytestmark = pytest.mark.cli
+
 
 def run(*args):
     """Run the installed entry point in a subprocess, as a user would."""

@@ -223,6 +223,7 @@ def test_infeasible_points_are_reported_not_raised(stock):
     assert r["ok"] is False and "no steady state" in r["error"] or "gate" in r["error"]
 
 
+@pytest.mark.cli
 def test_cli_analyze(tmp_path):
     f = tmp_path / "a.json"
     p = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "analyze", "paper-250MW",

@@ -14,6 +14,8 @@ from vsps_toolbox.params import OutputSet, load_unit, write_atomic
 from vsps_toolbox.simulation import SimulationResult
 from vsps_toolbox.simulation.metrics import frequency_metrics
 
+pytestmark = pytest.mark.cli
+
 
 def run(*args, **kw):
     return subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", *args],

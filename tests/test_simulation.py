@@ -166,6 +166,7 @@ def test_fsps_and_vsps_runs_and_result_round_trip(tmp_path):
         res.save(tmp_path / "r")
 
 
+@pytest.mark.cli
 def test_cli_simulate_json_and_errors(tmp_path):
     f = tmp_path / "m.json"
     p = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "ieee24",
@@ -430,3 +431,80 @@ def test_detailed_stator_flux_mode_is_resolved_not_aliased(stock):
                       record_dt=0.01)
     d = np.diff(coarse["P_e[1]"][(coarse.t > 0.05) & (coarse.t < 1.1)])
     assert np.mean(np.sign(d[1:]) != np.sign(d[:-1])) > 0.5  # aliased: alternates
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (lambda d: d.update(extra=1), "unknown key 'extra'; valid: d_sys, h_extra, [[group]]"),
+    (lambda d: d["group"][0].update(colour="red"), "[[group]] 1 has unknown key 'colour'"),
+    (lambda d: d["group"][1].pop("capacity_mw"), "[[group]] 2 is missing 'capacity_mw'"),
+    (lambda d: d.update(group=[]), "a grid needs at least one [[group]]"),
+    (lambda d: d.update(d_sys=-0.1), "d_sys = -0.1 must be >= 0"),
+    (lambda d: d["group"][0].update(dispatch_mw=1e4), "dispatch_mw = 10000 outside [0, 80] MW"),
+    (lambda d: d["group"][0].update(params={"t9": 1.0}), "unknown parameter 't9' for kind steam"),
+])
+def test_grid_files_are_validated_with_the_key_and_the_group(tmp_path, edit, message):
+    import tomli_w
+
+    from vsps_toolbox.errors import ParameterError
+
+    path = ieee24_grid().to_toml(tmp_path / "grid.toml")
+    import tomllib
+
+    doc = tomllib.loads(path.read_text())
+    edit(doc)
+    path.write_text(tomli_w.dumps(doc))
+    with pytest.raises(ParameterError) as err:
+        GridParameters.from_toml(path)
+    assert message in str(err.value) and str(path) in str(err.value)
+    with pytest.raises(ValueError, match="cannot read a grid"):
+        GridParameters.from_toml(tmp_path / "missing.toml")
+
+
+def test_grid_file_values_reach_the_grid(tmp_path):
+    """Every field written is the one read back (each one changed from its default)."""
+    from vsps_toolbox.models.grid import GenerationGroup
+
+    grid = GridParameters((GenerationGroup("g", "hydro", 120.0, 60.0, 3.3, (4, 9),
+                                           {"r": 0.04, "t_w": 1.1}),
+                           GenerationGroup("b", "battery", 50.0, 0.0, 0.0, (2,), {"r": 0.03})),
+                          d_sys=0.7, h_extra=1.5)
+    back = GridParameters.from_toml(grid.to_toml(tmp_path / "g.toml"))
+    assert back == grid
+    assert back.h_sys == pytest.approx(1.5 + 3.3 * 120.0 / 100.0)  # the battery has no inertia
+    # droop shares: HYGOV's gate droop r acts through a_t; the battery's directly
+    assert back.groups[0].droop_share == pytest.approx(1.2 * 1.2 / 0.04)
+    assert back.groups[1].droop_share == pytest.approx(0.5 / 0.03)
+    assert back.droop_sum == pytest.approx(1.2 * 1.2 / 0.04 + 0.5 / 0.03)
+
+
+def test_power_droop_of_every_kind():
+    from vsps_toolbox.models.grid import DEFAULTS, GenerationGroup
+
+    d = DEFAULTS
+    expect = {"steam": d["steam"]["r"], "steam_reheat": d["steam_reheat"]["r"],
+              "battery": d["battery"]["r"],
+              "hydro": d["hydro"]["r"] / d["hydro"]["a_t"],
+              "low_order_reheat": d["low_order_reheat"]["r"] / d["low_order_reheat"]["k_m"],
+              "ieeeg1": 1.0 / (d["ieeeg1"]["k"] * (d["ieeeg1"]["k1"] + d["ieeeg1"]["k3"]
+                                                   + d["ieeeg1"]["k5"])),
+              "wind": float("inf"), "solar": float("inf")}
+    for kind, droop in expect.items():
+        g = GenerationGroup("x", kind, 100.0, 50.0, 1.0)
+        assert g.power_droop == pytest.approx(droop)
+        assert g.synchronous == (kind not in ("battery", "wind", "solar"))
+        assert g.droop_share == (0.0 if droop == float("inf") else pytest.approx(1.0 / droop))
+
+
+def test_the_lazy_exports_resolve_and_unknown_names_fail():
+    import vsps_toolbox
+    import vsps_toolbox.controllers as c
+
+    for name in c.__all__:
+        assert name == "CONTROLLERS" or getattr(c, name).__name__ == name
+    assert set(c.__all__) <= set(dir(c))
+    with pytest.raises(AttributeError, match="has no attribute 'Nope'"):
+        c.Nope  # noqa: B018
+    for name in vsps_toolbox.__all__:
+        getattr(vsps_toolbox, name)
+    with pytest.raises(AttributeError):
+        vsps_toolbox.Nope  # noqa: B018

@@ -172,6 +172,8 @@ class GridParameters:
                     float(g.get("h_s", 0.0)), tuple(g.get("buses", ())), dict(g.get("params", {}))))
             except KeyError as exc:
                 raise ParameterError(f"{path}: [[group]] {k + 1} is missing {exc}") from None
+            except ParameterError as exc:
+                raise ParameterError(f"{path}: [[group]] {k + 1}: {exc}") from None
         if not groups:
             raise ParameterError(f"{path}: a grid needs at least one [[group]]")
         d_sys = float(doc.get("d_sys", 0.2))
