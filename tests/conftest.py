@@ -33,3 +33,17 @@ def pytest_sessionstart(session):
                 clear = getattr(obj, "cache_clear", None)
                 if callable(clear) and getattr(obj, "__module__", "") == name:
                     clear()
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under mutmut, leave out the tests whose work runs in other processes (the CLI's
+    subprocesses, process pools and Dask workers): a mutant is not visible there, and a
+    cluster started from a forked mutant run can hang it."""
+    import os
+
+    if "MUTANT_UNDER_TEST" not in os.environ:
+        return
+    keep = [i for i in items if not (i.get_closest_marker("cli") or i.get_closest_marker("parallel"))]
+    if len(keep) != len(items):
+        config.hook.pytest_deselected(items=[i for i in items if i not in keep])
+        items[:] = keep

@@ -197,6 +197,7 @@ def test_vic_object_droop_and_inertia_terms(stock):
     assert lin.dt == 0 and list(lin.output_labels) == ["P_ref[1]", "G_ref[1]"]
 
 
+@pytest.mark.parallel
 def test_sweep_serial_process_pool_and_dask_agree(stock):
     pts = grid_points([0.8, 0.9], [0.95, 1.1])
     serial = sweep(stock, pts, ieee24_grid(), analysis_controllers, progress=False)

@@ -94,6 +94,7 @@ def _parser() -> argparse.ArgumentParser:
                          "pumped-storage units at bus 13 after +100 MW at each of buses 5, 8, "
                          "14. Results, a figure and the metrics are written all or nothing.")
     sim.add_argument("case", choices=["ieee24"], help="test system")
+    _system_argument(sim)
     _kind_argument(sim)
     sim.add_argument("--controller", choices=list(CONTROLLERS), default="governor",
                      help="controller of the VSPS units: " + "; ".join(
@@ -165,6 +166,14 @@ def _kind_argument(parser: argparse.ArgumentParser) -> None:
                         default="vsps", help="kind of pumped-storage unit: fixed-speed "
                         "(synchronous machine, with its governor) or variable-speed (doubly-"
                         "fed); --units is the same option")
+
+
+def _system_argument(parser: argparse.ArgumentParser, default: str = "rts") -> None:
+    parser.add_argument("--system", choices=["rts", "calibrated"], default=default,
+                        help="variant of the test system: rts (the RTS data as modified, its "
+                        "battery in fast frequency response at 2 %% droop) or calibrated (the "
+                        "battery in primary control, 5 %% droop and a 3.67 s lag, so that "
+                        "fixed-speed units see the paper's 0.05 pu nadir)")
 
 
 def _with_negative_ranges(argv: list[str]) -> list[str]:
@@ -274,7 +283,8 @@ def _simulate(args: argparse.Namespace) -> int:
         raise VSPSError(f"--out {args.out}: not a directory")
     outputs = OutputSet(args.force, FORCE_HINT)
     tag = args.kind if args.kind == "fsps" else f"{args.kind}-{args.controller}"
-    stem = Path(args.out) / f"{args.case}-{tag}-{args.plant}" if args.out else None
+    case_tag = args.case if args.system == "rts" else f"{args.case}-{args.system}"
+    stem = Path(args.out) / f"{case_tag}-{tag}-{args.plant}" if args.out else None
     staged = {e: outputs.add(stem.with_name(stem.name + e)) for e in (".npz", ".json", ".png")} \
         if stem is not None else {}
     json_path = outputs.add(args.json) if args.json else None
@@ -287,7 +297,8 @@ def _simulate(args: argparse.Namespace) -> int:
     with outputs:
         try:
             case = ieee24(args.kind, args.controller, unit=unit, dispatch_mw=args.dispatch,
-                          plant=args.plant, settings=settings, units_online=args.units_online)
+                          plant=args.plant, settings=settings, units_online=args.units_online,
+                          system=args.system)
         except VSPSError as exc:
             if str(exc).startswith("units_online ="):
                 raise VSPSError(str(exc).replace("units_online =", "--units-online", 1)) \
@@ -307,7 +318,7 @@ def _simulate(args: argparse.Namespace) -> int:
         res.meta["title"] = case.title
         fm = frequency_metrics(res)
         summary = controller_summary(res)
-        report = {"schema": "vsps-simulate-report/1", "case": args.case,
+        report = {"schema": "vsps-simulate-report/1", "case": args.case, "system": args.system,
                   "case_name": case.name, "title": case.title, "kind": args.kind, "units": args.kind,
                   "units_online": case.plant.n_units, "unit": unit.name,
                   "unit_parameters": unit.name, "plant": args.plant,

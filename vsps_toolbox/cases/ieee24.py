@@ -10,6 +10,14 @@ pumped-storage units (FSPS or VSPS) stand at bus 13 beside 91 MW of solar.
 Without the bus-13 plant the grid holds H_sys0 = 54.39 s and D_sys0 = 0.2 pu on 100 MVA: the
 hydro group's inertia constant is the one free number, computed so that H_sys0 is met
 (3.49 s against RTS-96's 3.5 s).
+
+Two variants (``system``): ``"rts"`` is the above, with a battery in fast frequency response
+(2 % droop, 20 ms lag); ``"calibrated"`` meets the paper's statement that the fixed-speed
+units' speed (the grid frequency) falls by about 0.05 pu before the nadir: its battery is in
+primary control like the synchronous groups, with their 5 % droop and a first-order
+activation lag of :data:`CALIBRATED_BATTERY_LAG_S`, the one number fitted (an FSPS nadir of
+0.05 pu, 3.00 Hz, on the stock case). ``docs/test_system.md`` shows which assumptions make the
+RTS variant stiffer.
 """
 
 from __future__ import annotations
@@ -23,13 +31,14 @@ from pypower.case24_ieee_rts import case24_ieee_rts
 from ..controllers import Controller, for_plant
 from ..controllers.settings import Settings
 from ..errors import ParameterError
-from ..models.grid import GenerationGroup, GridParameters
+from ..models.grid import DEFAULTS, GenerationGroup, GridParameters
 from ..models.plant import InfeasibleDispatchError, Plant, build_plant
 from ..params import UnitParameters, load_unit
 from ..params.bases import SYSTEM_BASE_MVA
 from ..simulation.events import LoadStep, Scenario
 
-__all__ = ["Case", "ieee24", "ieee24_grid", "mix_table", "H_SYS0", "D_SYS0", "PLANT_BUS"]
+__all__ = ["Case", "ieee24", "ieee24_grid", "mix_table", "H_SYS0", "D_SYS0", "PLANT_BUS",
+           "SYSTEMS", "CALIBRATED_BATTERY_LAG_S"]
 
 #: How a figure title names a VSPS controller.
 CONTROLLER_TITLES = {"governor": "constant power", "vic": "VIC", "ampc": "AMPC"}
@@ -38,6 +47,14 @@ BUS13_MW = 591.0
 H_SYS0 = 54.39
 D_SYS0 = 0.2
 PLANT_BUS = 13
+#: The test system's variants: the RTS data as modified, and the one calibrated to the paper's
+#: statement on the fixed-speed units' speed drop.
+SYSTEMS = ("rts", "calibrated")
+#: The calibrated battery's activation lag, s: fitted (Brent's method on the FSPS nadir, two
+#: stock units at 200 MW, 30 s) so that the fixed-speed case's nadir is 0.050 pu (3.00 Hz).
+CALIBRATED_BATTERY_LAG_S = 3.67
+#: The calibrated battery's droop: the synchronous groups' 5 %.
+CALIBRATED_BATTERY_DROOP = 0.05
 #: RTS-96 inertia constants (s, on the unit's capacity) of the kinds kept synchronous.
 H_RTS96 = {"nuclear": 5.0, "combustion": 2.8, "oil": 2.8}
 
@@ -74,13 +91,23 @@ def _rts_units():
     return [(int(g[0]), float(g[8]), float(g[1])) for g in c["gen"] if g[8] > 0], c
 
 
+def _system(system: str) -> str:
+    if system not in SYSTEMS:
+        raise ParameterError(f"system = {system!r}: expected one of {', '.join(SYSTEMS)}")
+    return system
+
+
 def ieee24_grid(plant_dispatch_mw: float = 400.0, n_units: int = 2,
-                unit_mw: float = 250.0) -> GridParameters:
+                unit_mw: float = 250.0, system: str = "rts") -> GridParameters:
     """The modified RTS-24 grid without the bus-13 plant, dispatched for the plant's output.
 
     Wind and solar run at MPPT with their full rating available; the battery idles at 0; the
     synchronous groups share the rest of the RTS load (2850 MW) in proportion to capacity.
+    ``system="calibrated"`` gives the battery the synchronous groups' 5 % droop and an
+    activation lag of :data:`CALIBRATED_BATTERY_LAG_S` (primary control instead of fast
+    frequency response); everything else is the same.
     """
+    _system(system)
     units, case = _rts_units()
     cap: dict[str, float] = defaultdict(float)
     kinds: dict[str, str] = {}
@@ -121,7 +148,10 @@ def ieee24_grid(plant_dispatch_mw: float = 400.0, n_units: int = 2,
         disp = cap[name] if kind in ("wind", "solar") else (0.0 if kind == "battery"
                                                             else share * cap[name])
         h = H_RTS96.get(name, h_hydro if name == "hydro" else 0.0)
-        groups.append(GenerationGroup(name, kind, cap[name], disp, h, tuple(sorted(buses[name]))))
+        params = ({"r": CALIBRATED_BATTERY_DROOP, "t_b": CALIBRATED_BATTERY_LAG_S}
+                  if system == "calibrated" and kind == "battery" else {})
+        groups.append(GenerationGroup(name, kind, cap[name], disp, h, tuple(sorted(buses[name])),
+                                      params))
     return GridParameters(tuple(groups), d_sys=D_SYS0)
 
 
@@ -129,15 +159,17 @@ def mix_table(grid: GridParameters) -> list[dict]:
     """The generation mix as rows (for the docs and reports)."""
     return [{"group": g.name, "kind": g.kind, "buses": ",".join(map(str, g.buses)),
              "capacity_mw": g.capacity_mw, "dispatch_mw": round(g.dispatch_mw, 1),
-             "h_s": round(g.h_s, 4), "droop": (g.value("r") if g.kind not in ("wind", "solar")
-                                               else None)}
+             "h_s": round(g.h_s, 4),
+             "droop": g.value("r") if g.responds and "r" in DEFAULTS[g.kind] else None,
+             "lag_s": g.value("t_b") if g.responds and g.kind == "battery" else None}
             for g in grid.groups]
 
 
 def ieee24(kind: str = "vsps", controller: str = "governor", *,
            unit: UnitParameters | None = None, dispatch_mw: float = 200.0,
            load_step_mw: float = 100.0, sample_time: float = 0.01, plant: str = "reduced",
-           settings: Settings | dict | None = None, units_online: int = 2) -> Case:
+           settings: Settings | dict | None = None, units_online: int = 2,
+           system: str = "rts") -> Case:
     """The paper's case: +100 MW at each of buses 5, 8 and 14 at t = 0.
 
     Parameters
@@ -162,7 +194,11 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
         The controller's settings.
     units_online : int
         Identical units at bus 13 (1 to 8; bus 13 holds 591 MW, the rest stays solar).
+    system : {"rts", "calibrated"}
+        The test system's variant (:data:`SYSTEMS`): the RTS data with a fast battery, or
+        calibrated to the paper's fixed-speed speed drop of 0.05 pu.
     """
+    _system(system)
     if kind not in ("vsps", "fsps"):
         raise ParameterError(f"kind = {kind!r}: expected 'vsps' or 'fsps'")
     unit = unit or load_unit("paper-250MW")
@@ -177,19 +213,21 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
     if n > room:
         raise ParameterError(f"units_online = {n}: bus {PLANT_BUS} holds {BUS13_MW:g} MW, room "
                              f"for at most {room} units of {unit.unit.rated_power_mw:g} MW")
-    grid = ieee24_grid(n * dispatch_mw, n, unit.unit.rated_power_mw)
+    grid = ieee24_grid(n * dispatch_mw, n, unit.unit.rated_power_mw, system)
     model = build_plant(grid, [unit] * n, [dispatch_mw] * n, kind, plant)
     ctrl: list[Controller] = for_plant(model, controller, settings=settings,
                                        sample_time=sample_time)
     scenario = Scenario(f"+{3 * load_step_mw:g} MW: {load_step_mw:g} MW at each of buses 5, 8, "
                         "14 at t = 0",
                         tuple(LoadStep(0.0, load_step_mw, bus) for bus in (5, 8, 14)))
-    name = f"ieee24-{kind}-{plant}" if kind == "fsps" else f"ieee24-{kind}-{controller}-{plant}"
+    prefix = "ieee24" if system == "rts" else f"ieee24-{system}"
+    name = f"{prefix}-{kind}-{plant}" if kind == "fsps" else f"{prefix}-{kind}-{controller}-{plant}"
     what = ("FSPS with governors" if kind == "fsps" else
             f"VSPS, {CONTROLLER_TITLES.get(controller, controller)}")
     size = f"{n} × {unit.unit.rated_power_mw:g} MW" if n > 1 else \
         f"one {unit.unit.rated_power_mw:g} MW"
-    title = (f"Modified IEEE 24-bus system, {size} {what} at bus {PLANT_BUS}"
+    title = (f"Modified IEEE 24-bus system{' (calibrated)' if system != 'rts' else ''}, "
+             f"{size} {what} at bus {PLANT_BUS}"
              + (" (detailed DFIM)" if plant == "detailed" else "")
              + f": {scenario.name}")
     return Case(name, model, ctrl, scenario, title)

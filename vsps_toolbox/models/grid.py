@@ -66,6 +66,10 @@ class GenerationGroup:
         Where the group's units stand (documentation and the test system's table).
     params : dict
         Governor parameters overriding :data:`DEFAULTS`.
+    frequency_response : bool
+        ``False`` for a group that holds its output whatever the frequency (a base-loaded
+        nuclear plant with its governor blocked, a battery in energy-arbitrage mode): its
+        inertia stays, it has no governor states and no droop.
     """
 
     name: str
@@ -75,6 +79,7 @@ class GenerationGroup:
     h_s: float = 0.0
     buses: tuple[int, ...] = ()
     params: dict[str, float] = field(default_factory=dict)
+    frequency_response: bool = True
 
     def __post_init__(self) -> None:
         if self.kind not in DEFAULTS:
@@ -93,6 +98,11 @@ class GenerationGroup:
         return self.params.get(key, DEFAULTS[self.kind][key])
 
     @property
+    def responds(self) -> bool:
+        """Whether the group answers a frequency deviation (governor or droop)."""
+        return self.frequency_response and self.kind not in ("wind", "solar")
+
+    @property
     def synchronous(self) -> bool:
         """Whether the group contributes rotating inertia."""
         return self.kind not in ("battery", "wind", "solar")
@@ -104,7 +114,7 @@ class GenerationGroup:
         For HYGOV the droop ``r`` acts on the gate, and ``P_m = a_t h (q - q_nl)`` makes the
         power droop ``r / a_t``; the other kinds' droop acts on power directly.
         """
-        if self.kind in ("wind", "solar"):
+        if not self.responds:
             return float("inf")
         if self.kind == "hydro":
             return self.value("r") / self.value("a_t")
@@ -145,7 +155,8 @@ class GridParameters:
         doc = {"d_sys": self.d_sys, "h_extra": self.h_extra,
                "group": [{"name": g.name, "kind": g.kind, "capacity_mw": g.capacity_mw,
                           "dispatch_mw": g.dispatch_mw, "h_s": g.h_s, "buses": list(g.buses),
-                          "params": dict(g.params)} for g in self.groups]}
+                          "params": dict(g.params), "frequency_response": g.frequency_response}
+                         for g in self.groups]}
         return write_atomic(path, tomli_w.dumps(doc).encode(), overwrite=overwrite)
 
     @classmethod
@@ -160,7 +171,8 @@ class GridParameters:
             raise ParameterError(f"{path}: unknown key {sorted(unknown)[0]!r}; valid: d_sys, "
                                  "h_extra, [[group]]")
         groups = []
-        keys = {"name", "kind", "capacity_mw", "dispatch_mw", "h_s", "buses", "params"}
+        keys = {"name", "kind", "capacity_mw", "dispatch_mw", "h_s", "buses", "params",
+                "frequency_response"}
         for k, g in enumerate(doc.get("group", [])):
             bad = set(g) - keys
             if bad:
@@ -169,7 +181,8 @@ class GridParameters:
             try:
                 groups.append(GenerationGroup(
                     g["name"], g["kind"], float(g["capacity_mw"]), float(g["dispatch_mw"]),
-                    float(g.get("h_s", 0.0)), tuple(g.get("buses", ())), dict(g.get("params", {}))))
+                    float(g.get("h_s", 0.0)), tuple(g.get("buses", ())), dict(g.get("params", {})),
+                    _flag(g.get("frequency_response", True), path, k)))
             except KeyError as exc:
                 raise ParameterError(f"{path}: [[group]] {k + 1} is missing {exc}") from None
             except ParameterError as exc:
@@ -182,13 +195,20 @@ class GridParameters:
         return cls(tuple(groups), d_sys=d_sys, h_extra=float(doc.get("h_extra", 0.0)))
 
 
+def _flag(value, path, k: int) -> bool:
+    if not isinstance(value, bool):
+        raise ParameterError(f"{path}: [[group]] {k + 1}: frequency_response = {value!r} must be "
+                             "true or false")
+    return value
+
+
 def add_group_response(b: ModelBuilder, g: GenerationGroup, domega):
     """Add group ``g``'s governor/turbine states; return its power deviation on the system base."""
     scale = g.capacity_mw / SYSTEM_BASE_MVA
     tag = signal_tag(g.name)
     base0 = g.dispatch_mw / g.capacity_mw
     head_up = 1.0 - base0
-    if g.kind in ("wind", "solar"):
+    if not g.responds:
         return 0.0
     if g.kind == "battery":
         dp = battery(b, tag, domega, g.value("r"), g.value("t_b"), p_lim=1.0)

@@ -1,0 +1,113 @@
+"""The paper's case study: the test system's variants, the grid-strength study."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from vsps_toolbox.cases import ieee24, ieee24_grid
+from vsps_toolbox.cases.ieee24 import CALIBRATED_BATTERY_DROOP, CALIBRATED_BATTERY_LAG_S, SYSTEMS
+from vsps_toolbox.cases.strength import GRID_CHANGES, GridChange, apply_change, grid_strength
+from vsps_toolbox.errors import ParameterError
+from vsps_toolbox.models.grid import GenerationGroup, GridParameters
+from vsps_toolbox.simulation import simulate
+from vsps_toolbox.simulation.metrics import frequency_metrics
+
+
+def _nadir(case, duration=30.0):
+    res = simulate(case.plant, case.controllers, case.scenario, duration, progress=False)
+    return frequency_metrics(res)
+
+
+def test_calibrated_system_meets_the_papers_fixed_speed_nadir():
+    """The paper: the fixed-speed units' speed (the grid frequency) falls by about 0.05 pu
+    before the nadir. The calibrated variant's one fitted number gives 0.050 pu; the RTS
+    variant is about three times stiffer."""
+    cal = _nadir(ieee24("fsps", system="calibrated"))
+    rts = _nadir(ieee24("fsps", system="rts"))
+    assert cal["max_deviation_pu"] == pytest.approx(0.05, abs=5e-4)
+    assert cal["max_deviation_hz"] == pytest.approx(3.0, abs=0.03)
+    assert 2.5 < cal["max_deviation_hz"] / rts["max_deviation_hz"] < 4.0
+    # a nadir, not a drift: the frequency recovers after it
+    assert cal["max_deviation_time_s"] < 10.0
+    assert abs(cal["end_deviation_hz"]) < 0.5 * cal["max_deviation_hz"]
+
+
+def test_calibrated_grid_differs_only_in_the_battery():
+    rts, cal = ieee24_grid(system="rts"), ieee24_grid(system="calibrated")
+    assert SYSTEMS == ("rts", "calibrated")
+    for a, b in zip(rts.groups, cal.groups, strict=True):
+        if a.kind == "battery":
+            assert b.value("r") == CALIBRATED_BATTERY_DROOP and a.value("r") == 0.02
+            assert b.value("t_b") == CALIBRATED_BATTERY_LAG_S
+        else:
+            assert a == b
+    assert rts.h_sys == cal.h_sys and rts.d_sys == cal.d_sys
+    # the battery's share of the grid's droop falls from 300/100/0.02 to 300/100/0.05
+    assert rts.droop_sum - cal.droop_sum == pytest.approx(150.0 - 60.0)
+    with pytest.raises(ParameterError, match="system = 'weak'"):
+        ieee24_grid(system="weak")
+    with pytest.raises(ParameterError, match="system"):
+        ieee24("fsps", system="weak")
+    case = ieee24("vsps", "vic", system="calibrated")
+    assert case.name == "ieee24-calibrated-vsps-vic-reduced" and "(calibrated)" in case.title
+
+
+def test_a_group_without_frequency_response_keeps_its_inertia_and_has_no_states(tmp_path):
+    g = GenerationGroup("nuc", "steam_reheat", 800.0, 700.0, 5.0)
+    off = dataclasses.replace(g, frequency_response=False)
+    assert off.responds is False and off.synchronous and off.power_droop == np.inf
+    assert off.droop_share == 0.0 and g.droop_share == pytest.approx(8.0 / 0.05)
+    grid = GridParameters((off, GenerationGroup("b", "battery", 100.0, 0.0)), d_sys=1.0)
+    assert grid.h_sys == pytest.approx(40.0)
+    path = grid.to_toml(tmp_path / "g.toml")
+    assert GridParameters.from_toml(path) == grid
+    text = path.read_text().replace("frequency_response = false", 'frequency_response = "no"')
+    (tmp_path / "bad.toml").write_text(text)
+    with pytest.raises(ParameterError, match=r"\[\[group\]\] 1: frequency_response = 'no' "
+                                             "must be true or false"):
+        GridParameters.from_toml(tmp_path / "bad.toml")
+    # the plant has no governor states for the blocked group, and its power stays
+    base = ieee24("fsps")
+    blocked = apply_change(base.plant.grid, GridChange("x", "x", {"nuclear": {
+        "frequency_response": False}}))
+    from vsps_toolbox.models.plant import build_plant
+
+    plant = build_plant(blocked, base.plant.units, base.plant.dispatch_mw, "fsps")
+    assert not any("nuclear" in s for s in plant.model.states)
+    assert any("nuclear" in s for s in base.plant.model.states)
+
+
+def test_apply_change_is_a_copy_and_checks_its_input():
+    grid = ieee24_grid()
+    before = dataclasses.replace(grid)
+    ch = GridChange("t", "t", {"battery": {"params": {"t_b": 1.0}}}, d_sys=3.0,
+                    inertia_factor=0.5)
+    new = apply_change(grid, ch)
+    assert grid == before
+    bat = next(g for g in new.groups if g.kind == "battery")
+    assert bat.value("t_b") == 1.0 and bat.value("r") == 0.02  # params merged, not replaced
+    assert new.d_sys == 3.0 and new.h_sys == pytest.approx(0.5 * grid.h_sys)
+    with pytest.raises(ParameterError, match="no group 'coal'"):
+        apply_change(grid, GridChange("c", "c", {"coal": {}}))
+    with pytest.raises(ParameterError, match="inertia_factor"):
+        apply_change(grid, GridChange("c", "c", inertia_factor=0.0))
+
+
+def test_grid_strength_names_the_battery_as_what_makes_the_rts_grid_stiff():
+    keys = ("rts", "battery_droop_5", "battery_primary", "nuclear_blocked", "inertia_half")
+    rows = {r["key"]: r for r in grid_strength([c for c in GRID_CHANGES if c.key in keys],
+                                               duration=20.0, progress=False)}
+    rts = rows["rts"]["nadir_hz"]
+    assert rts == pytest.approx(0.913, abs=0.005)
+    assert rows["battery_primary"]["nadir_pu"] == pytest.approx(0.05, abs=5e-4)
+    # the battery's droop alone doubles the nadir; the nuclear governors and the inertia
+    # move it by less than 20 %
+    assert rows["battery_droop_5"]["nadir_hz"] > 1.8 * rts
+    assert abs(rows["nuclear_blocked"]["nadir_hz"] / rts - 1) < 0.2
+    assert abs(rows["inertia_half"]["nadir_hz"] / rts - 1) < 0.2
+    assert rows["inertia_half"]["h_sys_s"] == pytest.approx(54.39 / 2)
+    assert rows["rts"]["headroom_mw"] == pytest.approx(455.0)
+    assert rows["rts"]["plant_headroom_mw"] == pytest.approx(100.0)
