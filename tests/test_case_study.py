@@ -111,3 +111,64 @@ def test_grid_strength_names_the_battery_as_what_makes_the_rts_grid_stiff():
     assert rows["inertia_half"]["h_sys_s"] == pytest.approx(54.39 / 2)
     assert rows["rts"]["headroom_mw"] == pytest.approx(455.0)
     assert rows["rts"]["plant_headroom_mw"] == pytest.approx(100.0)
+
+
+@pytest.fixture(scope="module")
+def bound_case():
+    from vsps_toolbox.cases.bound import BoundSettings, performance_bound
+
+    case = ieee24("vsps", "governor")
+    b = performance_bound(case, BoundSettings(horizon_s=10.0, interval_s=0.1), progress=False)
+    return case, b
+
+
+def test_the_bound_replayed_open_loop_reproduces_its_trajectory_within_every_limit(bound_case):
+    """The bound's inputs, played back in the simulator on the exact (unsmoothed) plant,
+    give the bound's own trajectory, and every limit the controllers have holds."""
+    from vsps_toolbox.controllers import Playback
+
+    case, b = bound_case
+    assert b.status == "Solve_Succeeded"
+    res = simulate(case.plant, [b.playback()], case.scenario, 10.0, progress=False)
+    # (what is left is the error of Radau collocation of degree 3 on 0.1 s intervals, largest
+    # in P_e, whose 50 ms lag follows each step of P_ref within the interval)
+    for name, tol in (("omega_pcc", 1e-5), ("omega_r[1]", 1e-4), ("G[1]", 5e-4),
+                      ("P_e[2]", 2e-3)):
+        err = np.max(np.abs(np.interp(b.t, res.t, res[name]) - b[name]))
+        assert err < tol, (name, err)
+    peak = np.max(np.abs(res["omega_pcc"] - 1.0))
+    assert peak == pytest.approx(b.max_deviation_pu, rel=2e-3)
+    assert b.max_deviation_hz == pytest.approx(60.0 * b.max_deviation_pu)
+    for i, u in enumerate(case.plant.units, start=1):
+        d, sv, cv = u.dfim, u.servo, u.converter
+        assert np.max(res[f"I_r[{i}]"]) <= d.i_r_max * (1 + 1e-3)
+        assert np.max(res[f"I_s[{i}]"]) <= d.i_s_max * (1 + 1e-3)
+        assert np.max(res[f"U_r[{i}]"]) <= d.u_r_max * (1 + 1e-3)
+        assert np.min(res[f"omega_r[{i}]"]) >= d.speed_min - 1e-4
+        assert sv.g_min - 1e-6 <= np.min(res[f"G[{i}]"]) <= np.max(res[f"G[{i}]"]) <= sv.g_max
+        assert np.max(np.abs(res[f"G_rate[{i}]"])) <= sv.rate_max * (1 + 1e-6)
+        p = b.inputs[f"P_ref[{i}]"]
+        assert cv.p_min - 1e-9 <= p.min() and p.max() <= cv.p_max + 1e-9
+    # the schedule is held per interval: the playback writes value k on [k h, (k+1) h)
+    pb = b.playback()
+    assert isinstance(pb, Playback) and pb.sample_time == 0.1
+    assert pb.step(0.2, {})["P_ref[1]"] == b.inputs["P_ref[1]"][2]
+
+
+def test_the_bound_beats_the_constant_power_units_and_the_fixed_speed_units(bound_case):
+    case, b = bound_case
+    const = _nadir(case, 10.0)
+    fsps = _nadir(ieee24("fsps"), 10.0)
+    assert b.max_deviation_hz < 0.8 * fsps["max_deviation_hz"]
+    assert b.max_deviation_hz < const["max_deviation_hz"]
+
+
+def test_bound_settings_and_inputs_are_checked():
+    from vsps_toolbox.cases.bound import BoundSettings, performance_bound
+
+    with pytest.raises(ParameterError, match="whole number of intervals"):
+        BoundSettings(horizon_s=1.05, interval_s=0.1)
+    with pytest.raises(ParameterError, match="degree"):
+        BoundSettings(degree=0)
+    with pytest.raises(ParameterError, match="reduced VSPS plant"):
+        performance_bound(ieee24("fsps"), progress=False)

@@ -12,6 +12,7 @@ _EXPORTS = {
     "CONTROLLERS": ".names",
     "analysis_controllers": ".catalog", "for_plant": ".catalog",
     "FSPSGovernor": ".governor", "VSPSSpeedGovernor": ".governor",
+    "Playback": ".playback",
     "Settings": ".settings",
     "VIC": ".vic", "VICSettings": ".vic",
 }

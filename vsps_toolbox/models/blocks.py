@@ -8,7 +8,9 @@ handles the corners.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import contextlib
+import contextvars
+from collections.abc import Iterator, Sequence
 
 import casadi as ca
 
@@ -20,13 +22,46 @@ from ..params.plant import (
 )
 from .core import ModelBuilder
 
-__all__ = ["clip", "stop", "servo", "penstock", "turbine_power", "vsps_shaft", "power_loop",
+__all__ = ["clip", "stop", "smoothed", "servo", "penstock", "turbine_power", "vsps_shaft", "power_loop",
            "low_order_reheat", "tgov1", "ieeeg1", "hygov", "battery", "lag"]
 
 
+_SMOOTHING: contextvars.ContextVar[float] = contextvars.ContextVar("smoothing", default=0.0)
+
+
+@contextlib.contextmanager
+def smoothed(width: float) -> Iterator[None]:
+    """Build blocks whose limits (:func:`clip`, :func:`stop`) are smooth, for an optimizer.
+
+    Inside the ``with`` block, ``min(a, b)`` becomes ``(a + b - sqrt((a - b)^2 + w^2))/2``
+    (and ``max`` likewise): at most ``w/2`` from the exact corner, and equal to it up to
+    ``w^2 / (4 |a - b|)`` away from it. ``w`` is ``width`` in the clipped quantity's units for
+    :func:`clip`, and in the state's for :func:`stop` (``width / T_STOP`` in its rate).
+    Newton-type solvers (IPOPT in the performance bound) need continuous derivatives; the
+    simulator uses the exact corners.
+    """
+    if not width >= 0:
+        raise ValueError(f"width = {width!r} must be >= 0")
+    token = _SMOOTHING.set(float(width))
+    try:
+        yield
+    finally:
+        _SMOOTHING.reset(token)
+
+
+def _min(a, b, scale: float = 1.0):
+    w = _SMOOTHING.get() * scale
+    return ca.fmin(a, b) if w == 0.0 else 0.5 * (a + b - ca.sqrt((a - b) ** 2 + w * w))
+
+
+def _max(a, b, scale: float = 1.0):
+    w = _SMOOTHING.get() * scale
+    return ca.fmax(a, b) if w == 0.0 else 0.5 * (a + b + ca.sqrt((a - b) ** 2 + w * w))
+
+
 def clip(x, lo, hi):
-    """``min(max(x, lo), hi)``."""
-    return ca.fmin(ca.fmax(x, lo), hi)
+    """``min(max(x, lo), hi)`` (smooth inside :func:`smoothed`)."""
+    return _min(_max(x, lo), hi)
 
 
 #: Time constant (s) with which a limited state approaches its limit: the limit enters the
@@ -42,9 +77,9 @@ def stop(rate, x, lo=None, hi=None):
     continuous.
     """
     if lo is not None:
-        rate = ca.fmax(rate, (lo - x) / T_STOP)
+        rate = _max(rate, (lo - x) / T_STOP, 1.0 / T_STOP)
     if hi is not None:
-        rate = ca.fmin(rate, (hi - x) / T_STOP)
+        rate = _min(rate, (hi - x) / T_STOP, 1.0 / T_STOP)
     return rate
 
 

@@ -20,7 +20,7 @@ from ..errors import ParameterError, VSPSError
 from ..params import UnitParameters
 from ..params.bases import SYSTEM_BASE_MVA
 from ..symbolic.numeric import casadi_limits
-from .blocks import penstock, power_loop, servo, turbine_power, vsps_shaft
+from .blocks import penstock, power_loop, servo, smoothed, turbine_power, vsps_shaft
 from .core import Model, ModelBuilder
 from .dfim_detailed import detailed_dfim
 from .grid import GridParameters, add_group_response
@@ -199,7 +199,7 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
 
 def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: list[float],
                 kind: UnitKind = "vsps", plant: Literal["reduced", "detailed"] = "reduced",
-                speeds: list[float] | None = None) -> Plant:
+                speeds: list[float] | None = None, smoothing: float = 0.0) -> Plant:
     """Build the grid-plus-plant model and its steady state for a dispatch.
 
     Parameters
@@ -219,6 +219,9 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
     speeds : list of float, optional
         VSPS rotor speeds to hold instead of the optimizer's (for analysis across the speed
         range); the efficiency is then that of the hill chart at those speeds.
+    smoothing : float
+        Width of the smoothed corners of every limit (:func:`~.blocks.smoothed`; 0: exact),
+        for optimizers that need continuous derivatives.
 
     Raises
     ------
@@ -249,6 +252,25 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
     if speeds is not None and (kind != "vsps" or len(speeds) != len(units)):
         raise ParameterError("speeds: one per unit, and only for VSPS units")
     ops = _unit_steady(units, disp_pu, kind, speeds)
+    if not (np.isfinite(smoothing) and smoothing >= 0):
+        raise ParameterError(f"smoothing = {smoothing!r} must be a finite number >= 0")
+    with smoothed(smoothing):
+        model = _build_model(grid, units, ops, kind, plant)
+    x0 = model.x0.copy()
+    u0 = model.u0.copy()
+    if plant == "detailed":
+        x0, u0, ops = _detailed_steady(model, x0, u0, units, ops, disp_pu)
+    built = Plant(model, x0, u0, list(units), kind, grid, ops, plant,
+                  [float(p) for p in dispatch_mw])
+    res = built.residual()
+    if res > 1e-7 + smoothing:  # fixed-point and Newton tolerances; the states are O(1)
+        raise InfeasibleDispatchError(f"the computed steady state does not balance: "
+                                      f"max |dx/dt| = {res:.3g}")
+    return built
+
+
+def _build_model(grid: GridParameters, units: list[UnitParameters],
+                 ops: list[UnitOperatingPoint], kind: UnitKind, plant: PlantLevel) -> Model:
     b = ModelBuilder(f"ieee-plant-{kind}")
     w_pcc = b.state("omega_pcc", 1.0)
     b.output("omega_pcc", w_pcc)
@@ -307,18 +329,7 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
         raise ParameterError(f"grid inertia H_sys = {h_sys:g} s must be positive")
     b.ode("omega_pcc", (response + injection - p_load - grid.d_sys * dw) / (2.0 * h_sys))
     b.output("P_plant", injection)
-    model = b.build()
-    x0 = model.x0.copy()
-    u0 = model.u0.copy()
-    if plant == "detailed":
-        x0, u0, ops = _detailed_steady(model, x0, u0, units, ops, disp_pu)
-    built = Plant(model, x0, u0, list(units), kind, grid, ops, plant,
-                  [float(p) for p in dispatch_mw])
-    res = built.residual()
-    if res > 1e-7:  # fixed-point and Newton tolerances; the states are O(1)
-        raise InfeasibleDispatchError(f"the computed steady state does not balance: "
-                                      f"max |dx/dt| = {res:.3g}")
-    return built
+    return b.build()
 
 
 def _detailed_steady(model: Model, x0, u0, units, ops, disp_pu):

@@ -1,0 +1,307 @@
+"""The performance bound: the best any controller could do on a case, with perfect foresight.
+
+A nonlinear optimal-control problem over the case's plant (the simulator's own CasADi model,
+every grid group and limit in it), with the known disturbance, in the units' inputs ``P_ref[i]``
+and ``G_ref[i]`` held over intervals of ``interval_s``::
+
+    minimize      z + w_move * mean_k |u_k - u_{k-1}|^2 / scale
+    subject to    dx/dt = f(x, u_k, P_load(t))                 (Radau collocation, degree d)
+                  -z <= omega_pcc(t) - 1 <= z                  (the epigraph of the peak)
+                  I_r(t) <= I_r,max, I_s(t) <= I_s,max, U_r(t) <= U_r,max   (the exact limits)
+                  speed_min <= omega_r(t) <= speed_max
+                  g_min <= G(t) <= g_max,  |dG/dt| <= rate_max
+                  p_min <= P_ref,k <= p_max,  g_min <= G_ref,k <= g_max
+
+at every collocation point of ``[0, horizon_s]``. The DFIM limits are the plant's outputs
+``I_r[i]``, ``I_s[i]``, ``U_r[i]`` (the derivation's exact expressions), not the linearized
+rows an AMPC uses. IPOPT solves it (CasADi ``nlpsol``), started from a closed-loop run.
+
+It is a bound for controllers whose inputs change every ``interval_s`` at most (finer
+intervals can only lower it); replayed open loop through :class:`~vsps_toolbox.controllers.
+Playback` in the simulator, its inputs reproduce its trajectory (tested).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from ..controllers.settings import Settings
+from ..errors import ParameterError, VSPSError
+from ..models.signals import signal
+from ..params.specs import Spec, param
+from .ieee24 import Case
+
+__all__ = ["BoundSettings", "BoundResult", "performance_bound", "BoundError"]
+
+
+class BoundError(VSPSError):
+    """The optimal-control problem could not be solved."""
+
+
+@dataclass(frozen=True)
+class BoundSettings(Settings):
+    """Settings of the performance bound's optimal-control problem.
+
+    Parameters
+    ----------
+    horizon_s : float
+        Time covered, s (the controllers' runs are measured over the same span).
+    interval_s : float
+        Inputs are held over intervals of this length, s.
+    degree : int
+        Radau collocation points per interval.
+    w_move : float
+        Weight of the input moves (a regularization that makes the optimum unique and smooth;
+        small next to the peak deviation).
+    tol : float
+        IPOPT's tolerance.
+    max_iter : int
+        IPOPT's iteration limit.
+    smoothing : float
+        Width of the smoothed corners of the plant's limits in the problem
+        (:func:`~vsps_toolbox.models.blocks.smoothed`): IPOPT needs continuous derivatives.
+        The replay runs on the exact plant.
+    """
+
+    horizon_s: float = param(Spec("s", "time covered by the problem", 1.0, 600.0), 30.0)
+    interval_s: float = param(Spec("s", "interval over which inputs are held", 1e-3, 1.0), 0.1)
+    degree: int = param(Spec("", "collocation points per interval", 1, 9, low_open=False,
+                                high_open=False, kind=int), 3)
+    w_move: float = param(Spec("pu", "weight of input moves", 0.0, 1.0, low_open=False), 1e-4)
+    tol: float = param(Spec("", "IPOPT tolerance", 1e-12, 1e-2), 1e-8)
+    max_iter: int = param(Spec("", "IPOPT iteration limit", 1, 100000, low_open=False,
+                                  kind=int), 3000)
+    smoothing: float = param(Spec("pu", "width of the limits' smoothed corners", 0.0, 0.1,
+                                  low_open=False), 1e-4)
+
+    def validate(self) -> None:
+        k = self.horizon_s / self.interval_s
+        if abs(k - round(k)) > 1e-6:
+            raise ParameterError(f"BoundSettings: horizon_s = {self.horizon_s:g} must be a "
+                                 f"whole number of intervals of {self.interval_s:g} s")
+
+
+@dataclass
+class BoundResult:
+    """The bound's solution.
+
+    Attributes
+    ----------
+    t : ndarray
+        Interval boundaries, s (``K + 1`` values).
+    states : ndarray
+        States at the boundaries, ``(K + 1, nx)``, in the plant model's order.
+    inputs : dict of str to ndarray
+        The optimal input schedule (``K`` values per input), pu.
+    max_deviation_pu, max_deviation_hz, max_deviation_time_s : float
+        The bound's peak frequency deviation (over the collocation points) and its time.
+    status : str
+        IPOPT's return status.
+    iterations : int
+    wall_time_s : float
+    """
+
+    t: np.ndarray
+    states: np.ndarray
+    state_names: list[str]
+    inputs: dict[str, np.ndarray]
+    interval_s: float
+    max_deviation_pu: float
+    max_deviation_hz: float
+    max_deviation_time_s: float
+    status: str
+    iterations: int
+    wall_time_s: float
+    settings: BoundSettings = field(default_factory=BoundSettings)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """A state's trajectory at the interval boundaries."""
+        return self.states[:, self.state_names.index(name)]
+
+    def playback(self):
+        """The optimal inputs as a controller, for an open-loop replay in the simulator."""
+        from ..controllers import Playback
+
+        return Playback(self.inputs, self.interval_s, name="bound")
+
+    def metrics(self) -> dict:
+        """The bound in the shape of :func:`~vsps_toolbox.simulation.metrics.frequency_metrics`'
+        keys it shares (``max_deviation_hz``, ``max_deviation_pu``, ``time_s``)."""
+        return {"max_deviation_hz": self.max_deviation_hz,
+                "max_deviation_pu": self.max_deviation_pu,
+                "max_deviation_time_s": self.max_deviation_time_s,
+                "time_s": self.max_deviation_time_s, "status": self.status,
+                "iterations": self.iterations, "wall_time_s": self.wall_time_s}
+
+
+def _load_inputs(case: Case, times: np.ndarray) -> np.ndarray:
+    """The plant inputs the scenario sets, at the start of each interval ``(nu, K)``."""
+    m = case.plant.model
+    events = sorted(case.scenario.events, key=lambda e: e.t)
+    out = np.zeros((len(m.inputs), len(times)))
+    for k, t in enumerate(times):
+        u = dict(zip(m.inputs, case.plant.u0.tolist(), strict=True))
+        for e in events:
+            if e.t <= t + 1e-9:
+                e.apply(u)
+        out[:, k] = [u[n] for n in m.inputs]
+    return out
+
+
+def performance_bound(case: Case, settings: BoundSettings | None = None, *,
+                      initial=None, progress: bool | None = None) -> BoundResult:
+    """Solve the performance bound of a VSPS case (see the module docstring).
+
+    Parameters
+    ----------
+    case : Case
+        A variable-speed case on the reduced plant (``ieee24("vsps", ...)``); its controllers
+        are not used.
+    settings : BoundSettings, optional
+    initial : SimulationResult, optional
+        A closed-loop run of the case to start from (default: one with the case's
+        controllers over the horizon).
+    progress : bool, optional
+        Print what is being done on stderr (default: when stderr is a terminal).
+
+    Raises
+    ------
+    ParameterError
+        For a fixed-speed or detailed plant (the bound is over the reduced VSPS plant).
+    BoundError
+        If IPOPT does not converge.
+    """
+    s = settings or BoundSettings()
+    plant = case.plant
+    if plant.kind != "vsps" or plant.level != "reduced":
+        raise ParameterError(f"performance_bound: the case's plant is {plant.kind}/"
+                             f"{plant.level}; the bound is over the reduced VSPS plant")
+    from ..models.plant import build_plant
+
+    m = build_plant(plant.grid, plant.units, plant.dispatch_mw, "vsps", "reduced",
+                    smoothing=s.smoothing).model
+    show = sys.stderr.isatty() if progress is None else progress
+    wall0 = time.perf_counter()
+    n = plant.n_units
+    K = int(round(s.horizon_s / s.interval_s))
+    h = s.interval_s
+    d = s.degree
+    nx, nu = len(m.states), len(m.inputs)
+    ctrl = [signal(k, i + 1) for i in range(n) for k in ("P_ref", "G_ref")]
+    ci = [m.index("input", c) for c in ctrl]
+    t_nodes = np.arange(K + 1) * h
+    U_fixed = _load_inputs(case, t_nodes[:-1])
+
+    tau = ca.collocation_points(d, "radau")
+    C, D, _ = (np.asarray(v) for v in ca.collocation_coeff(tau))
+    tc = (t_nodes[:-1, None] + h * np.asarray(tau)[None, :]).ravel()  # collocation times
+
+    # initial guess: a closed-loop run of the case
+    if initial is None:
+        from ..simulation import simulate
+
+        if show:
+            print(f"bound: initial guess from a {s.horizon_s:g} s closed-loop run",
+                  file=sys.stderr)
+        initial = simulate(plant, case.controllers, case.scenario, s.horizon_s, progress=False)
+    tr = np.asarray(initial.t)
+    Xr = np.column_stack([np.interp(np.concatenate([t_nodes, tc]), tr, initial[name])
+                          for name in m.states])
+    X0g, Z0g = Xr[:K + 1], Xr[K + 1:]
+    U0g = np.column_stack([np.interp(t_nodes[:-1], tr, initial[c]) for c in ctrl])
+
+    X = ca.MX.sym("X", nx, K + 1)
+    Z = ca.MX.sym("Z", nx, K * d)
+    Uc = ca.MX.sym("U", len(ci), K)
+    zeta = ca.MX.sym("z")
+    # full input matrix at every collocation point: the scenario's inputs, the controls
+    sel = np.zeros((nu, len(ci)))
+    sel[ci, range(len(ci))] = 1.0
+    keep = np.ones(nu)
+    keep[ci] = 0.0
+    Ufull = ca.DM(keep[:, None] * U_fixed) + ca.mtimes(sel, Uc)
+    Ucol = ca.horzcat(*[ca.repmat(Ufull[:, k], 1, d) for k in range(K)])
+    P = ca.repmat(ca.DM(m.p0), 1, K * d)
+    F = m.f.map(K * d, "serial")
+    Hm = m.h.map(K * d, "serial")
+    fz = F(Z, Ucol, P)
+    yz = Hm(Z, Ucol, P)
+    dyn, cont = [], []
+    for k in range(K):
+        Zk = Z[:, k * d:(k + 1) * d]
+        poly = ca.horzcat(X[:, k], Zk)
+        dyn.append(h * fz[:, k * d:(k + 1) * d] - ca.mtimes(poly, C))
+        cont.append(ca.mtimes(poly, D) - X[:, k + 1])
+    # path constraints at every collocation point
+    w_pcc = Z[m.index("state", "omega_pcc"), :]
+    path = [zeta - (w_pcc - 1.0), zeta + (w_pcc - 1.0)]
+    lim_rows, lim_ub = [], []
+    for i, u in enumerate(plant.units):
+        dm = u.dfim
+        for name, ub in (("I_r", dm.i_r_max), ("I_s", dm.i_s_max), ("U_r", dm.u_r_max)):
+            lim_rows.append(yz[m.index("output", signal(name, i + 1)), :])
+            lim_ub.append(ub)
+    g = ca.vertcat(*[ca.vec(v) for v in dyn], *[ca.vec(v) for v in cont],
+                   *[ca.vec(v) for v in path], *[ca.vec(v) for v in lim_rows])
+    n_eq = nx * K * d + nx * K
+    lbg = np.concatenate([np.zeros(n_eq), np.zeros(2 * K * d), np.full(len(lim_rows) * K * d,
+                                                                        -np.inf)])
+    ubg = np.concatenate([np.zeros(n_eq), np.full(2 * K * d, np.inf),
+                          np.repeat(lim_ub, K * d)])
+
+    # bounds on states (speed, gate, gate velocity) and inputs
+    lx = np.full(nx, -np.inf)
+    ux = np.full(nx, np.inf)
+    lu = np.full(len(ci), -np.inf)
+    uu = np.full(len(ci), np.inf)
+    for i, u in enumerate(plant.units):
+        t = i + 1
+        dm, sv, cv = u.dfim, u.servo, u.converter
+        k_w, k_g, k_v = (m.index("state", signal(x, t)) for x in ("omega_r", "G", "gv"))
+        lx[k_w], ux[k_w] = dm.speed_min, dm.speed_max
+        lx[k_g], ux[k_g] = sv.g_min, sv.g_max
+        lx[k_v], ux[k_v] = -sv.rate_max, sv.rate_max
+        lu[2 * i], uu[2 * i] = cv.p_min, cv.p_max
+        lu[2 * i + 1], uu[2 * i + 1] = sv.g_min, sv.g_max
+    x0 = plant.x0
+    LX = np.tile(lx[:, None], (1, K + 1))
+    UX = np.tile(ux[:, None], (1, K + 1))
+    LX[:, 0] = UX[:, 0] = x0
+    w = ca.vertcat(ca.vec(X), ca.vec(Z), ca.vec(Uc), zeta)
+    lbw = np.concatenate([LX.ravel(order="F"), np.tile(lx, K * d), np.tile(lu, K), [0.0]])
+    ubw = np.concatenate([UX.ravel(order="F"), np.tile(ux, K * d), np.tile(uu, K), [np.inf]])
+    u_prev = ca.horzcat(ca.DM(plant.u0[ci]), Uc[:, :-1])
+    moves = ca.sumsqr(Uc - u_prev) / K
+    J = zeta + s.w_move * moves
+    z0 = float(np.max(np.abs(Xr[:, m.index("state", "omega_pcc")] - 1.0)))
+    w0 = np.concatenate([X0g.T.ravel(order="F"), Z0g.T.ravel(order="F"),
+                         U0g.T.ravel(order="F"), [z0]])
+    w0 = np.clip(w0, lbw, ubw)
+    solver = ca.nlpsol("bound", "ipopt", {"x": w, "f": J, "g": g},
+                       {"ipopt.tol": s.tol, "ipopt.max_iter": s.max_iter,
+                        "ipopt.print_level": 0, "print_time": False,
+                        "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes"})
+    if show:
+        print(f"bound: IPOPT on {w.numel()} variables, {g.numel()} constraints "
+              f"({K} intervals of {h:g} s, {d} collocation points each)", file=sys.stderr)
+    sol = solver(x0=w0, lbx=lbw, ubx=ubw, lbg=lbg, ubg=ubg)
+    stats = solver.stats()
+    if not stats["success"]:
+        raise BoundError(f"the bound's optimal-control problem was not solved: IPOPT "
+                         f"{stats['return_status']} after {stats['iter_count']} iterations")
+    wv = np.asarray(sol["x"]).ravel()
+    Xs = wv[:nx * (K + 1)].reshape(K + 1, nx)
+    Zs = wv[nx * (K + 1):nx * (K + 1) + nx * K * d].reshape(K * d, nx)
+    Us = wv[nx * (K + 1) + nx * K * d:-1].reshape(K, len(ci))
+    dev = Zs[:, m.index("state", "omega_pcc")] - 1.0
+    k = int(np.argmax(np.abs(dev)))
+    f0 = plant.units[0].unit.frequency_hz
+    return BoundResult(t_nodes, Xs, list(m.states), {c: Us[:, j] for j, c in enumerate(ctrl)},
+                       h, float(abs(dev[k])), float(abs(dev[k]) * f0), float(tc[k]),
+                       stats["return_status"], int(stats["iter_count"]),
+                       time.perf_counter() - wall0, s)
