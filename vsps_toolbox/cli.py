@@ -151,6 +151,69 @@ def _parser() -> argparse.ArgumentParser:
     an.add_argument("--force", action="store_true", help="replace existing output files")
     an.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    cs = sub.add_parser("case-study", formatter_class=_Help,
+                        help="the paper's comparison: FSPS, VSPS + VIC, VSPS + AMPC, the bound",
+                        description="The paper's case study on the modified IEEE 24-bus "
+                        "system: fixed-speed units, variable-speed units with virtual inertia "
+                        "control and with the AMPC after +STEP MW at each of buses 5, 8 and 14, "
+                        "and the performance bound (perfect-foresight optimal control under the "
+                        "same limits). Prints the table next to the paper's figures; writes the "
+                        "Fig. 8 and Fig. 9 analogues and the report all or nothing.")
+    cs.add_argument("case", nargs="?", default="ieee24", choices=["ieee24"], help="test system")
+    _system_argument(cs)
+    cs.add_argument("--unit", default="paper-250MW", metavar="UNIT",
+                    help="unit parameter file or stock name, on every position of the plant")
+    cs.add_argument("--step", type=float, default=100.0, metavar="MW",
+                    help="load step at each of buses 5, 8 and 14, MW")
+    cs.add_argument("--dispatch", type=float, default=200.0, metavar="MW",
+                    help="each unit's output before the step, MW")
+    cs.add_argument("--units-online", type=int, default=2, metavar="N",
+                    help="pumped-storage units on the shared penstock at bus 13 (1-8; bus 13 "
+                    "holds 591 MW)")
+    cs.add_argument("--plant", choices=["reduced", "detailed"], default="reduced",
+                    help="VSPS plant the controllers run on (the AMPC is designed on the "
+                    "reduced model; the bound is over the reduced plant)")
+    cs.add_argument("--duration", type=float, default=30.0, help="simulated time, s")
+    cs.add_argument("--no-bound", action="store_true", help="skip the performance bound")
+    cs.add_argument("--bound-horizon", type=float, default=10.0, metavar="S",
+                    help="the bound's horizon, s (a lower bound for any longer run)")
+    cs.add_argument("--settings", metavar="FILE",
+                    help="controller settings (TOML with [ampc] and/or [vic] tables, as vsps "
+                    "tune writes); default: the settings shipped for the stock unit")
+    cs.add_argument("--tune", action="store_true",
+                    help="tune VIC and the AMPC for this unit first (pattern search; minutes)")
+    cs.add_argument("--sensitivity", action="store_true",
+                    help="also run the sensitivity study (dispatch, T_w, gate rate, grid "
+                    "inertia and droop, speed floor, sample time)")
+    cs.add_argument("--workers", type=int, default=2, help="processes (1: serial)")
+    cs.add_argument("--out", metavar="DIR", help="write the figures and the report here")
+    cs.add_argument("--json", metavar="FILE", help="write the report as JSON")
+    cs.add_argument("--force", action="store_true", help="replace existing output files")
+    cs.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+    tu = sub.add_parser("tune", formatter_class=_Help,
+                        help="tune the AMPC or VIC by pattern search",
+                        description="Tune a controller on the case study by pattern search "
+                        "(paper Sec. IV): the objective is the maximum frequency deviation (Hz) "
+                        "with a penalty for every limit overrun. The AMPC's coordinates are N, "
+                        "Nc, p_pcc, p_i; VIC's k_vi, k_d. Writes the settings as TOML.")
+    tu.add_argument("case", choices=["ieee24"], help="test system")
+    _system_argument(tu)
+    tu.add_argument("--controller", choices=["ampc", "vic"], required=True,
+                    help="the controller to tune")
+    tu.add_argument("--unit", default="paper-250MW", metavar="UNIT",
+                    help="unit parameter file or stock name")
+    tu.add_argument("--out", metavar="FILE", required=True, help="the settings file (TOML)")
+    tu.add_argument("--max-evaluations", type=int, default=60, metavar="N",
+                    help="closed-loop runs at most")
+    tu.add_argument("--epsilon", type=float, default=0.05,
+                    help="stop when the mesh (1 at the start) falls below this")
+    tu.add_argument("--duration", type=float, default=30.0, help="simulated time per run, s")
+    tu.add_argument("--workers", type=int, default=2, help="processes (1: serial)")
+    tu.add_argument("--history", metavar="FILE", help="write every evaluation as JSON lines")
+    tu.add_argument("--force", action="store_true", help="replace existing output files")
+    tu.add_argument("--quiet", action="store_true", help="no progress bar")
+
     un = sub.add_parser("units", formatter_class=_Help, help="the stock unit parameter sets",
                         description="List the stock unit parameter sets, show where one is, or "
                         "copy one to a file to edit as your own unit.")
@@ -560,12 +623,176 @@ def _units(args: argparse.Namespace) -> int:
     return 0
 
 
+def _executor(workers: int):
+    if not 1 <= workers <= 64:
+        raise VSPSError(f"--workers {workers}: valid range [1, 64]")
+    if workers == 1:
+        return None
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(workers)
+
+
+def _common_case_checks(args: argparse.Namespace) -> None:
+    if not (math.isfinite(args.duration) and 2.0 <= args.duration <= 3600):
+        raise VSPSError(f"--duration {args.duration:g}: valid range [2, 3600] s")
+    if not 1 <= getattr(args, "units_online", 1) <= 8:
+        raise VSPSError(f"--units-online {args.units_online}: valid range [1, 8]")
+
+
+def _case_study(args: argparse.Namespace) -> int:
+    _common_case_checks(args)
+    if not (math.isfinite(args.step) and 0 < args.step <= 1000):
+        raise VSPSError(f"--step {args.step:g}: valid range (0, 1000] MW at each bus")
+    if not (math.isfinite(args.bound_horizon) and 0 < args.bound_horizon <= args.duration):
+        raise VSPSError(f"--bound-horizon {args.bound_horizon:g}: valid range (0, --duration "
+                        f"= {args.duration:g}] s")
+    unit = load_unit(args.unit)
+    settings = {}
+    if args.settings:
+        from .cases.tuning import read_settings
+
+        try:
+            text = Path(args.settings).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise VSPSError(f"--settings {args.settings}: cannot read ({exc.strerror})") \
+                from None
+        import tomllib
+
+        try:
+            tables = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise VSPSError(f"--settings {args.settings}: not TOML ({exc})") from None
+        unknown = set(tables) - {"ampc", "vic"}
+        if unknown:
+            raise VSPSError(f"--settings {args.settings}: unknown table [{sorted(unknown)[0]}];"
+                            " valid: [ampc], [vic]")
+        settings = {k: read_settings(k, text) for k in tables}
+    if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise VSPSError(f"--out {args.out}: not a directory")
+    outputs = OutputSet(args.force, FORCE_HINT)
+    names = ["case-study.json", "fig8.png", "fig9.png", "table.txt"]
+    if args.sensitivity:
+        names += ["sensitivity.json", "sensitivity.png"]
+    staged = {n: outputs.add(Path(args.out) / n) for n in names} if args.out else {}
+    json_path = outputs.add(args.json) if args.json else None
+
+    from .cases import ieee24
+    from .cases.study import case_study
+    from .plotting import save_figure
+
+    try:  # an infeasible request fails here, before any run and with nothing written
+        for kind in ("fsps", "vsps"):
+            ieee24(kind, unit=unit, dispatch_mw=args.dispatch, load_step_mw=args.step,
+                   units_online=args.units_online, system=args.system,
+                   plant=args.plant if kind == "vsps" else "reduced")
+    except VSPSError as exc:
+        msg = str(exc)
+        if msg.startswith("units_online ="):
+            raise VSPSError(msg.replace("units_online =", "--units-online", 1)) from None
+        raise VSPSError(f"--dispatch {args.dispatch:g}: {msg}") from None
+    quiet = args.quiet
+    with outputs:
+        ex = _executor(args.workers)
+        try:
+            if args.tune:
+                from .cases.tuning import tune
+
+                for k in ("vic", "ampc"):
+                    if k in settings:
+                        continue
+                    if not quiet:
+                        print(f"tuning {k} for {unit.name} (pattern search)", file=sys.stderr)
+                    settings[k], _ = tune(k, system=args.system, unit=unit,
+                                          duration=args.duration, executor=ex,
+                                          progress=not quiet)
+            if not quiet:
+                print(f"case study on the {args.system} system: FSPS, VIC, AMPC"
+                      + ("" if args.no_bound else ", bound"), file=sys.stderr)
+            study = case_study(system=args.system, unit=unit, step_mw=args.step,
+                               dispatch_mw=args.dispatch, units_online=args.units_online,
+                               plant=args.plant, bound=not args.no_bound,
+                               duration=args.duration, bound_horizon=args.bound_horizon,
+                               settings=settings, executor=ex, progress=not quiet)
+            sens = None
+            if args.sensitivity:
+                from .cases.sensitivity import sensitivity
+
+                sens = sensitivity(system=args.system, unit=unit, executor=ex,
+                                   progress=not quiet)
+        finally:
+            if ex is not None:
+                ex.shutdown()
+        report = study.report
+        if sens is not None:
+            report["sensitivity"] = sens.rows
+        table = study.table()
+        if staged:
+            figs = study.figures()
+            save_figure(figs["fig8"], staged["fig8.png"], overwrite=True)
+            save_figure(figs["fig9"], staged["fig9.png"], overwrite=True)
+            staged["case-study.json"].write_text(json.dumps(report, indent=2,
+                                                            default=_jsonable), encoding="utf-8")
+            staged["table.txt"].write_text(table + "\n", encoding="utf-8")
+            if sens is not None:
+                staged["sensitivity.json"].write_text(json.dumps(sens.rows, indent=2,
+                                                                 default=_jsonable),
+                                                      encoding="utf-8")
+                save_figure(sens.plot(), staged["sensitivity.png"], overwrite=True)
+        if json_path is not None:
+            json_path.write_text(json.dumps(report, indent=2, default=_jsonable),
+                                 encoding="utf-8")
+    print(table)
+    if sens is not None:
+        print(sens.table())
+    print(f"run time {report['wall_time_s']:.1f} s" + (f"; results in {args.out}"
+                                                        if args.out else ""))
+    return 0
+
+
+def _tune(args: argparse.Namespace) -> int:
+    _common_case_checks(args)
+    if not 1 <= args.max_evaluations <= 10000:
+        raise VSPSError(f"--max-evaluations {args.max_evaluations}: valid range [1, 10000]")
+    if not 0 < args.epsilon < 1:
+        raise VSPSError(f"--epsilon {args.epsilon:g}: valid range (0, 1)")
+    unit = load_unit(args.unit)
+    outputs = OutputSet(args.force, FORCE_HINT)
+    out = outputs.add(args.out)
+    hist = outputs.add(args.history) if args.history else None
+    from .cases.tuning import settings_toml, tune
+
+    with outputs:
+        ex = _executor(args.workers)
+        try:
+            best, search = tune(args.controller, system=args.system, unit=unit,
+                                duration=args.duration, max_evaluations=args.max_evaluations,
+                                epsilon=args.epsilon, executor=ex, progress=not args.quiet)
+        finally:
+            if ex is not None:
+                ex.shutdown()
+        note = (f"unit {unit.name}, system {args.system}, {args.duration:g} s runs; "
+                f"regenerate: vsps tune ieee24 --system {args.system} --controller "
+                f"{args.controller} --unit {args.unit} --out FILE")
+        out.write_text(settings_toml(args.controller, best, search, note), encoding="utf-8")
+        if hist is not None:
+            hist.write_text("".join(json.dumps(h, default=_jsonable) + "\n"
+                                    for h in search.history), encoding="utf-8")
+    coords = ", ".join(f"{k} = {search.x[k]:.6g}" for k in search.x)
+    print(f"{args.controller}: {coords}: {search.value:.4f} Hz "
+          f"({search.evaluations} runs, {search.iterations} iterations, "
+          f"{'converged' if search.converged else 'budget spent'}, "
+          f"{search.wall_time_s:.0f} s); written to {args.out}")
+    return 0
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``vsps`` command; returns the exit status."""
     parser = _parser()
     args = parser.parse_args(_with_negative_ranges(list(sys.argv[1:] if argv is None
                                                         else argv)))
-    commands = {"derive": _derive, "simulate": _simulate, "analyze": _analyze, "units": _units}
+    commands = {"derive": _derive, "simulate": _simulate, "analyze": _analyze, "units": _units,
+                "case-study": _case_study, "tune": _tune}
     try:
         return commands[args.command](args)
     except VSPSError as exc:

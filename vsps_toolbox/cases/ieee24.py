@@ -169,7 +169,7 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
            unit: UnitParameters | None = None, dispatch_mw: float = 200.0,
            load_step_mw: float = 100.0, sample_time: float = 0.01, plant: str = "reduced",
            settings: Settings | dict | None = None, units_online: int = 2,
-           system: str = "rts") -> Case:
+           system: str = "rts", grid_change=None) -> Case:
     """The paper's case: +100 MW at each of buses 5, 8 and 14 at t = 0.
 
     Parameters
@@ -197,6 +197,8 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
     system : {"rts", "calibrated"}
         The test system's variant (:data:`SYSTEMS`): the RTS data with a fast battery, or
         calibrated to the paper's fixed-speed speed drop of 0.05 pu.
+    grid_change : GridChange, optional
+        One changed assumption of the grid (:mod:`.strength`), for sensitivity studies.
     """
     _system(system)
     if kind not in ("vsps", "fsps"):
@@ -214,6 +216,10 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
         raise ParameterError(f"units_online = {n}: bus {PLANT_BUS} holds {BUS13_MW:g} MW, room "
                              f"for at most {room} units of {unit.unit.rated_power_mw:g} MW")
     grid = ieee24_grid(n * dispatch_mw, n, unit.unit.rated_power_mw, system)
+    if grid_change is not None:
+        from .strength import apply_change
+
+        grid = apply_change(grid, grid_change)
     model = build_plant(grid, [unit] * n, [dispatch_mw] * n, kind, plant)
     ctrl: list[Controller] = for_plant(model, controller, settings=settings,
                                        sample_time=sample_time)

@@ -1,0 +1,262 @@
+"""The paper's case study: FSPS, VSPS + VIC and VSPS + AMPC on its 300 MW step, with the bound.
+
+:func:`case_study` runs the three controllers (and the performance bound of
+:mod:`.bound`) on one version of the modified IEEE 24-bus case and returns a
+:class:`CaseStudy`: the results, and a report with the paper's figures next to ours.
+
+The paper's claim (its Sec. V): relative to fixed-speed units the maximum frequency deviation
+falls by 35.28 % with VIC and by 49.07 % with the AMPC, and the AMPC's is 21.30 % below VIC's.
+An improvement here is ``100 (d_ref - d) / d_ref`` for maximum deviations ``d``; the share of
+the bound is ``(d_fsps - d) / (d_fsps - d_bound)``: the part of the best possible
+improvement a controller achieves.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from concurrent.futures import Executor
+from dataclasses import dataclass, field
+
+from ..controllers.settings import Settings
+from ..errors import ParameterError
+from ..params import UnitParameters
+
+__all__ = ["PAPER_PCT", "CaseStudy", "case_study", "improvements", "CONTROLLER_KEYS"]
+
+#: The paper's improvements of the maximum frequency deviation, %.
+PAPER_PCT = {"vic_vs_fsps": 35.28, "ampc_vs_fsps": 49.07, "ampc_vs_vic": 21.30}
+#: The compared configurations: (key, kind, controller).
+CONTROLLER_KEYS = (("fsps", "fsps", "governor"), ("vic", "vsps", "vic"), ("ampc", "vsps", "ampc"))
+
+
+def improvements(dev: Mapping[str, float]) -> dict[str, float]:
+    """Improvements (%) of the maximum deviations ``dev`` (keys ``fsps``, ``vic``, ``ampc`` and
+    optionally ``bound``), as the paper reports them."""
+    def pct(ref, x):
+        return 100.0 * (dev[ref] - dev[x]) / dev[ref]
+
+    out = {"vic_vs_fsps": pct("fsps", "vic"), "ampc_vs_fsps": pct("fsps", "ampc"),
+           "ampc_vs_vic": pct("vic", "ampc")}
+    if "bound" in dev:
+        out["bound_vs_fsps"] = pct("fsps", "bound")
+    return out
+
+
+def shares_of_bound(dev: Mapping[str, float]) -> dict[str, float]:
+    """``(d_fsps - d) / (d_fsps - d_bound)`` for VIC and the AMPC."""
+    gap = dev["fsps"] - dev["bound"]
+    return {k: (dev["fsps"] - dev[k]) / gap for k in ("vic", "ampc")}
+
+
+@dataclass
+class CaseStudy:
+    """The outcome of :func:`case_study`.
+
+    Attributes
+    ----------
+    results : dict of str to SimulationResult
+        ``fsps``, ``vic``, ``ampc``.
+    bound : BoundResult or None
+    report : dict
+        The numbers (see :func:`case_study`).
+    titles : dict of str to str
+        Each run's case title.
+    """
+
+    results: dict
+    bound: object | None
+    report: dict
+    titles: dict = field(default_factory=dict)
+
+    def figures(self) -> dict:
+        """The paper's Fig. 8 and Fig. 9 analogues (``{"fig8": Figure, "fig9": Figure}``)."""
+        from ..plotting.case_study import plot_limits, plot_response
+
+        return {"fig8": plot_response(self), "fig9": plot_limits(self)}
+
+    def table(self) -> str:
+        """The comparison as a plain-text table (what ``vsps case-study`` prints)."""
+        r = self.report
+        rows = [f"{'':8s} {'max dev (Hz)':>13s} {'(pu)':>8s} {'at (s)':>7s} {'RoCoF (Hz/s)':>13s}"
+                f" {'vs FSPS (%)':>12s} {'paper (%)':>10s} {'share of bound':>15s}"]
+        paper = {"vic": PAPER_PCT["vic_vs_fsps"], "ampc": PAPER_PCT["ampc_vs_fsps"]}
+        for k in ("fsps", "vic", "ampc", "bound"):
+            c = r["controllers"].get(k)
+            if c is None:
+                continue
+            imp = r["improvement_pct"].get(f"{k}_vs_fsps")
+            share = r.get("share_of_bound", {}).get(k)
+            rocof = c.get("rocof_hz_s")
+            rows.append(f"{k:8s} {c['max_deviation_hz']:13.4f} {c['max_deviation_pu']:8.5f} "
+                        f"{c['time_s']:7.2f} "
+                        + (f"{rocof:13.3f}" if rocof is not None else f"{'':>13s}")
+                        + (f" {imp:12.2f}" if imp is not None else f" {'':>12s}")
+                        + (f" {paper[k]:10.2f}" if k in paper else f" {'':>10s}")
+                        + (f" {share:15.3f}" if share is not None else ""))
+        iv = r["improvement_pct"]["ampc_vs_vic"]
+        rows.append(f"AMPC vs VIC: {iv:.2f} % (paper {PAPER_PCT['ampc_vs_vic']:.2f} %)")
+        for k in ("vic", "ampc"):
+            for unit, lim in r["limits"][k].items():
+                rows.append(f"{k} {unit}: I_r {lim['i_r']:.3f}, I_s {lim['i_s']:.3f}, "
+                            f"U_r {lim['u_r']:.3f} of their limits; omega_r min "
+                            f"{lim['omega_r_min']:.4f} pu; G max {lim['g_max']:.4f} pu")
+        return "\n".join(rows)
+
+
+def _run(key: str, kind: str, controller: str, kw: dict, duration: float):
+    from ..simulation import simulate
+    from .ieee24 import ieee24
+
+    case = ieee24(kind, controller, **kw)
+    res = simulate(case.plant, case.controllers, case.scenario, duration, progress=False)
+    res.meta["title"] = case.title
+    return key, res, case.title
+
+
+def _bound(kw: dict, horizon: float):
+    from .bound import BoundSettings, performance_bound
+    from .ieee24 import ieee24
+
+    kw = {**kw, "plant": "reduced", "settings": None}
+    case = ieee24("vsps", "governor", **kw)
+    return performance_bound(case, BoundSettings(horizon_s=horizon), progress=False)
+
+
+def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
+               step_mw: float = 100.0, dispatch_mw: float = 200.0, units_online: int = 2,
+               plant: str = "reduced", bound: bool = True, duration: float = 30.0,
+               bound_horizon: float = 10.0, settings: Mapping[str, Settings] | None = None,
+               executor: Executor | None = None, progress: bool | None = None) -> CaseStudy:
+    """Run the paper's comparison: FSPS, VSPS + VIC, VSPS + AMPC, and the bound.
+
+    Parameters
+    ----------
+    system : {"rts", "calibrated"}
+        The test system's variant (:func:`~.ieee24.ieee24`).
+    unit : UnitParameters, optional
+        The pumped-storage unit (default the stock ``paper-250MW``), on every position.
+    step_mw : float
+        Load step at each of buses 5, 8 and 14, MW.
+    dispatch_mw : float
+        Each unit's output before the step, MW.
+    units_online : int
+        Units at bus 13.
+    plant : {"reduced", "detailed"}
+        The VSPS plant the controllers run on (the bound is over the reduced plant).
+    bound : bool
+        Solve the performance bound.
+    duration : float
+        Simulated time, s.
+    bound_horizon : float
+        The bound's horizon, s: a lower bound on any controller's maximum deviation over a
+        run at least this long (a longer horizon can only raise it).
+    settings : mapping, optional
+        ``{"vic": VICSettings, "ampc": AMPCSettings}``; default the settings shipped for the
+        stock unit (:func:`~.tuning.tuned_settings`).
+    executor : Executor, optional
+        Runs the configurations (and the bound) in parallel.
+    progress : bool, optional
+        A progress bar on stderr.
+
+    Returns
+    -------
+    CaseStudy
+        ``report`` holds ``controllers`` (per configuration ``max_deviation_hz``,
+        ``max_deviation_pu``, ``time_s``, ``rocof_hz_s``, ...), ``improvement_pct``,
+        ``paper_pct``, ``share_of_bound``, ``limits`` (per VSPS configuration and unit: ``i_r``,
+        ``i_s``, ``u_r`` as fractions of the limit, ``omega_r_min`` and ``g_max`` in pu),
+        ``settings``, ``plant``, ``system``, and the run's definition.
+    """
+    from tqdm.auto import tqdm
+
+    from ..simulation.metrics import frequency_metrics, limit_utilization
+    from .ieee24 import SYSTEMS
+    from .tuning import tuned_settings
+
+    if system not in SYSTEMS:
+        raise ParameterError(f"system = {system!r}: expected one of {', '.join(SYSTEMS)}")
+    if plant not in ("reduced", "detailed"):
+        raise ParameterError(f"plant = {plant!r}: expected 'reduced' or 'detailed'")
+    if not 0 < bound_horizon <= duration:
+        raise ParameterError(f"bound_horizon = {bound_horizon!r}: valid range (0, duration = "
+                             f"{duration:g}] s")
+    chosen = dict(settings or {})
+    unknown = set(chosen) - {"vic", "ampc"}
+    if unknown:
+        raise ParameterError(f"settings: unknown controller {sorted(unknown)[0]!r}; valid: "
+                             "vic, ampc")
+    for k in ("vic", "ampc"):
+        chosen.setdefault(k, tuned_settings(k, system))
+    base = {"unit": unit, "dispatch_mw": dispatch_mw, "load_step_mw": step_mw,
+            "units_online": units_online, "system": system}
+    from .ieee24 import ieee24
+
+    # build every case first: an infeasible request fails before any run
+    cases = {}
+    for key, kind, ctrl in CONTROLLER_KEYS:
+        kw = {**base, "plant": plant if kind == "vsps" else "reduced",
+              "settings": chosen.get(key)}
+        cases[key] = (kind, ctrl, kw)
+        ieee24(kind, ctrl, **kw)
+    t0 = time.perf_counter()
+    jobs = [("run", key, kind, ctrl, kw) for key, (kind, ctrl, kw) in cases.items()]
+    if bound:
+        jobs.insert(0, ("bound",))
+    bar = tqdm(total=len(jobs), desc="case study", unit="run", disable=progress is False)
+    results, titles, bound_res = {}, {}, None
+
+    def take(out):
+        nonlocal bound_res
+        if isinstance(out, tuple):
+            key, res, title = out
+            results[key], titles[key] = res, title
+        else:
+            bound_res = out
+        bar.update(1)
+
+    if executor is None:
+        for j in jobs:
+            take(_bound(base, bound_horizon) if j[0] == "bound" else _run(*j[1:], duration))
+    else:
+        futs = [executor.submit(_bound, base, bound_horizon) if j[0] == "bound"
+                else executor.submit(_run, *j[1:], duration) for j in jobs]
+        for f in futs:
+            take(f.result())
+    bar.close()
+
+    from ..params import load_unit
+
+    units = [unit or load_unit("paper-250MW")] * units_online
+    ctrl_metrics, limits, dev = {}, {}, {}
+    for key, res in results.items():
+        m = frequency_metrics(res)
+        ctrl_metrics[key] = m
+        dev[key] = m["max_deviation_hz"]
+        kind = cases[key][0]
+        if kind == "vsps":
+            lim = limit_utilization(res, units, kind)
+            limits[key] = {u: {"i_r": v["i_r"], "i_s": v["i_s"], "u_r": v["u_r"],
+                               "omega_r_min": v["omega_r_min"], "g_max": v["G_max"],
+                               "g_rate": v["G_rate"], "speed_range": v["speed_range"]}
+                           for u, v in lim.items()}
+    if bound_res is not None:
+        ctrl_metrics["bound"] = {**bound_res.metrics(), "rocof_hz_s": None,
+                                 "horizon_s": bound_horizon, "plant": "reduced"}
+        dev["bound"] = bound_res.max_deviation_hz
+    report = {
+        "controllers": ctrl_metrics,
+        "improvement_pct": improvements(dev),
+        "paper_pct": dict(PAPER_PCT),
+        "share_of_bound": shares_of_bound(dev) if bound_res is not None else {},
+        "limits": limits,
+        "limit_values": {"I_r": units[0].dfim.i_r_max, "I_s": units[0].dfim.i_s_max,
+                         "U_r": units[0].dfim.u_r_max, "G": units[0].servo.g_max,
+                         "omega_r_min": units[0].dfim.speed_min},
+        "settings": {k: chosen[k].to_dict() for k in ("ampc", "vic")},
+        "plant": plant, "system": system,
+        "unit": (unit.name if unit is not None else "paper-250MW"),
+        "step_mw": step_mw, "dispatch_mw": dispatch_mw, "units_online": units_online,
+        "duration_s": duration, "wall_time_s": time.perf_counter() - t0,
+    }
+    return CaseStudy(results, bound_res, report, titles)

@@ -1,0 +1,91 @@
+"""The case study's figures: the paper's Fig. 8 (response) and Fig. 9 (limits) analogues."""
+
+from __future__ import annotations
+
+import textwrap
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ..models.signals import signal
+
+__all__ = ["plot_response", "plot_limits"]
+
+LABELS = {"fsps": "FSPS", "vic": "VSPS + VIC", "ampc": "VSPS + AMPC", "bound": "bound"}
+COLORS = {"fsps": "C0", "vic": "C1", "ampc": "C2", "bound": "k"}
+
+
+def _title(study, what: str) -> str:
+    r = study.report
+    sys_name = "calibrated" if r["system"] == "calibrated" else "RTS data"
+    return textwrap.fill(f"{what}: modified IEEE 24-bus system ({sys_name}), "
+                         f"{r['units_online']} × {r['unit']} at {r['dispatch_mw']:g} MW, "
+                         f"+{3 * r['step_mw']:g} MW ({r['step_mw']:g} MW at each of buses 5, 8, "
+                         f"14) at t = 0; {r['plant']} plant", 100)
+
+
+def plot_response(study) -> Figure:
+    """Fig. 8 analogue: grid frequency (Hz, nadirs marked), unit 1's rotor speed, electrical
+    and mechanical power (MW) for FSPS, VIC and the AMPC, and the bound's frequency."""
+    fig = Figure(figsize=(11, 8), layout="constrained")
+    ax = fig.subplots(2, 2)
+    f0 = 60.0
+    for key, res in study.results.items():
+        f0 = float(res.meta.get("frequency_hz", 60.0))
+        base = res.meta.get("unit_bases_mva", [1.0])[0]
+        dw = res["omega_pcc"] - 1.0
+        k = int(np.argmax(np.abs(dw)))
+        ax[0, 0].plot(res.t, f0 * (1 + dw), color=COLORS[key],
+                      label=f"{LABELS[key]}: {f0 * dw[k]:+.3f} Hz at {res.t[k]:.2f} s")
+        ax[0, 0].plot(res.t[k], f0 * (1 + dw[k]), "v", color=COLORS[key], ms=7)
+        ax[0, 1].plot(res.t, res[signal("omega_r", 1)], color=COLORS[key], label=LABELS[key])
+        ax[1, 0].plot(res.t, base * res[signal("P_e", 1)], color=COLORS[key], label=LABELS[key])
+        ax[1, 1].plot(res.t, base * res[signal("P_m", 1)], color=COLORS[key], label=LABELS[key])
+    b = study.bound
+    if b is not None:
+        dw = b["omega_pcc"] - 1.0
+        ax[0, 0].plot(b.t, f0 * (1 + dw), "--", color=COLORS["bound"],
+                      label=f"bound: {-b.max_deviation_hz:+.3f} Hz "
+                            f"(over {b.t[-1]:g} s)")
+        ax[0, 1].plot(b.t, b[signal("omega_r", 1)], "--", color="k", label="bound")
+        ax[1, 0].plot(b.t, res.meta.get("unit_bases_mva", [1.0])[0] * b[signal("P_e", 1)],
+                      "--", color="k", label="bound")
+    ax[0, 0].axhline(f0, color="k", lw=0.6)
+    for a, lab in zip(ax.ravel(), ("grid frequency (Hz)", "unit 1 rotor speed (pu)",
+                                   "unit 1 electrical power P_e (MW)",
+                                   "unit 1 mechanical power P_m (MW)"), strict=True):
+        a.set_ylabel(lab)
+        a.set_xlabel("t (s)")
+        a.grid(alpha=0.3)
+        a.ticklabel_format(axis="y", useOffset=False, style="plain")
+        a.legend(fontsize=8, loc="best")
+    fig.suptitle(_title(study, "Fig. 8 analogue"), fontsize=10)
+    return fig
+
+
+def plot_limits(study) -> Figure:
+    """Fig. 9 analogue: per unit, I_r, I_s, U_r (pu, against their limits) and the gate G,
+    under VIC and the AMPC."""
+    keys = [k for k in ("vic", "ampc") if k in study.results]
+    res0 = study.results[keys[0]]
+    n = len(res0.meta.get("units", [1]))
+    fig = Figure(figsize=(11, 2.2 * 4), layout="constrained")
+    ax = fig.subplots(4, n, squeeze=False, sharex=True)
+    for j in range(n):
+        for key in keys:
+            res = study.results[key]
+            for i, name in enumerate(("I_r", "I_s", "U_r", "G")):
+                ax[i, j].plot(res.t, res[signal(name, j + 1)], color=COLORS[key],
+                              label=LABELS[key])
+        lim = study.report.get("limit_values", {})
+        for i, name in enumerate(("I_r", "I_s", "U_r", "G")):
+            v = lim.get(name)
+            if v is not None:
+                ax[i, j].axhline(v, color="r", ls="--", lw=1, label=f"limit {v:g} pu")
+            ax[i, j].set_ylabel(f"unit {j + 1} {name} (pu)")
+            ax[i, j].grid(alpha=0.3)
+            ax[i, j].ticklabel_format(axis="y", useOffset=False, style="plain")
+            ax[i, j].legend(fontsize=7, loc="best")
+        ax[-1, j].set_xlabel("t (s)")
+    fig.suptitle(_title(study, "Fig. 9 analogue"), fontsize=10)
+    return fig
