@@ -172,3 +172,140 @@ def test_bound_settings_and_inputs_are_checked():
         BoundSettings(degree=0)
     with pytest.raises(ParameterError, match="reduced VSPS plant"):
         performance_bound(ieee24("fsps"), progress=False)
+
+
+@pytest.fixture(scope="module")
+def study():
+    from vsps_toolbox.cases.study import case_study
+
+    return case_study(progress=False)
+
+
+def test_case_study_orders_fsps_vic_ampc_bound_and_keeps_every_limit(study):
+    """The paper's ordering on the stock case (maximum deviation FSPS > VIC > AMPC >= the
+    bound, which is a lower bound for any controller), with every DFIM, speed and gate limit
+    kept by VIC and the AMPC."""
+    c = study.report["controllers"]
+    d = {k: c[k]["max_deviation_hz"] for k in ("fsps", "vic", "ampc", "bound")}
+    assert d["fsps"] > d["vic"] > d["ampc"] >= d["bound"] > 0
+    assert d["fsps"] == pytest.approx(0.913, abs=0.005)
+    lim = study.report["limit_values"]
+    for key in ("vic", "ampc"):
+        for unit, v in study.report["limits"][key].items():
+            assert max(v["i_r"], v["i_s"], v["u_r"]) <= 1.0, (key, unit)
+            assert v["omega_r_min"] >= lim["omega_r_min"] - 1e-3, (key, unit)
+            assert v["g_max"] <= lim["G"] and v["g_rate"] <= 1.0 + 1e-6
+    # the AMPC moves at least one unit close to one of its limits (the paper's Fig. 9)
+    a = study.report["limits"]["ampc"]["unit1"]
+    assert max(a["i_r"], a["i_s"], a["u_r"], lim["omega_r_min"] / a["omega_r_min"]) > 0.89
+
+
+def test_case_study_report_has_the_published_shape_and_recomputable_numbers(study):
+    import json
+
+    r = json.loads(json.dumps(study.report))
+    assert set(r["controllers"]) == {"fsps", "vic", "ampc", "bound"}
+    for k, v in r["controllers"].items():
+        assert {"max_deviation_hz", "max_deviation_pu", "time_s", "rocof_hz_s"} <= set(v), k
+        assert v["max_deviation_hz"] == pytest.approx(60.0 * v["max_deviation_pu"])
+    dev = {k: v["max_deviation_hz"] for k, v in r["controllers"].items()}
+    imp = r["improvement_pct"]
+    assert imp["vic_vs_fsps"] == pytest.approx(100 * (dev["fsps"] - dev["vic"]) / dev["fsps"])
+    assert imp["ampc_vs_fsps"] == pytest.approx(100 * (dev["fsps"] - dev["ampc"]) / dev["fsps"])
+    assert imp["ampc_vs_vic"] == pytest.approx(100 * (dev["vic"] - dev["ampc"]) / dev["vic"])
+    assert imp["bound_vs_fsps"] == pytest.approx(100 * (dev["fsps"] - dev["bound"])
+                                                 / dev["fsps"])
+    assert r["paper_pct"] == {"vic_vs_fsps": 35.28, "ampc_vs_fsps": 49.07, "ampc_vs_vic": 21.30}
+    for k in ("vic", "ampc"):
+        assert r["share_of_bound"][k] == pytest.approx((dev["fsps"] - dev[k])
+                                                       / (dev["fsps"] - dev["bound"]))
+        assert 0 < r["share_of_bound"][k] <= 1
+        assert set(r["limits"][k]) == {"unit1", "unit2"}
+        assert {"i_r", "i_s", "u_r", "omega_r_min", "g_max"} <= set(r["limits"][k]["unit1"])
+    assert set(r["settings"]) == {"ampc", "vic"} and r["settings"]["ampc"]["N"] >= 1
+    assert r["plant"] == "reduced" and r["system"] == "rts"
+    text = study.table()
+    assert "35.28" in text and "share of bound" in text
+    figs = study.figures()
+    ax = figs["fig8"].axes[0]
+    assert ax.get_ylabel() == "grid frequency (Hz)"
+    assert any("bound" in t.get_text() for t in ax.get_legend().get_texts())
+    assert len(figs["fig9"].axes) == 8  # I_r, I_s, U_r, G for each of two units
+
+
+def test_improvements_and_shares_of_bound_by_hand():
+    from vsps_toolbox.cases.study import improvements, shares_of_bound
+
+    dev = {"fsps": 2.0, "vic": 1.5, "ampc": 1.0, "bound": 0.5}
+    assert improvements(dev) == {"vic_vs_fsps": 25.0, "ampc_vs_fsps": 50.0,
+                                 "ampc_vs_vic": pytest.approx(100 / 3), "bound_vs_fsps": 75.0}
+    assert shares_of_bound(dev) == {"vic": pytest.approx(1 / 3), "ampc": pytest.approx(2 / 3)}
+
+
+@pytest.mark.cli
+@pytest.mark.parametrize("args, message", [
+    (["--dispatch", "260"], "--dispatch 260"),
+    (["--units-online", "9"], "--units-online 9"),
+    (["--units-online", "3"], "--units-online 3: bus 13 holds 591 MW"),
+    (["--step", "-5"], "--step -5"),
+    (["--bound-horizon", "40"], "--bound-horizon 40"),
+    (["--workers", "0"], "--workers 0"),
+    (["--unit", "nope.toml"], "nope.toml"),
+])
+def test_cli_case_study_errors_are_one_line_and_write_nothing(tmp_path, args, message):
+    from vsps_toolbox.cli import main
+
+    out = tmp_path / "out"
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        code = main(["case-study", "--out", str(out), "--json", str(tmp_path / "r.json"),
+                     "--quiet", *args])
+    assert code == 2
+    lines = err.getvalue().strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], lines
+    assert not (tmp_path / "r.json").exists() and not any(out.glob("*")) if out.exists() \
+        else not (tmp_path / "r.json").exists()
+
+
+@pytest.mark.cli
+def test_cli_case_study_settings_file_errors(tmp_path):
+    from vsps_toolbox.cli import main
+
+    bad = tmp_path / "s.toml"
+    bad.write_text("[mpc]\nN = 3\n")
+    assert main(["case-study", "--settings", str(bad), "--quiet"]) == 2
+    bad.write_text("[ampc]\nN = 3\nNc = 5\n")
+    assert main(["case-study", "--settings", str(bad), "--quiet"]) == 2
+
+
+def test_tuned_settings_round_trip_through_toml():
+    from vsps_toolbox.cases.tuning import read_settings, settings_toml, tuned_settings
+    from vsps_toolbox.controllers import AMPCSettings, VICSettings
+
+    for k, cls in (("ampc", AMPCSettings), ("vic", VICSettings)):
+        s = tuned_settings(k, "rts")
+        assert isinstance(s, cls)
+        changed = s.replace(**({"N": 33} if k == "ampc" else {"k_vi": 4.5}))
+        back = read_settings(k, settings_toml(k, changed))
+        assert back.to_dict() == changed.to_dict()
+    with pytest.raises(ParameterError, match=r"no \[vic\] table"):
+        read_settings("vic", "[ampc]\nN = 3\n")
+
+
+def test_case_study_on_the_detailed_plant_keeps_the_dfim_limits():
+    """The AMPC, designed on the reduced model, keeps I_r, I_s and U_r of the detailed dq
+    DFIM within their limits, and the ordering holds there too."""
+    from vsps_toolbox.cases.study import case_study
+
+    s = case_study(plant="detailed", bound=False, duration=10.0, progress=False)
+    assert s.report["plant"] == "detailed" and "bound" not in s.report["controllers"]
+    d = {k: v["max_deviation_hz"] for k, v in s.report["controllers"].items()}
+    assert d["fsps"] > d["vic"] > d["ampc"]
+    for key in ("vic", "ampc"):
+        for v in s.report["limits"][key].values():
+            assert max(v["i_r"], v["i_s"], v["u_r"]) <= 1.0
+            assert v["omega_r_min"] >= s.report["limit_values"]["omega_r_min"] - 1e-3
+    assert s.report["share_of_bound"] == {}
