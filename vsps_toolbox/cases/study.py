@@ -106,10 +106,16 @@ class CaseStudy:
 
 def _run(key: str, kind: str, controller: str, kw: dict, duration: float):
     from ..simulation import simulate
+    from ..simulation.engine import SimulationError
     from .ieee24 import ieee24
 
     case = ieee24(kind, controller, **kw)
-    res = simulate(case.plant, case.controllers, case.scenario, duration, progress=False)
+    try:
+        res = simulate(case.plant, case.controllers, case.scenario, duration, progress=False)
+    except SimulationError as exc:
+        raise SimulationError(f"{key} ({case.title}): {exc}; settings tuned for another unit "
+                              "or system can stall the rotor: tune them (vsps tune, or "
+                              "vsps case-study --tune)", t=exc.t) from None
     res.meta["title"] = case.title
     return key, res, case.title
 

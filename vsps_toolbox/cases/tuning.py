@@ -4,8 +4,9 @@ Both controllers are tuned by the same code, on the same objective, so that the 
 fair (the paper tunes VIC "to minimize the maximum grid frequency deviation as much as possible
 within the constraints"): the closed-loop maximum frequency deviation in Hz, plus
 ``penalty`` Hz per unit of limit overrun (the largest of ``I_r``, ``I_s``, ``U_r`` beyond
-their limits, the rotor speed below its floor, as fractions), and :data:`FAILED` for a run
-that fails (a stalled rotor, an integrator failure).
+their limits, the rotor speed below its floor, as fractions), and :data:`FAILED` plus the
+time left when a run fails (a stalled rotor, an integrator failure): a later failure is
+less bad, which gives the search a direction out of a region where every run fails.
 
 The settings shipped for the stock unit (``vsps_toolbox/cases/tuned/<system>-<controller>
 .toml``) were written by ``vsps tune ieee24 --system SYSTEM --controller ampc|vic --out
@@ -88,11 +89,14 @@ class TuningObjective:
             return FAILED, {"error": str(exc)}
         case = ieee24("vsps", self.controller, unit=self.unit, settings=settings,
                       system=self.system)
+        from ..simulation.engine import SimulationError
+
         try:
             res = simulate(case.plant, case.controllers, case.scenario, self.duration,
                            progress=False)
-        except Exception as exc:  # noqa: BLE001 - any failed run is a bad design
-            return FAILED, {"error": str(exc).splitlines()[0][:200]}
+        except SimulationError as exc:  # a stalled rotor, an unstable loop
+            left = self.duration - (exc.t if exc.t is not None else 0.0)
+            return FAILED + left, {"error": str(exc).splitlines()[0][:200], "failed_at_s": exc.t}
         m = frequency_metrics(res)
         lim = limit_utilization(res, case.plant.units, "vsps")
         over = 0.0

@@ -26,7 +26,14 @@ __all__ = ["simulate", "Noise", "SimulationError"]
 
 
 class SimulationError(VSPSError):
-    """The integration failed (an unstable closed loop, a chattering limit)."""
+    """The integration failed (an unstable closed loop, a chattering limit).
+
+    ``t`` is the simulated time at which it failed, s (None if unknown).
+    """
+
+    def __init__(self, message: str, t: float | None = None) -> None:
+        super().__init__(message)
+        self.t = t
 
 
 class Noise:
@@ -190,7 +197,7 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
                 raise SimulationError(
                     f"the integrator failed between t = {t:.6g} and {t + h:.6g} s "
                     f"({str(exc).splitlines()[-1].strip()}); the closed loop is probably "
-                    "unstable or a limit chatters") from None
+                    "unstable or a limit chatters", t=float(t)) from None
             x = np.asarray(res["xf"]).ravel()
             bar.update(h)
     bar.close()
