@@ -51,6 +51,95 @@ def main(out: str) -> None:
     parameter_tables(out)
     simulation_outputs(out)
     controller_outputs(out)
+    case_study_outputs(out)
+
+
+def _study_table(report: dict) -> str:
+    """The case study's report as a markdown table, with the paper's figures."""
+    from vsps_toolbox.cases.study import PAPER_PCT
+
+    c, imp, share = report["controllers"], report["improvement_pct"], report["share_of_bound"]
+    paper = {"vic": PAPER_PCT["vic_vs_fsps"], "ampc": PAPER_PCT["ampc_vs_fsps"]}
+    lines = ["| | max deviation (Hz) | (pu) | at (s) | RoCoF (Hz/s) | vs FSPS (%) | paper (%) | "
+             "share of the bound |", "|---|---|---|---|---|---|---|---|"]
+    for k, name in (("fsps", "FSPS"), ("vic", "VSPS + VIC"), ("ampc", "VSPS + AMPC"),
+                    ("bound", "bound")):
+        if k not in c:
+            continue
+        v = c[k]
+        rocof = "-" if v.get("rocof_hz_s") is None else f"{v['rocof_hz_s']:.3f}"
+        i = imp.get(f"{k}_vs_fsps")
+        lines.append(f"| {name} | {v['max_deviation_hz']:.4f} | {v['max_deviation_pu']:.5f} | "
+                     f"{v['time_s']:.2f} | {rocof} | {'-' if i is None else f'{i:.2f}'} | "
+                     f"{paper.get(k, '-')} | "
+                     f"{f'{share[k]:.3f}' if k in share else '-'} |")
+    lines += ["", f"AMPC relative to VIC: {imp['ampc_vs_vic']:.2f} % (the paper: "
+              f"{PAPER_PCT['ampc_vs_vic']:.2f} %). Run time {report['wall_time_s']:.0f} s "
+              "(serial, while building these docs)."]
+    lim = ["", "| | unit | I_r | I_s | U_r (fraction of the limit) | omega_r min (pu) | "
+           "G max (pu) |", "|---|---|---|---|---|---|---|"]
+    for k in ("vic", "ampc"):
+        for u, v in report["limits"][k].items():
+            lim.append(f"| {k.upper()} | {u} | {v['i_r']:.3f} | {v['i_s']:.3f} | {v['u_r']:.3f} "
+                       f"| {v['omega_r_min']:.4f} | {v['g_max']:.4f} |")
+    return "\n".join(lines + lim) + "\n"
+
+
+def case_study_outputs(out: str) -> None:
+    """The case study on the RTS variant (table, Fig. 8 and 9 analogues) and the grid-strength
+    table, from runs of the code."""
+    from vsps_toolbox.cases.strength import grid_strength
+    from vsps_toolbox.cases.study import case_study
+
+    study = case_study(progress=False)
+    _write(os.path.join(out, "case_study.md"), _study_table(study.report))
+    figs = study.figures()
+    for k, fig in figs.items():
+        save_figure(fig, os.path.join(out, f"case_study_{k}.png"), overwrite=True, dpi=80)
+    rows = ["| changed assumption | FSPS nadir (Hz) | (pu) | at (s) | recovers | droop sum "
+            "(pu, 100 MVA) | grid headroom (MW) | H_sys (s) |", "|---|---|---|---|---|---|---|---|"]
+    for r in grid_strength(progress=False):
+        if r["nadir_hz"] is None:
+            rows.append(f"| {r['change']} | failed: {r['note']} | | | | | | |")
+            continue
+        rows.append(f"| {r['change']} | {r['nadir_hz']:.3f} | {r['nadir_pu']:.4f} | "
+                    f"{r['nadir_time_s']:.2f} | {'yes' if r['recovers'] else 'no'} | "
+                    f"{r['droop_sum_pu']:.0f} | {r['headroom_mw']:.0f} | {r['h_sys_s']:.2f} |")
+    _write(os.path.join(out, "grid_strength.md"), "\n".join(rows) + "\n")
+
+
+def static_outputs(out: str) -> None:
+    """The slow ones, committed under docs/study/ (regenerate: python docs/generate.py
+    --study): the case study on the calibrated variant, and the sensitivity study."""
+    import json
+    from concurrent.futures import ProcessPoolExecutor
+
+    from vsps_toolbox.cases.sensitivity import sensitivity
+    from vsps_toolbox.cases.study import case_study
+
+    os.makedirs(out, exist_ok=True)
+    with ProcessPoolExecutor(2) as ex:
+        cal = case_study(system="calibrated", executor=ex, progress=True)
+        _write(os.path.join(out, "calibrated.md"), _study_table(cal.report))
+        for k, fig in cal.figures().items():
+            save_figure(fig, os.path.join(out, f"calibrated_{k}.png"), overwrite=True, dpi=80)
+        sens = sensitivity(executor=ex, progress=True)
+    save_figure(sens.plot(), os.path.join(out, "sensitivity.png"), overwrite=True, dpi=80)
+    _write(os.path.join(out, "sensitivity.json"), json.dumps(sens.rows, indent=1, default=float))
+    keys = [("vic_vs_fsps_pct", "VIC vs FSPS"), ("ampc_vs_fsps_pct", "AMPC vs FSPS"),
+            ("ampc_vs_vic_pct", "AMPC vs VIC"), ("bound_vs_fsps_pct", "bound vs FSPS")]
+    lines = ["| variation | FSPS (Hz) | " + " | ".join(f"{lab} (%)" for _, lab in keys)
+             + " | share of bound, VIC / AMPC |", "|---|---|" + "---|" * len(keys) + "---|",
+             "| the paper | | 35.28 | 49.07 | 21.30 | | |"]
+    for r in sens.rows:
+        if "error" in r:
+            lines.append(f"| {r['variation']} | failed: {r['error']} |" + " |" * (len(keys) + 1))
+            continue
+        lines.append(f"| {r['variation']} | {r['fsps_hz']:.3f} | "
+                     + " | ".join(f"{r.get(k, float('nan')):.2f}" for k, _ in keys)
+                     + f" | {r.get('share_vic', float('nan')):.2f} / "
+                       f"{r.get('share_ampc', float('nan')):.2f} |")
+    _write(os.path.join(out, "sensitivity.md"), "\n".join(lines) + "\n")
 
 
 def parameter_tables(out: str) -> None:
@@ -220,3 +309,12 @@ def controller_outputs(out: str) -> None:
 def _write(path: str, text: str) -> None:
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(text)
+
+
+if __name__ == "__main__":
+    import sys
+
+    if sys.argv[1:] == ["--study"]:
+        static_outputs(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
+    else:
+        main(os.path.join(os.path.dirname(os.path.abspath(__file__)), "_generated"))

@@ -309,3 +309,46 @@ def test_case_study_on_the_detailed_plant_keeps_the_dfim_limits():
             assert max(v["i_r"], v["i_s"], v["u_r"]) <= 1.0
             assert v["omega_r_min"] >= s.report["limit_values"]["omega_r_min"] - 1e-3
     assert s.report["share_of_bound"] == {}
+
+
+def test_sensitivity_variations_change_what_they_name_and_report_the_improvements():
+    from vsps_toolbox.cases.sensitivity import VARIATIONS, Variation, _unit_for, sensitivity
+    from vsps_toolbox.params import load_unit
+
+    stock = load_unit("paper-250MW")
+    by = {v.label: v for v in VARIATIONS}
+    assert _unit_for(stock, by["T_w x 2"]).hydraulics.t_w == pytest.approx(
+        2 * stock.hydraulics.t_w)
+    assert _unit_for(stock, by["gate rate x 0.5"]).servo.rate_max == pytest.approx(
+        0.5 * stock.servo.rate_max)
+    assert _unit_for(stock, by["speed_min 0.80 pu"]).dfim.speed_min == 0.80
+    assert {v.group for v in VARIATIONS} >= {"dispatch", "T_w", "gate rate", "grid inertia",
+                                             "droop mix", "speed floor", "sample time"}
+    s = sensitivity([Variation("x", "gate rate x 2", unit={"rate_max": 2.0}),
+                     Variation("x", "infeasible", dispatch_mw=400.0)],
+                    duration=8.0, bound=False, progress=False)
+    ok, bad = s.rows
+    assert ok["fsps_hz"] > ok["vic_hz"] > 0
+    assert ok["vic_vs_fsps_pct"] == pytest.approx(100 * (ok["fsps_hz"] - ok["vic_hz"])
+                                                  / ok["fsps_hz"])
+    assert "error" in bad and "dispatch" in bad["error"]
+    assert "failed" in s.table() and len(s.plot().axes) == 1
+
+
+@pytest.mark.cli
+def test_cli_tune_writes_settings_that_case_study_reads(tmp_path):
+    from vsps_toolbox.cases.tuning import read_settings
+    from vsps_toolbox.cli import main
+
+    out, hist = tmp_path / "vic.toml", tmp_path / "h.jsonl"
+    assert main(["tune", "ieee24", "--controller", "vic", "--out", str(out), "--history",
+                 str(hist), "--max-evaluations", "3", "--duration", "6", "--workers", "1",
+                 "--quiet"]) == 0
+    s = read_settings("vic", out.read_text())
+    assert s.k_vi >= 0 and "regenerate: vsps tune" in out.read_text()
+    assert len(hist.read_text().splitlines()) == 3
+    # nothing replaced without --force; bad budgets are one-line errors
+    assert main(["tune", "ieee24", "--controller", "vic", "--out", str(out), "--quiet"]) == 2
+    assert main(["tune", "ieee24", "--controller", "vic", "--out", str(tmp_path / "x.toml"),
+                 "--max-evaluations", "0"]) == 2
+    assert not (tmp_path / "x.toml").exists()
