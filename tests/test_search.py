@@ -98,3 +98,24 @@ def test_smoothed_limits_are_exact_away_from_the_corner_and_close_at_it():
             pass
     assert float(ca.Function("e2", [x], [clip(x, -1.0, 1.0)])(1.0)) == 1.0  # reset after
     assert np.isfinite(float(smooth(1e6)))
+
+
+@pytest.mark.parallel
+def test_pattern_search_on_a_process_pool_and_a_dask_cluster_gives_the_serial_answer():
+    from concurrent.futures import ProcessPoolExecutor
+
+    import distributed
+
+    start = {"N": 70, "a": 1.0, "w": 1e5}
+    serial = pattern_search(bowl, start, SPACE, max_evaluations=40, progress=False)
+    with ProcessPoolExecutor(2) as ex:
+        pooled = pattern_search(bowl, start, SPACE, max_evaluations=40, executor=ex,
+                                progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        dask = pattern_search(bowl, start, SPACE, max_evaluations=40, executor=client,
+                              progress=False)
+    for other in (pooled, dask):
+        assert other.x == serial.x and other.value == serial.value
+        assert [h["x"] for h in other.history] == [h["x"] for h in serial.history]

@@ -146,7 +146,8 @@ def pattern_search(objective: Callable[[dict], float | tuple[float, dict]],
     max_evaluations : int
         Evaluation budget (the starting point included).
     executor : Executor, optional
-        Evaluates each iteration's polls in parallel (``executor.map``).
+        Evaluates each iteration's polls in parallel (``executor.submit``: a process pool, or
+        a Dask ``distributed.Client``).
     progress : bool, optional
         Show a progress bar over the evaluations (default: when stderr is a terminal).
     """
@@ -183,8 +184,11 @@ def pattern_search(objective: Callable[[dict], float | tuple[float, dict]],
         uniq = list({key(p): p for p in new}.values())
         uniq = uniq[:max(0, max_evaluations - len(seen))]
         full = [{**fixed, **p} for p in uniq]
-        results = (map(lambda q: _call(objective, q), full) if executor is None
-                   else executor.map(_call, [objective] * len(full), full))
+        if executor is None:
+            results = (_call(objective, q) for q in full)
+        else:  # submit/result: concurrent.futures executors and Dask clients alike
+            futures = [executor.submit(_call, objective, q) for q in full]
+            results = (f.result() for f in futures)
         for p, r in zip(uniq, results, strict=True):
             seen[key(p)] = r
             history.append({"iteration": iteration, "x": {**fixed, **p}, "value": r[0],

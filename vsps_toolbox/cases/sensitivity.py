@@ -186,7 +186,10 @@ def sensitivity(variations: Sequence[Variation] = VARIATIONS, *, system: str = "
     from tqdm.auto import tqdm
 
     args = [(v, system, unit, duration, bound_horizon, bound) for v in variations]
-    it = (_one(*a) for a in args) if executor is None else \
-        executor.map(_one, *zip(*args, strict=True))
+    if executor is None:
+        it = (_one(*a) for a in args)
+    else:  # submit/result: concurrent.futures executors and Dask clients alike
+        futures = [executor.submit(_one, *a) for a in args]
+        it = (f.result() for f in futures)
     rows = list(tqdm(it, total=len(args), desc="sensitivity", disable=progress is False))
     return Sensitivity(rows)

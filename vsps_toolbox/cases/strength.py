@@ -143,5 +143,6 @@ def grid_strength(changes: Sequence[GridChange] = GRID_CHANGES, *, system: str =
     if executor is None:
         it = (_one(*a) for a in args)
     else:
-        it = executor.map(_one, *zip(*args, strict=True))
+        futures = [executor.submit(_one, *a) for a in args]  # Dask clients too
+        it = (f.result() for f in futures)
     return list(tqdm(it, total=len(args), desc="grid strength", disable=progress is False))
