@@ -565,3 +565,31 @@ def test_one_sided_tracking_is_eq2_below_the_target_and_weighs_less_above():
     assert plans["literal"][0][0, 0] < plans["one_sided"][0][0, 0] - 0.02
     np.testing.assert_allclose(plans["one_sided_1"][0], plans["literal"][0], atol=1e-5)
     assert plans["one_sided_1"][1] == pytest.approx(plans["literal"][1], rel=1e-6)
+
+
+def test_the_droop_fallbacks_speed_guard_scales_the_power_near_the_speed_limits():
+    """The safe law gives no power from a rotor at its floor, half of its droop command at
+    half the guard band (0.02 pu) above it, all of it further up; likewise below the
+    ceiling for a power reduction."""
+    from vsps_toolbox.controllers.ampc.controller import SPEED_GUARD
+
+    case = ieee24("vsps", "ampc", settings=AMPCSettings(max_failures=0))
+    ampc = case.controllers[0]
+    plant = case.plant
+    y0 = plant.outputs_at(plant.x0, plant.u0)
+    u0 = dict(zip(plant.model.inputs, plant.u0.tolist(), strict=True))
+    d = plant.units[0].dfim
+
+    def dp(w_r, w_pcc):
+        ampc.reset({k: y0[k] for k in ampc.measurements}, {k: u0[k] for k in ampc.outputs})
+        ampc.plan, ampc.failures = None, 1
+        y = {**y0, "omega_pcc": w_pcc, "omega_r[1]": w_r, "omega_r[2]": w_r}
+        u = ampc._fallback(plant.x0.copy(), y, {})
+        return u[0] - u0["P_ref[1]"]
+
+    gain = ampc.settings.fallback_droop_gain
+    assert dp(0.95, 0.99) == pytest.approx(0.01 * gain, rel=1e-9)
+    assert dp(d.speed_min + 0.5 * SPEED_GUARD, 0.99) == pytest.approx(0.005 * gain, rel=1e-9)
+    assert dp(d.speed_min, 0.99) == pytest.approx(0.0, abs=1e-12)
+    assert dp(d.speed_max - 0.5 * SPEED_GUARD, 1.01) == pytest.approx(-0.005 * gain, rel=1e-9)
+    assert dp(1.0, 1.01) == pytest.approx(-0.01 * gain, rel=1e-9)

@@ -137,6 +137,25 @@ def test_loop_margins_against_known_values():
     # disk margin: alpha = 1 / max |S - T|/2 ... = 1/||(1 - L)/(2(1 + L))|| for skew 0
     alpha = 1 / np.max(np.abs((1 - fr) / (2 * (1 + fr))))
     assert m.disk == pytest.approx(alpha, rel=2e-2)
+    # gain crossover: 4 / (1 + w^2)^(3/2) = 1
+    assert m.wc == pytest.approx(np.sqrt(4 ** (2 / 3) - 1), rel=1e-3)
+
+
+@pytest.mark.parametrize("kind", ["fsps", "vsps"])
+def test_a_loop_opened_at_one_actuator_closes_back_into_the_closed_loop(kind):
+    """Opening the loop at unit 1's gate command with every other controller closed, then
+    closing it with unit feedback, gives back the closed loop: the same eigenvalues."""
+    case = ieee24(kind)
+    lin = linearize(case.plant)
+    ctr = unit_controllers(case.plant, case.controllers)
+    L = loop_transfer(lin, ctr, "G_ref[1]")
+    assert L.ninputs == 1 and L.noutputs == 1
+    closed = control.feedback(L, 1)
+    cl = closed_loop(lin, ctr, ["P_load"], ["omega_pcc"])
+    a = np.sort_complex(np.linalg.eigvals(closed.A))
+    b = np.sort_complex(np.linalg.eigvals(cl.A))
+    assert a.shape == b.shape
+    assert np.allclose(a, b, rtol=1e-6, atol=1e-8)
 
 
 def test_governor_loops_have_healthy_margins(stock):
