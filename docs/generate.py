@@ -74,8 +74,7 @@ def _study_table(report: dict) -> str:
                      f"{paper.get(k, '-')} | "
                      f"{f'{share[k]:.3f}' if k in share else '-'} |")
     lines += ["", f"AMPC relative to VIC: {imp['ampc_vs_vic']:.2f} % (the paper: "
-              f"{PAPER_PCT['ampc_vs_vic']:.2f} %). Run time {report['wall_time_s']:.0f} s "
-              "(serial, while building these docs)."]
+              f"{PAPER_PCT['ampc_vs_vic']:.2f} %). Run time {report['wall_time_s']:.0f} s."]
     lim = ["", "| | unit | I_r | I_s | U_r (fraction of the limit) | omega_r min (pu) | "
            "G max (pu) |", "|---|---|---|---|---|---|---|"]
     for k in ("vic", "ampc"):
@@ -132,7 +131,7 @@ def static_outputs(out: str) -> None:
              + " | share of bound, VIC / AMPC |", "|---|---|" + "---|" * len(keys) + "---|",
              "| the paper | | 35.28 | 49.07 | 21.30 | | |"]
     for r in sens.rows:
-        if "error" in r:
+        if "vic_vs_fsps_pct" not in r:
             lines.append(f"| {r['variation']} | failed: {r['error']} |" + " |" * (len(keys) + 1))
             continue
         lines.append(f"| {r['variation']} | {r['fsps_hz']:.3f} | "

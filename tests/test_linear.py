@@ -141,11 +141,13 @@ def test_loop_margins_against_known_values():
     assert m.wc == pytest.approx(np.sqrt(4 ** (2 / 3) - 1), rel=1e-3)
 
 
-@pytest.mark.parametrize("kind", ["fsps", "vsps"])
-def test_a_loop_opened_at_one_actuator_closes_back_into_the_closed_loop(kind):
-    """Opening the loop at unit 1's gate command with every other controller closed, then
-    closing it with unit feedback, gives back the closed loop: the same eigenvalues."""
-    case = ieee24(kind)
+@pytest.mark.parametrize("kind, controller", [("fsps", "governor"), ("vsps", "governor"),
+                                              ("vsps", "vic")])
+def test_a_loop_opened_at_one_actuator_closes_back_into_the_closed_loop(kind, controller):
+    """Opening the loop at unit 1's gate command with every other controller closed (VIC's
+    power command of the same unit too), then closing it with unit feedback, gives back the
+    closed loop: the same eigenvalues."""
+    case = ieee24(kind, controller)
     lin = linearize(case.plant)
     ctr = unit_controllers(case.plant, case.controllers)
     L = loop_transfer(lin, ctr, "G_ref[1]")

@@ -101,26 +101,32 @@ def _one(v: Variation, system: str, unit: UnitParameters | None, duration: float
         ampc = ampc.replace(sample_time=v.sample_time)
     common = {"unit": u, "dispatch_mw": disp, "system": system, "grid_change": v.grid}
     dev, row = {}, {"group": v.group, "variation": v.label}
-    try:
-        for key, kind, ctrl, st in (("fsps", "fsps", "governor", None),
-                                    ("vic", "vsps", "vic", tuned_settings("vic", system)),
-                                    ("ampc", "vsps", "ampc", ampc)):
+    errors = []
+    runs = [("fsps", "fsps", "governor", None),
+            ("vic", "vsps", "vic", tuned_settings("vic", system)),
+            ("ampc", "vsps", "ampc", ampc)]
+    for key, kind, ctrl, st in runs + ([("bound", "vsps", "governor", None)] if bound else []):
+        try:  # a variation may leave a configuration without a feasible run: say which
             case = ieee24(kind, ctrl, settings=st, **common)
-            res = simulate(case.plant, case.controllers, case.scenario, duration,
-                           progress=False)
-            dev[key] = frequency_metrics(res)["max_deviation_hz"]
+            if key == "bound":
+                dev[key] = performance_bound(case, BoundSettings(horizon_s=bound_horizon),
+                                             progress=False).max_deviation_hz
+            else:
+                res = simulate(case.plant, case.controllers, case.scenario, duration,
+                               progress=False)
+                dev[key] = frequency_metrics(res)["max_deviation_hz"]
             row[f"{key}_hz"] = dev[key]
-        if bound:
-            case = ieee24("vsps", "governor", **common)
-            b = performance_bound(case, BoundSettings(horizon_s=bound_horizon),
-                                  progress=False)
-            dev["bound"] = row["bound_hz"] = b.max_deviation_hz
-    except Exception as exc:  # noqa: BLE001 - a variation may have no feasible run
-        row["error"] = str(exc).splitlines()[0][:200]
-        return row
-    row.update({f"{k}_pct": val for k, val in improvements(dev).items()})
-    if bound:
-        row.update({f"share_{k}": val for k, val in shares_of_bound(dev).items()})
+        except Exception as exc:  # noqa: BLE001
+            msg = str(exc).splitlines()[0]
+            if "integrator failed" in msg:
+                msg = msg.split(" (")[0] + " (the rotor stalls or the loop is unstable)"
+            errors.append(f"{key}: {msg[:160]}")
+    if errors:
+        row["error"] = "; ".join(errors)
+    if {"fsps", "vic", "ampc"} <= set(dev):
+        row.update({f"{k}_pct": val for k, val in improvements(dev).items()})
+        if "bound" in dev:
+            row.update({f"share_{k}": val for k, val in shares_of_bound(dev).items()})
     return row
 
 
@@ -135,7 +141,7 @@ class Sensitivity:
                 f"{'AMPC/VIC %':>10s} {'bound %':>8s}")
         lines = [head, "paper" + " " * 37 + f"{35.28:7.2f} {49.07:7.2f} {21.30:10.2f}"]
         for r in self.rows:
-            if "error" in r:
+            if "vic_vs_fsps_pct" not in r:
                 lines.append(f"{r['variation']:32s} failed: {r['error']}")
                 continue
             lines.append(f"{r['variation']:32s} {r['fsps_hz']:8.3f} {r['vic_vs_fsps_pct']:7.2f} "
@@ -149,7 +155,7 @@ class Sensitivity:
         import numpy as np
         from matplotlib.figure import Figure
 
-        ok = [r for r in self.rows if "error" not in r]
+        ok = [r for r in self.rows if "vic_vs_fsps_pct" in r]
         fig = Figure(figsize=(10, 0.45 * len(ok) + 2), layout="constrained")
         ax = fig.subplots()
         y = np.arange(len(ok))

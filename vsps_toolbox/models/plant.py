@@ -263,7 +263,9 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
     built = Plant(model, x0, u0, list(units), kind, grid, ops, plant,
                   [float(p) for p in dispatch_mw])
     res = built.residual()
-    if res > 1e-7 + smoothing:  # fixed-point and Newton tolerances; the states are O(1)
+    # fixed-point and Newton tolerances (the states are O(1)); smoothed corners move the
+    # equilibrium by O(width^2 / distance to the corner)
+    if res > 1e-7 + 10.0 * smoothing:
         raise InfeasibleDispatchError(f"the computed steady state does not balance: "
                                       f"max |dx/dt| = {res:.3g}")
     return built
