@@ -313,28 +313,47 @@ def test_connect_equals_python_controls_interconnect_on_the_test_systems_loops()
         assert ours.dt == ref.dt
 
 
-def _blas_threads_after_the_guard():
+def _blas_threads_now() -> list[int]:
     from threadpoolctl import threadpool_info
 
-    from vsps_toolbox.linear.sweep import _one_blas_thread_in_workers
-
-    _one_blas_thread_in_workers()
     return sorted({i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"})
 
 
+def _blas_threads_inside_a_point() -> tuple[list[int], list[int]]:
+    """BLAS threads while a point is analyzed (seen by its controller factory) and after."""
+    from vsps_toolbox import load_unit
+    from vsps_toolbox.cases import ieee24_grid
+    from vsps_toolbox.controllers import analysis_controllers
+    from vsps_toolbox.linear import AnalysisPoint, analyze_point
+
+    seen = []
+
+    def factory(plant, point):
+        seen.append(_blas_threads_now())
+        return analysis_controllers(plant, point)
+
+    r = analyze_point(load_unit("paper-250MW"), AnalysisPoint(power=0.8), ieee24_grid(), factory)
+    assert r["ok"]
+    return seen[0], _blas_threads_now()
+
+
 @pytest.mark.parallel
-def test_workers_run_blas_on_one_thread_and_the_users_process_is_left_alone():
-    """Worker processes that each run a multithreaded BLAS on the same cores slow each other
-    down several times over: a sweep's workers use one BLAS thread, also when forked from a
-    process that has already run points itself."""
+def test_a_point_runs_blas_on_one_thread_and_restores_the_callers_setting():
+    """A point's matrices are small: BLAS runs on one thread while it is analyzed (a
+    multithreaded BLAS slowed a point from 3.9 to 6.4 ms, and workers on the same cores each
+    running one slowed each other several times over), in the user's process and in a
+    worker; afterwards the process's own setting is back."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from threadpoolctl import threadpool_info
+    from threadpoolctl import threadpool_limits
 
-    before = sorted({i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"})
-    assert _blas_threads_after_the_guard() == before  # this process: unchanged
+    with threadpool_limits(2, user_api="blas"):
+        before = _blas_threads_now()
+        inside, after = _blas_threads_inside_a_point()
+        assert inside == [1]
+        assert after == before
     with ProcessPoolExecutor(2) as ex:
-        assert ex.submit(_blas_threads_after_the_guard).result() == [1]
+        assert ex.submit(_blas_threads_inside_a_point).result()[0] == [1]
 
 
 def test_connect_keeps_every_feedthrough_of_an_algebraic_loop():
@@ -366,3 +385,24 @@ def test_a_phase_crossover_at_the_nyquist_frequency_counts():
     assert m.gm == pytest.approx(2.0, rel=1e-12) and m.wpc == pytest.approx(np.pi / 0.1)
     gm_pc, _, sm_pc, *_ = control.stability_margins(L, method="poly")
     assert gm_pc == np.inf and sm_pc == pytest.approx(0.5) and m.sm == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("kind,controller", [("vsps", "vic"), ("vsps", None), ("fsps", None),
+                                             ("vsps", "ampc")])
+def test_the_sweeps_mode_rows_equal_the_modes_one_by_one(kind, controller):
+    """A sweep's rows come from one vectorized pass (participation of every eigenvalue,
+    dominant states by one sort); they must be exactly what :func:`modes` and
+    ``Mode.to_dict`` give, ties of identical units and a discrete loop included."""
+    from vsps_toolbox.cases import ieee24
+    from vsps_toolbox.linear import load_to_frequency, modes
+    from vsps_toolbox.linear.modes import _mode_rows
+
+    case = ieee24(kind, controller) if controller else ieee24(kind)
+    cl = load_to_frequency(case.plant, case.controllers)
+    every = modes(cl, upper_half=False)
+    rows, eigen = _mode_rows(cl, participation=True)
+    assert rows == [m.to_dict() for m in every if not m.eigenvalue.imag < -1e-12]
+    assert eigen == [{"real": m.real, "imag": m.imag, "participation": m.participation}
+                     for m in every]
+    assert all(e["participation"] == {} for e in _mode_rows(cl, participation=False)[1])
+    assert len({tuple(r["dominant_states"]) for r in rows}) > 3

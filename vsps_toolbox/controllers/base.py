@@ -210,9 +210,36 @@ class SampledLTI:
 
     def __init__(self, sys: control.StateSpace, sample_time: float) -> None:
         self.sys = sys
-        d = control.c2d(sys, sample_time, "tustin")
-        self.A, self.B, self.C, self.D = (np.asarray(M, float) for M in (d.A, d.B, d.C, d.D))
-        self.x = np.zeros(self.A.shape[0])
+        self.sample_time = float(sample_time)
+        self._discrete: tuple[np.ndarray, ...] | None = None  # made on first use
+        self.x = np.zeros(sys.nstates)
+
+    def _matrices(self) -> tuple[np.ndarray, ...]:
+        # discretized when first stepped (an analysis that only reads ``sys`` never is)
+        if self._discrete is None:
+            d = control.c2d(self.sys, self.sample_time, "tustin")
+            self._discrete = tuple(np.asarray(M, float) for M in (d.A, d.B, d.C, d.D))
+        return self._discrete
+
+    @property
+    def A(self) -> np.ndarray:
+        """The Tustin discretization's state matrix."""
+        return self._matrices()[0]
+
+    @property
+    def B(self) -> np.ndarray:
+        """The Tustin discretization's input matrix."""
+        return self._matrices()[1]
+
+    @property
+    def C(self) -> np.ndarray:
+        """The Tustin discretization's output matrix."""
+        return self._matrices()[2]
+
+    @property
+    def D(self) -> np.ndarray:
+        """The Tustin discretization's feedthrough matrix."""
+        return self._matrices()[3]
 
     def reset(self, x0: np.ndarray | None = None) -> None:
         """Set the discrete state.
@@ -222,7 +249,7 @@ class SampledLTI:
         x0 : ndarray, optional
             The new state (default zero).
         """
-        self.x = np.zeros(self.A.shape[0]) if x0 is None else np.asarray(x0, float).copy()
+        self.x = np.zeros(self.sys.nstates) if x0 is None else np.asarray(x0, float).copy()
 
     def step(self, u: np.ndarray) -> np.ndarray:
         """Output for the input ``u`` at this sample, then advance the state one sample.
@@ -237,7 +264,8 @@ class SampledLTI:
         ndarray
             The output ``C x + D u``, in deviations (the law's output order).
         """
+        A, B, C, D = self._matrices()
         u = np.asarray(u, float)
-        y = self.C @ self.x + self.D @ u
-        self.x = self.A @ self.x + self.B @ u
+        y = C @ self.x + D @ u
+        self.x = A @ self.x + B @ u
         return y

@@ -16,9 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.lapack
 import scipy.optimize
 
 from ..errors import ParameterError
+
+_ztrtrs = scipy.linalg.lapack.ztrtrs
 
 __all__ = ["FrequencyResponse", "margins"]
 
@@ -29,7 +32,7 @@ class FrequencyResponse:
     also where ``A`` has repeated or nearly defective eigenvalues, as identical units and
     chains of equal lags give); then ``(s I - T) x = Z^* B`` for all frequencies together by
     back substitution vectorized over the frequencies, ``G = C Z x + D``. One frequency (the
-    margins' refinement) is solved directly with LAPACK instead (:meth:`at`).
+    margins' refinement) is one triangular solve (:meth:`at`).
 
     Parameters
     ----------
@@ -71,10 +74,9 @@ class FrequencyResponse:
             self.poles = np.diag(T).copy()
         else:
             self.poles = np.zeros(0, complex)
-        self._eye = np.eye(n)
 
     def at(self, omega: float) -> complex:
-        """The response of a SISO system at one frequency (one LAPACK solve).
+        """The response of a SISO system at one frequency (one triangular solve).
 
         Parameters
         ----------
@@ -87,13 +89,15 @@ class FrequencyResponse:
             ``G(j omega)`` (or at ``exp(j omega dt)``); ``inf`` exactly on a pole.
         """
         s = complex(np.exp(1j * omega * self.dt)) if self.dt else 1j * omega
-        if self._A.shape[0] == 0:
+        n = self._A.shape[0]
+        if n == 0:
             return complex(self._D[0, 0])
-        try:
-            x = np.linalg.solve(s * self._eye - self._A, self._B[:, 0])
-        except np.linalg.LinAlgError:
+        M = -self._T  # (s I - T) x = Z^* B: upper triangular, LAPACK's ztrtrs
+        M.flat[:: n + 1] += s
+        x, info = _ztrtrs(M, self._ZB[:, 0])
+        if info != 0:  # exactly singular: s is a pole
             return complex(np.inf)
-        return complex(self._C[0] @ x + self._D[0, 0])
+        return complex(self._CZ[0] @ x + self._D[0, 0])
 
     def _variable(self, omega: np.ndarray) -> np.ndarray:
         return np.exp(1j * omega * self.dt) if self.dt else 1j * omega
@@ -106,9 +110,13 @@ class FrequencyResponse:
         T, ZB = self._T, self._ZB
         F, m = len(s), ZB.shape[1]
         X = np.empty((n, F * m), complex)  # row i: x_i at every frequency (and input)
+        X3 = X.reshape(n, F, m)
+        d = s[None, :] - np.diag(T)[:, None]  # (n, F)
         for i in range(n - 1, -1, -1):
-            acc = T[i, i + 1:] @ X[i + 1:] if i < n - 1 else 0.0
-            X[i] = ((np.tile(ZB[i], F) + acc).reshape(F, m) / (s - T[i, i])[:, None]).ravel()
+            if i < n - 1:
+                X3[i] = (ZB[i] + (T[i, i + 1:] @ X[i + 1:]).reshape(F, m)) / d[i][:, None]
+            else:
+                X3[i] = ZB[i] / d[i][:, None]
         Y = self._CZ @ X  # (outputs, F * inputs)
         return Y.reshape(self.shape[0], F, m).transpose(1, 0, 2) + self._D
 
@@ -134,7 +142,7 @@ class FrequencyResponse:
         return out.reshape(*w.shape, *self.shape)
 
 
-def default_grid(resp: FrequencyResponse, points: int = 1500) -> np.ndarray:
+def default_grid(resp: FrequencyResponse, points: int = 600) -> np.ndarray:
     """A logarithmic grid over the system's dynamics, denser at its lightly damped modes.
 
     Parameters
@@ -255,7 +263,6 @@ def margins(L, omega=None) -> Margins:
     if resp.dt:
         w = w[w <= math.pi / resp.dt]
     Lw = resp(w)
-
     at = resp.at
 
     finite = np.isfinite(Lw)

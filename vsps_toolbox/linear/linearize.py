@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..models.plant import Plant
+from .loops import _Arrays
 
 __all__ = ["linearize", "as_inputs"]
 
@@ -74,15 +75,20 @@ def linearize(plant: Plant, x: np.ndarray | None = None, u: np.ndarray | None = 
     >>> sys.nstates
     22
     """
+    return _linearize(plant, x, u, inputs=inputs, outputs=outputs, name=name).to_ss()
+
+
+def _linearize(plant: Plant, x=None, u=None, *, inputs=None, outputs=None, name=None):
+    """:func:`linearize` as bare arrays (``loops._Arrays``)."""
     m = plant.model
     x = plant.x0 if x is None else np.asarray(x, float)
     u = plant.u0 if u is None else np.asarray(u, float)
     _, _, A, B, C, D = m.linearization(x, u)
     iu = _select(m.inputs, inputs, "input")
     iy = _select(m.outputs, outputs, "output")
-    return control.ss(A, B[:, iu], C[iy, :], D[np.ix_(iy, iu)], states=list(m.states),
-                      inputs=[m.inputs[i] for i in iu], outputs=[m.outputs[i] for i in iy],
-                      name=name or m.name)
+    A, B, C, D = (np.asarray(M, float) for M in (A, B, C, D))
+    return _Arrays(A, B[:, iu], C[iy, :], D[np.ix_(iy, iu)], 0.0, list(m.states),
+                   [m.inputs[i] for i in iu], [m.outputs[i] for i in iy], name or m.name)
 
 
 def as_inputs(sys: control.StateSpace, states: Sequence[str],

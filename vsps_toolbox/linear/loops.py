@@ -16,12 +16,12 @@ apparent power).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import control
 import numpy as np
-import scipy.linalg
 
 from ..errors import ParameterError
 from ..models.signals import tag
@@ -30,6 +30,60 @@ from ..params import UnitParameters
 
 __all__ = ["fsps_governor", "vsps_speed_governor", "vic", "LinearEquivalent", "closed_loop",
            "LoopMargins", "loop_margins", "loop_transfer", "timebase", "sampled"]
+
+
+@dataclass(frozen=True)
+class _Arrays:
+    """A named state-space system as bare arrays (what the analysis computes on; a
+    ``control.StateSpace`` is made only for what a user receives). Reads like one:
+    ``A``, ``B``, ``C``, ``D``, ``dt``, ``*_labels``, ``n*``."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    dt: float
+    state_labels: list
+    input_labels: list
+    output_labels: list
+    name: str
+
+    @property
+    def nstates(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def ninputs(self) -> int:
+        return self.B.shape[1]
+
+    @property
+    def noutputs(self) -> int:
+        return self.C.shape[0]
+
+    def to_ss(self) -> control.StateSpace:
+        return control.ss(self.A, self.B, self.C, self.D, self.dt, states=list(self.state_labels),
+                          inputs=list(self.input_labels), outputs=list(self.output_labels),
+                          name=self.name)
+
+
+def _arrays(sys) -> _Arrays:
+    if isinstance(sys, _Arrays):
+        return sys
+    n, m, p = sys.nstates, sys.ninputs, sys.noutputs
+    return _Arrays(np.asarray(sys.A, float).reshape(n, n), np.asarray(sys.B, float).reshape(n, m),
+                   np.asarray(sys.C, float).reshape(p, n), np.asarray(sys.D, float).reshape(p, m),
+                   sys.dt, list(sys.state_labels), list(sys.input_labels),
+                   list(sys.output_labels), sys.name)
+
+
+def _block_diag(blocks: list[np.ndarray]) -> np.ndarray:
+    rows, cols = sum(b.shape[0] for b in blocks), sum(b.shape[1] for b in blocks)
+    out = np.zeros((rows, cols))
+    r = c = 0
+    for b in blocks:
+        out[r:r + b.shape[0], c:c + b.shape[1]] = b
+        r, c = r + b.shape[0], c + b.shape[1]
+    return out
 
 
 @runtime_checkable
@@ -313,6 +367,8 @@ def sampled(sys: control.StateSpace, dt: float) -> control.StateSpace:
     """
     if dt == 0.0 or sys.dt == dt:
         return sys
+    if isinstance(sys, _Arrays):
+        return _arrays(control.c2d(sys.to_ss(), dt, "zoh"))
     return control.c2d(sys, dt, "zoh")
 
 
@@ -363,9 +419,15 @@ def connect(systems: list[control.StateSpace], inputs: list[str], outputs: list[
     >>> cl.A, cl.state_labels   # d/dt x = -x - 3 x + d
     (array([[-4.]]), ['x'])
     """
+    return _connect(systems, inputs, outputs, name).to_ss()
+
+
+def _connect(systems, inputs: list[str], outputs: list[str], name: str) -> _Arrays:
+    """:func:`connect` on arrays (systems: StateSpace or _Arrays)."""
     dts = {float(s.dt or 0.0) for s in systems}
     if len(dts) > 1:
         raise ParameterError(f"systems on different timebases: {sorted(dts)}")
+    systems = [_arrays(s) for s in systems]
     out_names = [o for s in systems for o in s.output_labels]
     in_names = [i for s in systems for i in s.input_labels]
     where = {}
@@ -373,14 +435,10 @@ def connect(systems: list[control.StateSpace], inputs: list[str], outputs: list[
         if o in where:
             raise ParameterError(f"output {o!r} is written by two systems")
         where[o] = k
-    A = scipy.linalg.block_diag(*[np.asarray(s.A, float).reshape(s.nstates, s.nstates)
-                                  for s in systems])
-    B = scipy.linalg.block_diag(*[np.asarray(s.B, float).reshape(s.nstates, s.ninputs)
-                                  for s in systems])
-    C = scipy.linalg.block_diag(*[np.asarray(s.C, float).reshape(s.noutputs, s.nstates)
-                                  for s in systems])
-    D = scipy.linalg.block_diag(*[np.asarray(s.D, float).reshape(s.noutputs, s.ninputs)
-                                  for s in systems])
+    A = _block_diag([s.A for s in systems])
+    B = _block_diag([s.B for s in systems])
+    C = _block_diag([s.C for s in systems])
+    D = _block_diag([s.D for s in systems])
     nu, ny = len(in_names), len(out_names)
     K, E = np.zeros((nu, ny)), np.zeros((nu, len(inputs)))
     for i, name_i in enumerate(in_names):
@@ -402,8 +460,8 @@ def connect(systems: list[control.StateSpace], inputs: list[str], outputs: list[
         raise ParameterError("the interconnection has a singular algebraic loop") from None
     FC, FDE = F @ C, F @ D @ E
     states = [x for s in systems for x in s.state_labels]
-    return control.ss(A + B @ K @ FC, B @ (K @ FDE + E), S @ FC, S @ FDE, systems[0].dt,
-                      states=states, inputs=list(inputs), outputs=list(outputs), name=name)
+    return _Arrays(A + B @ K @ FC, B @ (K @ FDE + E), S @ FC, S @ FDE, systems[0].dt or 0,
+                   states, list(inputs), list(outputs), name)
 
 
 def _on_common_timebase(plant_lin, controllers):
@@ -456,13 +514,18 @@ def closed_loop(plant_lin: control.StateSpace, controllers: list[control.StateSp
     >>> cl.nstates, cl.dt
     (26, 0)
     """
+    return _closed_loop(plant_lin, controllers, inputs, outputs).to_ss()
+
+
+def _closed_loop(plant_lin, controllers, inputs, outputs) -> _Arrays:
+    """:func:`closed_loop` on arrays."""
     plant_lin, controllers = _on_common_timebase(plant_lin, controllers)
     syslist = [plant_lin, *controllers]
     driven = {o for c in controllers for o in c.output_labels}
     for name in inputs:
         if name in driven:
             raise ParameterError(f"input {name!r} is driven by a controller")
-    return connect(syslist, list(inputs), list(outputs), name="closed_loop")
+    return _connect(syslist, list(inputs), list(outputs), name="closed_loop")
 
 
 @dataclass(frozen=True)
@@ -565,6 +628,11 @@ def loop_transfer(plant_lin: control.StateSpace, controllers: list[control.State
     >>> L.ninputs, L.noutputs, round(loop_margins(L).pm_deg, 1)
     (1, 1, 39.4)
     """
+    return _loop_transfer(plant_lin, controllers, broken).to_ss()
+
+
+def _loop_transfer(plant_lin, controllers, broken) -> _Arrays:
+    """:func:`loop_transfer` on arrays."""
     plant_lin, controllers = _on_common_timebase(plant_lin, controllers)
     if isinstance(broken, str):
         channel = broken
@@ -580,14 +648,13 @@ def loop_transfer(plant_lin: control.StateSpace, controllers: list[control.State
                                  o for c in controllers for o in c.output_labels) + ")")
     k = owners[0]
     opened = f"{channel}__loop"
-    k_open = control.ss(k.A, k.B, k.C, k.D, k.dt, states=list(k.state_labels),
-                        inputs=list(k.input_labels),
-                        outputs=[opened if o == channel else o for o in k.output_labels],
-                        name=f"{k.name}_open")
+    ka = _arrays(k)
+    k_open = dataclasses.replace(
+        ka, output_labels=[opened if o == channel else o for o in ka.output_labels],
+        name=f"{k.name}_open")
     others = [c for c in controllers if c is not k]
-    t = connect([plant_lin, *others, k_open], [channel], [opened], name=f"loop_{channel}")
-    return control.ss(t.A, t.B, -t.C, -t.D, t.dt, states=list(t.state_labels),
-                      inputs=[channel], outputs=[channel], name=t.name)
+    t = _connect([plant_lin, *others, k_open], [channel], [opened], name=f"loop_{channel}")
+    return dataclasses.replace(t, C=-t.C, D=-t.D, output_labels=[channel])
 
 
 def loop_margins(L: control.StateSpace, omega: np.ndarray | None = None) -> LoopMargins:
@@ -611,7 +678,7 @@ def loop_margins(L: control.StateSpace, omega: np.ndarray | None = None) -> Loop
         python-control LTI system works (a transfer function is realized first).
     omega : ndarray, optional
         Frequency grid, rad/s (for a discrete loop, values above ``pi / dt`` are dropped);
-        default :func:`vsps_toolbox.linear.frequency.default_grid`: 1500 points over
+        default :func:`vsps_toolbox.linear.frequency.default_grid`: 600 points over
         ``1e-4 .. 1e3`` rad/s (or up to ``pi / dt``), denser at lightly damped modes.
 
     Returns
@@ -637,7 +704,7 @@ def loop_margins(L: control.StateSpace, omega: np.ndarray | None = None) -> Loop
 
     if L.ninputs != 1 or L.noutputs != 1:
         raise ParameterError(f"loop gain must be SISO, got {L.noutputs}x{L.ninputs}")
-    if not isinstance(L, control.StateSpace):
+    if not isinstance(L, control.StateSpace | _Arrays):
         L = control.ss(L)
     m = margins(L, omega)
     gm_db = 20 * np.log10(m.gm) if np.isfinite(m.gm) and m.gm > 0 else float("inf")

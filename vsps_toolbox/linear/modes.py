@@ -127,24 +127,63 @@ def modes(sys: control.StateSpace, *, upper_half: bool = True) -> list[Mode]:
     >>> round(least.damping, 3), least.dominant_states(n=2)
     (0.561, ['omega_r[1]', 'omega_r[2]'])
     """
-    w, vl, vr = eig(sys.A, left=True, right=True)
-    if sys.dt:
-        with np.errstate(divide="ignore"):
-            w = np.log(w.astype(complex)) / float(sys.dt)
+    w, P = _eigen(sys)
     names = list(sys.state_labels)
     out = []
     for i, lam in enumerate(w):
         if upper_half and lam.imag < -1e-12:
             continue
-        r, lft = vr[:, i], vl[:, i].conj()
-        scale = lft @ r
-        p = np.abs(lft * r / scale) if abs(scale) > 0 else np.abs(r)
-        p = p / p.sum()
-        mag = abs(lam)
-        out.append(Mode(complex(lam), abs(lam.imag) / (2 * np.pi),
-                        float(-lam.real / mag) if 0 < mag < np.inf else 1.0,
-                        dict(zip(names, p.tolist(), strict=True))))
+        out.append(Mode(complex(lam), abs(lam.imag) / (2 * np.pi), _damping(lam),
+                        dict(zip(names, P[:, i].tolist(), strict=True))))
     return sorted(out, key=lambda m: -m.real)
+
+
+def _eigen(sys) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (continuous equivalents for a discrete system) and the normalized
+    participation factors, one column per eigenvalue."""
+    w, vl, vr = eig(sys.A, left=True, right=True)
+    if sys.dt:
+        with np.errstate(divide="ignore"):
+            w = np.log(w.astype(complex)) / float(sys.dt)
+    prod = vl.conj() * vr
+    scale = prod.sum(axis=0)
+    ok = np.abs(scale) > 0
+    P = np.where(ok, np.abs(prod / np.where(ok, scale, 1.0)), np.abs(vr))
+    return w, P / P.sum(axis=0)
+
+
+def _damping(lam: complex) -> float:
+    mag = abs(lam)
+    return float(-lam.real / mag) if 0 < mag < np.inf else 1.0
+
+
+def _mode_rows(sys, participation: bool = True) -> tuple[list[dict], list[dict]]:
+    """:func:`modes` as the plain rows of a sweep, at once for every eigenvalue.
+
+    Returns the upper-half modes as :meth:`Mode.to_dict` gives them, and every eigenvalue's
+    ``real``, ``imag`` and ``participation`` (a dict by state, or empty without
+    ``participation``); both sorted as :func:`modes` sorts.
+    """
+    w, P = _eigen(sys)
+    names = list(sys.state_labels)
+    # Mode.dominant_states for every column: largest factor (rounded to 1e-9) first, equal
+    # factors in name order, at most 3 of at least 0.05, else the largest
+    by_name = np.argsort(np.array(names, dtype=object), kind="stable")
+    ranked = by_name[np.argsort(-np.round(P[by_name], 9), axis=0, kind="stable")]
+    order = sorted(range(len(w)), key=lambda i: -float(w[i].real))
+    modes_out, eigen_out = [], []
+    for i in order:
+        lam = complex(w[i])
+        top = ranked[:3, i]
+        dom = [names[k] for k in top if P[k, i] >= 0.05] or [names[top[0]]]
+        if not lam.imag < -1e-12:
+            modes_out.append({"real": lam.real, "imag": lam.imag,
+                              "frequency_hz": abs(lam.imag) / (2 * np.pi),
+                              "damping": _damping(lam), "dominant_states": dom})
+        eigen_out.append({"real": lam.real, "imag": lam.imag,
+                          "participation": dict(zip(names, P[:, i].tolist(), strict=True))
+                          if participation else {}})
+    return modes_out, eigen_out
 
 
 def track_modes(mode_lists: list[list[Mode]]) -> np.ndarray:

@@ -22,7 +22,6 @@ import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
@@ -35,9 +34,9 @@ from ..params import UnitParameters
 from ..params.plant import FSPSParameters, HydraulicParameters, SpeedGovernorParameters
 from ..params.specs import specs_of, table_from_mapping, table_to_mapping
 from .frequency import FrequencyResponse
-from .linearize import linearize
-from .loops import closed_loop, loop_margins, loop_transfer
-from .modes import Mode, modes, track_modes
+from .linearize import _linearize
+from .loops import _closed_loop, _loop_transfer, loop_margins
+from .modes import Mode, _mode_rows, track_modes
 from .transfer import unit_controllers
 
 __all__ = ["AnalysisPoint", "analyze_point", "sweep", "SweepResult", "grid_points",
@@ -232,10 +231,10 @@ def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParamete
     power = 1.5 pu of rated active power, the optimizer's speed, head = 1 pu, 2 units online:
     power = 1.5 pu of rated active power: valid range (0, 1]
     """
-    _one_blas_thread_in_workers()
     out: dict = {"point": point.coordinates(), "ok": False}
     try:
-        return _analyze(unit, point, grid, controllers, out, participation)
+        with _one_blas_thread():
+            return _analyze(unit, point, grid, controllers, out, participation)
     except (VSPSError, ArithmeticError, ValueError) as exc:  # a bad point is a row, not a crash
         out.pop("modes", None)
         why = f"{type(exc).__name__}: {exc}" if not isinstance(exc, VSPSError) else str(exc)
@@ -243,26 +242,22 @@ def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParamete
         return out
 
 
-_BLAS_CHECKED_IN: int | None = None  # the process that checked (a forked worker checks again)
+_BLAS = None  # threadpoolctl's controller of this process (made once: it lists the libraries)
 
 
-def _one_blas_thread_in_workers() -> None:
-    """In a worker process (a process pool's, a Dask worker's), BLAS runs on one thread: the
-    matrices of a point are small, and workers each running a multithreaded BLAS on the same
-    cores slow each other down several times over (measured: 2 workers took 3.5 times as long
-    as 1 on two cores). The user's own process is left as it is."""
-    global _BLAS_CHECKED_IN
-    import os
+def _one_blas_thread():
+    """A context in which BLAS runs on one thread. A point's matrices are small (tens of
+    states): a multithreaded BLAS only adds synchronization to each product (measured: a
+    point took 6.4 ms with OpenBLAS on 2 threads, 3.9 ms on one), and workers each running
+    one on the same cores slow each other down several times over (2 workers took 3.5 times
+    as long as 1 on two cores). Restored when the point is done: the caller's own setting
+    is left as it was."""
+    global _BLAS
+    if _BLAS is None:
+        from threadpoolctl import ThreadpoolController
 
-    if _BLAS_CHECKED_IN == os.getpid():
-        return
-    _BLAS_CHECKED_IN = os.getpid()
-    import multiprocessing
-
-    if multiprocessing.parent_process() is not None:
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(1)
+        _BLAS = ThreadpoolController()
+    return _BLAS.limit(limits=1, user_api="blas")
 
 
 def _analyze(unit: UnitParameters, point: AnalysisPoint, grid: GridParameters,
@@ -279,28 +274,28 @@ def _analyze(unit: UnitParameters, point: AnalysisPoint, grid: GridParameters,
                         point.kind, speeds=speeds)
     out["speed_limited"] = any(op.speed_limited for op in plant.unit_ops)
     out["omega_r_used"] = float(plant.unit_ops[0].omega_r)
-    lin = linearize(plant)
+    # on arrays: the named StateSpace objects are for people (closed_loop, loop_transfer)
+    lin = _linearize(plant)
     ctr = unit_controllers(plant, factory(plant, point))
     # loops of unit 1's actuator channels that a controller closes (a constant output is none)
     loops = [o for c in ctr for k, o in enumerate(c.output_labels)
              if split(o)[1] == "1" and (np.any(c.C[k]) or np.any(c.D[k]))]
-    cl = closed_loop(lin, ctr, ["P_load"], ["omega_pcc"])
+    cl = _closed_loop(lin, ctr, ["P_load"], ["omega_pcc"])
     out["timebase"] = float(cl.dt or 0.0)
-    every = modes(cl, upper_half=False)  # one eigendecomposition for both lists
-    out["modes"] = [m.to_dict() for m in every if not m.eigenvalue.imag < -1e-12]
-    # every eigenvalue (both halves of a pair) with its participation, for mode tracking
-    out["eigen"] = [{"real": m.real, "imag": m.imag,
-                     "participation": m.participation if participation else {}} for m in every]
-    out["margins"] = {name: loop_margins(loop_transfer(lin, ctr, name)).to_dict()
+    # one eigendecomposition: the modes, and every eigenvalue (both halves of a pair) with
+    # its participation, for mode tracking
+    out["modes"], out["eigen"] = _mode_rows(cl, participation)
+    out["margins"] = {name: loop_margins(_loop_transfer(lin, ctr, name)).to_dict()
                       for name in loops}
     # a discrete loop's response exists up to its Nyquist frequency: NaN beyond
     w_ok = BODE_OMEGA < (np.pi / cl.dt if cl.dt else np.inf)
     resp = np.full(len(BODE_OMEGA), np.nan, complex)
-    resp[w_ok] = FrequencyResponse(cl)(BODE_OMEGA[w_ok])
+    fr = FrequencyResponse(cl)
+    resp[w_ok] = fr(BODE_OMEGA[w_ok])
     out["bode"] = {"mag": np.abs(resp).tolist(),
                    "phase_deg": np.degrees(np.unwrap(np.angle(resp[w_ok]))).tolist()
                    + [float("nan")] * int((~w_ok).sum())}
-    out["dcgain"] = float(np.real(control.dcgain(cl)))
+    out["dcgain"] = float(np.real(fr.at(0.0)))  # at z = 1 for a discrete loop
     # margins only mean something for a stable closed loop: NaN where it is unstable
     out["closed_loop_stable"] = bool(max(m["real"] for m in out["modes"]) < 0.0)
     if not out["closed_loop_stable"]:

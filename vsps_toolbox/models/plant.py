@@ -209,6 +209,62 @@ class Plant:
         return self.model.outputs_of(np.asarray(x), np.asarray(u))
 
 
+def _flows(units: list[UnitParameters], pm: list[float], w: list[float],
+           with_efficiency: bool) -> tuple[list[float], list[float]]:
+    """Flows and net heads on the shared penstock that deliver the mechanical powers ``pm``.
+
+    Unit ``i`` converts the hydraulic power ``a_t h_i (q_i - q_nl)`` at its net head
+    ``h_i = h_0 - f_pc (sum q)^2 - f_p q_i^2`` with the efficiency of its hill chart at its
+    speed ``w[i]``, that power and that head (1 without ``with_efficiency``: FSPS units); the
+    flows solve ``a_t h_i (q_i - q_nl) eta_i = pm_i`` together, by Newton from the flows of
+    full efficiency at the static head (the solution nearest full efficiency). Identical
+    units at one dispatch and speed share one flow: a scalar equation.
+    """
+    hyd = units[0].hydraulics
+    n = len(units)
+    charts = [hill_chart_of(u) for u in units]
+    rated = [u.rated_power_pu for u in units]
+    same = all(u is units[0] or u == units[0] for u in units) and len(set(pm)) == 1 \
+        and len(set(w)) == 1
+    m = 1 if same else n  # unknowns
+
+    def heads_of(q):
+        tot = sum(q) * (n if same else 1)
+        return [hyd.h_0 - hyd.f_pc * tot**2 - hyd.f_p * q[i] ** 2 for i in range(m)]
+
+    def res(q):
+        heads = heads_of(q)
+        out = []
+        for i in range(m):
+            ph = hyd.a_t * heads[i] * (q[i] - hyd.q_nl)
+            eta = charts[i].eta(w[i], ph / rated[i], heads[i]) if with_efficiency else 1.0
+            out.append(ph * eta - pm[i])
+        return out
+
+    q, _, _, msg = fsolve(res, [pm[i] / hyd.a_t + hyd.q_nl for i in range(m)],
+                          full_output=True, xtol=1e-14)
+    q = [float(v) for v in q]
+    if not max(abs(r) for r in res(q)) <= 1e-10:
+        if with_efficiency and _flows_exist(units, pm, w):
+            raise InfeasibleDispatchError(
+                f"no steady state at omega_r = {', '.join(f'{v:.4g}' for v in w)} pu: so far "
+                "from the hill chart's optimal speed the turbine cannot deliver the dispatch "
+                "(its efficiency falls faster than the flow can make up)")
+        raise InfeasibleDispatchError(f"no hydraulic steady state for the dispatch: {msg}")
+    heads = heads_of(q)
+    return (q * n, heads * n) if same else (q, heads)
+
+
+def _flows_exist(units, pm, w) -> bool:
+    """Whether the penstock can carry the powers ``pm`` at full efficiency (what tells a
+    hydraulic limit from an efficiency that falls too fast)."""
+    try:
+        _flows(units, pm, w, with_efficiency=False)
+    except InfeasibleDispatchError:
+        return False
+    return True
+
+
 def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: UnitKind,
                  speeds: list[float] | None = None) -> list[UnitOperatingPoint]:
     """Steady state of all units on the shared penstock for a dispatch (pu machine base)."""
@@ -221,22 +277,9 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
                 f"unit {u.name!r}: dispatch P_e = {p:.4g} pu is outside the converter's power "
                 f"range [{conv.p_min:g}, {conv.p_max:g}] pu")
 
-    def hydraulics(pm):  # flows and net heads that deliver the hydraulic powers pm
-        def res(q):
-            tot = sum(q)
-            return [hyd.a_t * (hyd.h_0 - hyd.f_pc * tot**2 - hyd.f_p * q[i] ** 2)
-                    * (q[i] - hyd.q_nl) - pm[i] for i in range(n)]
-
-        q, _, ier, msg = fsolve(res, [pm[i] / hyd.a_t + hyd.q_nl for i in range(n)],
-                                full_output=True, xtol=1e-13)
-        if max(abs(r) for r in res(q)) > 1e-10:
-            raise InfeasibleDispatchError(f"no hydraulic steady state for the dispatch: {msg}")
-        tot = sum(q)
-        return q, [hyd.h_0 - hyd.f_pc * tot**2 - hyd.f_p * q[i] ** 2 for i in range(n)]
-
     # VSPS: the speed is the optimizer's omega_r* for the dispatch at the static head h_s
     # (what the speed governor holds); the efficiency at that speed and the net head then
-    # sets the hydraulic power: a fixed point in the flows, solved by iteration.
+    # sets the hydraulic power the flows must carry.
     limited = [False] * n
     if kind == "vsps":
         opt = [unit_optimum(u, p, hyd.h_0) for u, p in zip(units, dispatch_pu, strict=True)]
@@ -246,24 +289,7 @@ def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: Un
         pm = [p + u.shaft.d_f * wi**2 for p, u, wi in zip(dispatch_pu, units, w, strict=True)]
     else:
         w, pm = [1.0] * n, list(dispatch_pu)
-    def eta_of(eta):  # the efficiencies the hydraulics give for assumed efficiencies
-        q, heads = hydraulics([pm[i] / eta[i] for i in range(n)])
-        return np.array([hill_chart_of(units[i]).eta(
-            w[i], hyd.a_t * heads[i] * (q[i] - hyd.q_nl) / units[i].rated_power_pu, heads[i])
-            for i in range(n)]), q, heads
-
-    eta = np.ones(n)
-    if kind == "vsps":
-        # the efficiency and the hydraulic power depend on each other (through the optimal
-        # speed of the chart); the fixed point nearest full efficiency, by Newton
-        eta, *_ = fsolve(lambda e: e - eta_of(e)[0], eta, full_output=True,
-                         xtol=1e-14)
-        if np.max(np.abs(eta - eta_of(eta)[0])) > 1e-10:
-            raise InfeasibleDispatchError(
-                f"no steady state at omega_r = {', '.join(f'{v:.4g}' for v in w)} pu: so far "
-                "from the hill chart's optimal speed the turbine cannot deliver the dispatch "
-                "(its efficiency falls faster than the flow can make up)")
-    _, q, heads = eta_of(eta)
+    q, heads = _flows(units, pm, w, kind == "vsps")
     if kind == "vsps":
         for u, wi in zip(units, w, strict=True):
             d = u.dfim
