@@ -12,10 +12,11 @@ and the same controller models (their python-control ``StateSpace`` linear equiv
 * python-control: ``nlsys`` around the same model, ``linearize`` (finite differences),
   ``interconnect`` for the closed loop and for each loop, ``eig`` for the modes,
   ``stability_margins`` (its default method) and ``disk_margins`` (1000 frequencies) of every
-  loop, ``frequency_response`` for the Bode data.
+  loop, ``frequency_response`` for the Bode data; on one BLAS thread, as ours runs a point.
 
 Then a sweep of 10,000 points (power x held speed x head x units online) on 2 processes, and a
-smaller one on 1 and 2 processes.
+smaller one on 1 and 2 processes (fresh worker processes each time: their start-up, the
+symbolic derivation and the model builds of each worker, is in the time).
 
 Run: python benchmarks/analyze.py [--points N] [--quick] [--json FILE]
 """
@@ -30,6 +31,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import control
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from vsps_toolbox import load_unit
 from vsps_toolbox.cases import ieee24_grid
@@ -95,13 +97,12 @@ def sweep_points(quick: bool) -> list[AnalysisPoint]:
 
 
 def timed_sweep(unit, pts, workers: int) -> float:
+    """Wall time of a sweep on a fresh pool of ``workers`` processes (each builds its models:
+    the start-up is in the time, the same for 1 and 2 workers)."""
     t0 = time.perf_counter()
-    if workers == 1:
-        sweep(unit, pts, ieee24_grid(), analysis_controllers, progress=False, participation=False)
-    else:
-        with ProcessPoolExecutor(workers) as ex:
-            sweep(unit, pts, ieee24_grid(), analysis_controllers, executor=ex, progress=False,
-                  participation=False)
+    with ProcessPoolExecutor(workers) as ex:
+        sweep(unit, pts, ieee24_grid(), analysis_controllers, executor=ex, progress=False,
+              participation=False)
     return time.perf_counter() - t0
 
 
@@ -119,10 +120,13 @@ def main() -> None:
     t0 = time.perf_counter()
     ours = [analyze_point(unit, p, grid, analysis_controllers, participation=False) for p in pts]
     t_ours = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    theirs = [python_control_point(unit, p, grid) if r["ok"] else None
-              for p, r in zip(pts, ours, strict=True)]
-    t_pc = time.perf_counter() - t0
+    # python-control on one BLAS thread too, as ours runs a point (its own default threads
+    # measured within 3 % of this)
+    with threadpool_limits(1, user_api="blas"):
+        t0 = time.perf_counter()
+        theirs = [python_control_point(unit, p, grid) if r["ok"] else None
+                  for p, r in zip(pts, ours, strict=True)]
+        t_pc = time.perf_counter() - t0
     rel = {"gm_db": 0.0, "pm_deg": 0.0, "disk": 0.0}
     eig_diff = 0.0
     for a, b in zip(ours, theirs, strict=True):

@@ -1,5 +1,7 @@
 """Exact frequency responses and refined margins, against python-control on the same loops."""
 
+import json
+
 import control
 import numpy as np
 import pytest
@@ -201,9 +203,12 @@ def test_sweep_is_the_same_serial_on_two_processes_and_on_dask(tmp_path, stock):
 
     pts = _points()
     serial = sweep(stock, pts, ieee24_grid(), analysis_controllers, progress=False).to_json()
-    with ProcessPoolExecutor(2) as ex:
+    with ProcessPoolExecutor(2) as ex:  # one point per task, then three
         pool = sweep(stock, pts, ieee24_grid(), analysis_controllers, executor=ex, progress=False,
-                     store=tmp_path / "pool").to_json()
+                     store=tmp_path / "pool", batch_size=1).to_json()
+        batched = sweep(stock, pts, ieee24_grid(), analysis_controllers, executor=ex,
+                        progress=False, batch_size=3).to_json()
+    assert batched == serial
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster, distributed.Client(cluster) as c:
@@ -406,3 +411,24 @@ def test_the_sweeps_mode_rows_equal_the_modes_one_by_one(kind, controller):
                      for m in every]
     assert all(e["participation"] == {} for e in _mode_rows(cl, participation=False)[1])
     assert len({tuple(r["dominant_states"]) for r in rows}) > 3
+
+
+@pytest.mark.parallel
+def test_vsps_analyze_workers_run_on_a_local_dask_cluster_with_the_serial_results(tmp_path):
+    """``--workers N`` starts a Dask LocalCluster when Dask is installed (the test extras have
+    it) and says so; its points equal the serial run's."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("distributed")
+    args = [sys.executable, "-m", "vsps_toolbox.cli", "analyze", "paper-250MW", "--power",
+            "0.75:0.95:3", "--speed", "0.9:1.1:2", "--json"]
+    serial = subprocess.run([*args, str(tmp_path / "a.json")], capture_output=True, text=True,
+                            timeout=300)
+    dask = subprocess.run([*args, str(tmp_path / "b.json"), "--workers", "2"],
+                          capture_output=True, text=True, timeout=300)
+    assert serial.returncode == 0 and dask.returncode == 0, dask.stderr
+    assert "Dask LocalCluster of 2 single-threaded processes" in dask.stdout
+    assert "LocalCluster" not in serial.stdout
+    a, b = (json.loads((tmp_path / f).read_text()) for f in ("a.json", "b.json"))
+    assert a == b and len(a) == 6 and sum(r["ok"] for r in a) >= 4

@@ -10,6 +10,7 @@ the commands that use them, so ``vsps --help`` and ``vsps units`` start at once.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
@@ -147,7 +148,9 @@ def _parser() -> argparse.ArgumentParser:
     an.add_argument("--units-online", type=int, default=2, metavar="N",
                     help="units on the penstock, 1-8")
     an.add_argument("--vic", metavar="K_VI[,K_D]", help="VIC gains (selects --controller vic)")
-    an.add_argument("--workers", type=int, default=1, help="processes (1: serial)")
+    an.add_argument("--workers", type=int, default=1,
+                    help="worker processes on this machine (1: serial): a Dask LocalCluster "
+                    "with 'vsps-toolbox[cluster]' installed, else a process pool")
     an.add_argument("--scheduler", metavar="ADDRESS", default=None,
                     help="run on an existing Dask distributed scheduler (tcp://host:8786; "
                     "pip install 'vsps-toolbox[cluster]')")
@@ -588,9 +591,7 @@ def _analyze(args: argparse.Namespace) -> int:
                 res = sweep(unit, points, ieee24_grid(), analysis_controllers, executor=client,
                             progress=progress, store=store, participation=False)
         elif args.workers > 1:
-            from concurrent.futures import ProcessPoolExecutor
-
-            with ProcessPoolExecutor(args.workers) as ex:
+            with _local_workers(args.workers, args.quiet) as ex:
                 res = sweep(unit, points, ieee24_grid(), analysis_controllers, executor=ex,
                             progress=progress, store=store, participation=False)
         else:
@@ -667,6 +668,31 @@ def _units(args: argparse.Namespace) -> int:
               f"{u.unit.frequency_hz:g} Hz, speed {u.dfim.speed_min:g}-{u.dfim.speed_max:g} pu "
               f"({stock_unit_path(name)})")
     return 0
+
+
+@contextlib.contextmanager
+def _local_workers(workers: int, quiet: bool = False):
+    """``workers`` single-threaded worker processes on this machine: a Dask LocalCluster if
+    Dask is installed (the ``[cluster]`` extra; its dashboard off), else a process pool."""
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        from concurrent.futures import ProcessPoolExecutor
+
+        if not quiet:
+            print(f"workers: {workers} processes (a process pool; with "
+                  "'vsps-toolbox[cluster]' installed, a Dask LocalCluster)")
+        with ProcessPoolExecutor(workers) as ex:
+            yield ex
+        return
+    import logging
+
+    logging.getLogger("distributed").setLevel(logging.ERROR)
+    if not quiet:
+        print(f"workers: a Dask LocalCluster of {workers} single-threaded processes")
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        yield client
 
 
 def _executor(workers: int):

@@ -39,7 +39,7 @@ from .loops import _closed_loop, _loop_transfer, loop_margins
 from .modes import Mode, _mode_rows, track_modes
 from .transfer import unit_controllers
 
-__all__ = ["AnalysisPoint", "analyze_point", "sweep", "SweepResult", "grid_points",
+__all__ = ["AnalysisPoint", "analyze_point", "analyze_points", "sweep", "SweepResult", "grid_points",
            "BODE_OMEGA", "ControllerFactory"]
 
 #: ``factory(plant, point) -> controllers``: the controllers of a point (objects with
@@ -240,6 +240,44 @@ def analyze_point(unit: UnitParameters, point: AnalysisPoint, grid: GridParamete
         why = f"{type(exc).__name__}: {exc}" if not isinstance(exc, VSPSError) else str(exc)
         out["error"] = f"{point.describe()}: {why}"
         return out
+
+
+def analyze_points(unit: UnitParameters, points: Sequence[AnalysisPoint], grid: GridParameters,
+                   controllers: ControllerFactory, participation: bool = True) -> list[dict]:
+    """:func:`vsps_toolbox.linear.analyze_point` for several points in one call (one task of
+    a sweep's executor).
+
+    Parameters
+    ----------
+    unit : UnitParameters
+        The pumped-storage unit (every unit of the plant).
+    points : sequence of AnalysisPoint
+        The operating points.
+    grid : GridParameters
+        The grid the plant stands in.
+    controllers : ControllerFactory
+        ``controllers(plant, point)`` returns the point's controllers.
+    participation : bool, optional
+        As for :func:`vsps_toolbox.linear.analyze_point` (default True).
+
+    Returns
+    -------
+    list of dict
+        One row per point, in order, each exactly what
+        :func:`vsps_toolbox.linear.analyze_point` returns for it.
+
+    Examples
+    --------
+    >>> from vsps_toolbox import load_unit
+    >>> from vsps_toolbox.cases import ieee24_grid
+    >>> from vsps_toolbox.controllers import analysis_controllers
+    >>> from vsps_toolbox.linear import analyze_points, grid_points
+    >>> rows = analyze_points(load_unit("paper-250MW"), grid_points([0.8, 1.5]), ieee24_grid(),
+    ...                       analysis_controllers)
+    >>> [r["ok"] for r in rows]
+    [True, False]
+    """
+    return [analyze_point(unit, p, grid, controllers, participation) for p in points]
 
 
 _BLAS = None  # threadpoolctl's controller of this process (made once: it lists the libraries)
@@ -447,7 +485,8 @@ class SweepResult:
 
 def sweep(unit: UnitParameters, points: Iterable[AnalysisPoint], grid: GridParameters,
           controllers: ControllerFactory, *, executor=None, progress: bool | None = None,
-          store=None, chunk_size: int = 200, participation: bool = True) -> SweepResult:
+          store=None, chunk_size: int = 200, participation: bool = True,
+          batch_size: int | None = None) -> SweepResult:
     """Analyze every point, in order.
 
     Each point goes through :func:`vsps_toolbox.linear.analyze_point`: a point that cannot be analyzed is a
@@ -483,6 +522,9 @@ def sweep(unit: UnitParameters, points: Iterable[AnalysisPoint], grid: GridParam
     participation : bool, optional
         Keep each eigenvalue's participation factors (default True; see
         :func:`vsps_toolbox.linear.analyze_point`): False for sweeps of thousands of points.
+    batch_size : int, optional
+        Points per task sent to the executor (and per step of the progress bar); default
+        automatic: about 64 tasks, 1 to 50 points each. The results do not depend on it.
 
     Returns
     -------
@@ -523,17 +565,22 @@ def sweep(unit: UnitParameters, points: Iterable[AnalysisPoint], grid: GridParam
     todo = [i for i in range(len(pts)) if i not in results]
     bar = tqdm(total=len(pts), initial=len(pts) - len(todo), desc="analyze", unit="point",
                disable=show)
+    # points go out in batches: one task per point would spend more on sending the unit and
+    # the grid to a worker than on the point (tasks enough for load balance: about 64)
+    size = batch_size or max(1, min(50, math.ceil(len(todo) / 64)))
+    batches = [todo[k:k + size] for k in range(0, len(todo), size)]
     try:
         if executor is None:
-            outcomes = ((i, analyze_point(unit, pts[i], grid, controllers, participation))
-                        for i in todo)
+            outcomes = ((b, analyze_points(unit, [pts[i] for i in b], grid, controllers,
+                                           participation)) for b in batches)
         else:
-            futures = [(i, executor.submit(analyze_point, unit, pts[i], grid, controllers,
-                                           participation)) for i in todo]
-            outcomes = ((i, f.result()) for i, f in futures)
-        for i, r in outcomes:
-            results[i] = r if db is None else db.add(i, r)  # as the store holds it
-            bar.update()
+            futures = [(b, executor.submit(analyze_points, unit, [pts[i] for i in b], grid,
+                                           controllers, participation)) for b in batches]
+            outcomes = ((b, f.result()) for b, f in futures)
+        for b, rows in outcomes:
+            for i, r in zip(b, rows, strict=True):
+                results[i] = r if db is None else db.add(i, r)  # as the store holds it
+            bar.update(len(b))
     finally:
         if db is not None:
             db.flush()  # what is done survives an interruption
