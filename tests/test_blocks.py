@@ -162,84 +162,140 @@ def test_vsps_shaft_swing_with_friction():
     assert abs(float(np.asarray(m.f([w], [0.8, pe], m.p0)).ravel()[0])) < 1e-15
 
 
-def test_tgov1_response_and_valve_limits():
-    r, t1, t2, t3 = 0.05, 0.5, 3.0, 10.0
-    m = single(lambda b, dw: blocks.tgov1(b, "", dw, r, t1, t2, t3, -0.4, 0.1))
-    same_response(linear(m), -(1 / r) / (t1 * s + 1) * (1 + t2 * s) / (1 + t3 * s))
-    _, _, y = simulate(m, lambda t: [-0.02], 80.0, max_step=0.05)  # wants +0.4, valve at +0.1
-    assert y[-1, 0] == pytest.approx(0.1, rel=1e-3) and y[:, 0].max() <= 0.1 + 1e-6
-    _, _, y = simulate(m, lambda t: [0.05], 80.0, max_step=0.05)  # wants -1.0, stops at -0.4
-    assert y[-1, 0] == pytest.approx(-0.4, rel=1e-3)
+TGOV1 = dict(R=0.05, T1=0.5, T2=3.0, T3=10.0, VMAX=1.0, VMIN=0.0, Dt=0.4)
 
 
-def test_ieeeg1_stages_rate_and_travel():
-    kw = dict(k=20.0, t3=0.1, u_o=0.1, u_c=-0.2, t4=0.4, k1=0.3, t5=9.0, k3=0.4, t6=0.5,
-              k5=0.3)
-    m = single(lambda b, dw: blocks.ieeeg1(b, "", dw, dv_min=-0.5, dv_max=0.2, **kw))
-    gv = -kw["k"] / (kw["t3"] * s + 1)
-    x4 = gv / (kw["t4"] * s + 1)
-    x5 = x4 / (kw["t5"] * s + 1)
-    x6 = x5 / (kw["t6"] * s + 1)
-    same_response(linear(m), kw["k1"] * x4 + kw["k3"] * x5 + kw["k5"] * x6)
-    # a large step: the valve opens at u_o, stops at its travel dv_max
-    t, x, y = simulate(m, lambda t: [-0.05], 100.0, max_step=0.02)
-    valve = x[:, 0]
-    assert np.max(np.diff(valve) / np.diff(t)) == pytest.approx(kw["u_o"], rel=1e-3)
-    assert valve.max() == pytest.approx(0.2, abs=1e-4) and y[-1, 0] == pytest.approx(
-        0.2 * (kw["k1"] + kw["k3"] + kw["k5"]), rel=1e-3)
-    t, x, _ = simulate(m, lambda t: [0.05], 60.0, max_step=0.02)
-    assert np.min(np.diff(x[:, 0]) / np.diff(t)) == pytest.approx(kw["u_c"], rel=1e-3)
-    assert x[-1, 0] == pytest.approx(-0.5, abs=1e-4)
+def test_tgov1_response_turbine_damping_and_valve_limits():
+    k, p0 = TGOV1, 0.9
+    m = single(lambda b, dw: blocks.tgov1(b, "", dw, p0=p0, **k))
+    same_response(linear(m), -(1 / k["R"]) / (k["T1"] * s + 1) * (1 + k["T2"] * s)
+                  / (1 + k["T3"] * s) - k["Dt"])
+    # the valve limits are absolute positions: at 0.9 it can open 0.1, close 0.9
+    _, _, y = simulate(m, lambda t: [-0.02], 80.0, max_step=0.05)  # wants +0.4
+    assert y[-1, 0] == pytest.approx(0.1 + 0.02 * k["Dt"], rel=1e-3)
+    _, _, y = simulate(m, lambda t: [0.1], 80.0, max_step=0.05)  # wants -2.0, closes to 0
+    assert y[-1, 0] == pytest.approx(-0.9 - 0.1 * k["Dt"], rel=1e-3)
 
 
-HYGOV = dict(r=0.05, r_t=0.3, t_r=5.0, t_f=0.05, t_g=0.5, velm=0.2, g_max=0.9, g_min=0.0,
-             t_w=1.25, a_t=1.2, d_turb=0.2, q_nl=0.08)
+IEEEG1 = dict(K=20.0, T1=0.2, T2=1.0, T3=0.1, UO=0.1, UC=-0.2, PMAX=1.0, PMIN=0.0, T4=0.4,
+              T5=9.0, T6=0.5, T7=2.0, K1=0.2, K2=0.05, K3=0.3, K4=0.05, K5=0.2, K6=0.05,
+              K7=0.1, K8=0.05)
+
+
+def test_ieeeg1_lead_lag_four_stages_both_shafts_normalized():
+    """Every stage and both shafts: the lead-lag K (1 + T2 s)/(1 + T1 s), the valve servo, the
+    four lags, the fractions K1..K8 (here summing to 1) and, doubled, normalized to the same."""
+    k = IEEEG1
+    m = single(lambda b, dw: blocks.ieeeg1(b, "", dw, p0=0.6, **k))
+    gv = -k["K"] * (1 + k["T2"] * s) / (1 + k["T1"] * s) / (k["T3"] * s + 1)
+    x4 = gv / (k["T4"] * s + 1)
+    x5 = x4 / (k["T5"] * s + 1)
+    x6 = x5 / (k["T6"] * s + 1)
+    x7 = x6 / (k["T7"] * s + 1)
+    ref = ((k["K1"] + k["K2"]) * x4 + (k["K3"] + k["K4"]) * x5 + (k["K5"] + k["K6"]) * x6
+           + (k["K7"] + k["K8"]) * x7)
+    same_response(linear(m), ref)
+    doubled = {**k, **{f"K{i}": 2 * k[f"K{i}"] for i in range(1, 9)}}
+    m2 = single(lambda b, dw: blocks.ieeeg1(b, "", dw, p0=0.6, **doubled))
+    same_response(linear(m2), ref)  # normalized to sum 1, as PSS/E and ANDES do
+    assert float(np.real(control.dcgain(linear(m)))) == pytest.approx(-k["K"], rel=1e-10)
+
+
+def test_ieeeg1_valve_rate_and_travel():
+    k = {**IEEEG1, "T1": 0.0, "T2": 0.0, "K7": 0.0, "K8": 0.0}
+    m = single(lambda b, dw: blocks.ieeeg1(b, "", dw, p0=0.8, **k))
+    assert "g1_ll" not in m.states and "g1_x7" not in m.states
+    t, x, y = simulate(m, lambda t: [-0.05], 100.0, max_step=0.02)  # wants +1.0: opens to 1
+    valve = x[:, m.states.index("g1_gv")]
+    assert np.max(np.diff(valve) / np.diff(t)) == pytest.approx(k["UO"], rel=1e-3)
+    assert valve.max() == pytest.approx(0.2, abs=1e-4) and y[-1, 0] == pytest.approx(0.2, rel=1e-3)
+    t, x, _ = simulate(m, lambda t: [0.05], 60.0, max_step=0.02)  # closes at UC to PMIN = 0
+    valve = x[:, m.states.index("g1_gv")]
+    assert np.min(np.diff(valve) / np.diff(t)) == pytest.approx(k["UC"], rel=1e-3)
+    assert valve[-1] == pytest.approx(-0.8, abs=1e-4)
+
+
+HYGOV = dict(R=0.05, r=0.3, Tr=5.0, Tf=0.05, Tg=0.5, VELM=0.2, GMAX=0.9, GMIN=0.0, Tw=1.25,
+             At=1.2, Dt=0.2, qNL=0.08)
 
 
 def test_hygov_small_signal_is_its_block_diagram():
-    """HYGOV linearized by hand around its equilibrium (h = 1, g = q): e = -dw - r dc,
-    e_f = e / (t_f s + 1), dc = e_f (t_r s + 1) / (r_t t_r s), dg = dc / (t_g s + 1),
-    t_w s dq = -dh, dh = 2 dq / q0 - 2 dg / g0, dP = a_t ((q0 - q_nl) dh + dq) - d_turb g0 dw."""
+    """HYGOV linearized by hand around its equilibrium (h = 1, g = q): e = -dw - R dc,
+    e_f = e / (Tf s + 1), dc = e_f (Tr s + 1) / (r Tr s), dg = dc / (Tg s + 1),
+    Tw s dq = -dh, dh = 2 dq / q0 - 2 dg / g0, dP = At ((q0 - qNL) dh + dq) - Dt g0 dw."""
     p0 = 0.6
     k = HYGOV
     m = single(lambda b, dw: blocks.hygov(b, "", dw, p0=p0, **k))
-    q0 = p0 / k["a_t"] + k["q_nl"]
+    q0 = p0 / k["At"] + k["qNL"]
     g0 = q0
     f, y, *_ = (np.asarray(v) for v in m.taylor(m.x0, m.u0, m.p0))
     assert np.max(np.abs(f)) < 1e-14 and y.ravel()[0] == pytest.approx(p0, rel=1e-14)
-    pi = (k["t_r"] * s + 1) / (k["r_t"] * k["t_r"] * s)
-    filt = 1 / (k["t_f"] * s + 1)
-    dc_dw = -filt * pi / (1 + k["r"] * filt * pi)  # the permanent droop's feedback
-    dg = dc_dw / (k["t_g"] * s + 1)
-    # water column: t_w s dq = -(2 dq/q0 - 2 dg/g0)  ->  dq = (2/g0) dg / (t_w s + 2/q0)
-    dq = (2 / g0) * dg / (k["t_w"] * s + 2 / q0)
+    pi = (k["Tr"] * s + 1) / (k["r"] * k["Tr"] * s)
+    filt = 1 / (k["Tf"] * s + 1)
+    dc_dw = -filt * pi / (1 + k["R"] * filt * pi)  # the permanent droop's feedback
+    dg = dc_dw / (k["Tg"] * s + 1)
+    # water column: Tw s dq = -(2 dq/q0 - 2 dg/g0)  ->  dq = (2/g0) dg / (Tw s + 2/q0)
+    dq = (2 / g0) * dg / (k["Tw"] * s + 2 / q0)
     dh = 2 * dq / q0 - 2 * dg / g0
-    dp = k["a_t"] * ((q0 - k["q_nl"]) * dh + dq) - k["d_turb"] * g0
+    dp = k["At"] * ((q0 - k["qNL"]) * dh + dq) - k["Dt"] * g0
     same_response(linear(m), dp, rtol=1e-7)
-    # in steady state the permanent droop sets the gate: dg = -dw / r
+    # in steady state the permanent droop sets the gate: dg = -dw / R
     assert float(np.real(control.dcgain(linear(m)))) == pytest.approx(
-        -k["a_t"] / k["r"] - k["d_turb"] * g0, rel=1e-8)
+        -k["At"] / k["R"] - k["Dt"] * g0, rel=1e-8)
 
 
-def test_hygov_gate_rate_and_travel_limits():
+def test_hygov_limits_act_on_the_gate_command_before_the_servo():
+    """PSS/E's HYGOV limits the gate command c (velocity VELM, travel GMIN..GMAX); the servo
+    Tg follows it unlimited: c ramps at exactly VELM, the gate g lags behind it."""
     k = HYGOV
     m = single(lambda b, dw: blocks.hygov(b, "", dw, p0=0.6, **k))
-    gi = m.states.index("hygov_g")
+    ci, gi = m.states.index("hygov_c"), m.states.index("hygov_g")
     t, x, _ = simulate(m, lambda t: [-0.05], 30.0, max_step=0.01)
-    g = x[:, gi]
-    assert np.max(np.diff(g) / np.diff(t)) == pytest.approx(k["velm"], rel=1e-3)
-    assert g.max() == pytest.approx(k["g_max"], abs=1e-4)
+    c, g = x[:, ci], x[:, gi]
+    assert np.max(np.diff(c) / np.diff(t)) == pytest.approx(k["VELM"], rel=1e-3)
+    assert c.max() == pytest.approx(k["GMAX"], abs=1e-4)
+    assert np.max(np.diff(g) / np.diff(t)) < 0.999 * k["VELM"]  # the servo's lag after c
+    assert np.all(g <= k["GMAX"] + 1e-6) and g[-1] == pytest.approx(k["GMAX"], abs=1e-3)
     t, x, _ = simulate(m, lambda t: [0.5], 30.0, max_step=0.01)
-    g = x[:, gi]
-    assert np.min(np.diff(g) / np.diff(t)) == pytest.approx(-k["velm"], rel=1e-3)
-    assert g.min() == pytest.approx(k["g_min"], abs=1e-4)
+    c = x[:, ci]
+    assert np.min(np.diff(c) / np.diff(t)) == pytest.approx(-k["VELM"], rel=1e-3)
+    assert c.min() == pytest.approx(k["GMIN"], abs=1e-4)
 
 
-def test_battery_droop_lag_and_power_limit():
-    m = single(lambda b, dw: blocks.battery(b, "", dw, 0.02, 0.03, 0.5))
-    same_response(linear(m), -(1 / 0.02) / (0.03 * s + 1))
-    _, _, y = simulate(m, lambda t: [-0.05], 1.0)  # wants +2.5 pu
+GAST = dict(R=0.05, T1=0.4, T2=0.1, T3=3.0, AT=1.0, KT=2.0, VMAX=1.0, VMIN=0.0, Dt=0.3)
+
+
+def test_gast_small_signal_and_its_limits():
+    """Below the load limit GAST is -(1/R)/((T1 s+1)(T2 s+1)) - Dt; a large drop in speed
+    opens the fuel valve until the exhaust-temperature limit AT + KT (AT - x3) holds it
+    (steady state: x3 = x2 = AT), a rise closes it to VMIN."""
+    k, p0 = GAST, 0.7
+    m = single(lambda b, dw: blocks.gast(b, "", dw, p0=p0, **k))
+    same_response(linear(m), -(1 / k["R"]) / ((k["T1"] * s + 1) * (k["T2"] * s + 1)) - k["Dt"])
+    _, x, y = simulate(m, lambda t: [-0.05], 60.0, max_step=0.02)  # wants +1.0 pu
+    assert y[-1, 0] == pytest.approx(k["AT"] - p0 + 0.05 * k["Dt"], rel=1e-3)  # at AT
+    assert x[:, m.states.index("gast_v")].max() <= k["AT"] - p0 + 0.05  # overshoot bounded
+    _, _, y = simulate(m, lambda t: [0.2], 60.0, max_step=0.02)  # wants -4 pu: VMIN
+    assert y[-1, 0] == pytest.approx(k["VMIN"] - p0 - 0.2 * k["Dt"], rel=1e-3)
+
+
+def test_converter_droop_gains_deadband_lag_and_limits():
+    k = dict(Ddn=20.0, Dup=50.0, fdbd1=-0.001, fdbd2=0.002, Tlag=0.03, Pmax=0.5, Pmin=-1.0)
+    m = single(lambda b, dw: blocks.converter_droop(b, "", dw, p0=0.0, **k))
+    # inside the deadband: no droop in the linearization at nominal frequency
+    assert float(np.real(control.dcgain(linear(m)))) == 0.0
+    # under-frequency beyond the deadband: Dup; at the other side Ddn
+    lin_up = linear(m, x=[50.0 * 0.004], u=[-0.005])
+    same_response(lin_up, -k["Dup"] / (k["Tlag"] * s + 1))
+    lin_dn = linear(m, x=[-20.0 * 0.003], u=[0.005])
+    same_response(lin_dn, -k["Ddn"] / (k["Tlag"] * s + 1))
+    _, _, y = simulate(m, lambda t: [-0.005], 1.0)
+    assert y[-1, 0] == pytest.approx(k["Dup"] * 0.004, rel=1e-6)
+    _, _, y = simulate(m, lambda t: [-0.05], 1.0)  # wants 2.45 pu: Pmax
     assert y[-1, 0] == pytest.approx(0.5, abs=1e-6)
+    lin = single(lambda b, dw: blocks.converter_droop(b, "", dw, p0=0.0, **{
+        **k, "Ddn": 50.0, "fdbd1": 0.0, "fdbd2": 0.0}))
+    same_response(linear(lin), -50.0 / (k["Tlag"] * s + 1))
 
 
 def test_low_order_reheat_transfer_function():
@@ -306,10 +362,13 @@ def test_a_small_step_shares_by_droop_and_the_initial_rocof_is_the_inertias():
               500.0, progress=False)  # the HYGOV's slowest mode: r_t t_r / r = 30 s
     dw = res["omega_pcc"][-1] - 1.0
     hydro = next(g for g in grid.groups if g.kind == "hydro")
+    # HYGOV's steady gain, by hand: the gate moves by -dw/R, the turbine damping Dt g0 adds
     g0 = hydro.dispatch_mw / hydro.capacity_mw / hydro.value("a_t") + hydro.value("q_nl")
-    damping = hydro.capacity_mw / 100.0 * hydro.value("d_turb") * g0
-    beta = grid.d_sys + grid.droop_sum + damping
+    share = hydro.capacity_mw / 100.0 * (hydro.value("a_t") / hydro.value("r")
+                                         + hydro.value("d_turb") * g0)
+    assert hydro.droop_share == pytest.approx(share, rel=1e-12)
+    beta = grid.d_sys + grid.droop_sum
     assert dw == pytest.approx(-0.2 / beta, rel=1e-4)
     for g in grid.groups:
-        if g.droop_share and g.kind != "hydro":
+        if g.droop_share:
             assert res[f"dP[{g.name}]"][-1] == pytest.approx(-g.droop_share * dw, rel=1e-4)

@@ -420,7 +420,7 @@ def performance_bound(case: Case, settings: BoundSettings | None = None, *,
     Us = wv[nx * (K + 1) + nx * K * d:-1].reshape(K, len(ci))
     dev = Zs[:, m.index("state", "omega_pcc")] - 1.0
     k = int(np.argmax(np.abs(dev)))
-    f0 = plant.units[0].unit.frequency_hz
+    f0 = plant.frequency_hz
     return BoundResult(t_nodes, Xs, list(m.states), {c: Us[:, j] for j, c in enumerate(ctrl)},
                        h, float(abs(dev[k])), float(abs(dev[k]) * f0), float(tc[k]),
                        stats["return_status"], int(stats["iter_count"]),

@@ -25,6 +25,7 @@ from collections.abc import Iterator, Sequence
 
 import casadi as ca
 
+from ..errors import ParameterError
 from ..params.plant import (
     ConverterParameters,
     HydraulicParameters,
@@ -34,7 +35,8 @@ from ..params.plant import (
 from .core import ModelBuilder
 
 __all__ = ["clip", "stop", "smoothed", "servo", "penstock", "turbine_power", "vsps_shaft", "power_loop",
-           "low_order_reheat", "tgov1", "ieeeg1", "hygov", "battery", "lag"]
+           "low_order_reheat", "tgov1", "ieeeg1", "ieeeg1_fractions", "hygov", "gast",
+           "converter_droop", "lag"]
 
 
 _SMOOTHING: contextvars.ContextVar[float] = contextvars.ContextVar("smoothing", default=0.0)
@@ -489,17 +491,25 @@ def low_order_reheat(b: ModelBuilder, tag: str, domega, r: float, k_m: float, f_
     return y + f_h * (u - y)
 
 
-def tgov1(b: ModelBuilder, tag: str, domega, r: float, t1: float, t2: float, t3: float,
-          dv_min: float, dv_max: float):
-    """TGOV1 steam governor, deviation form (valve limits as deviations from the dispatch).
+def _lag_or_pass(b: ModelBuilder, name: str, u, t: float, **limits):
+    """``lag`` for ``t > 0``; ``u`` itself for a stage with no time constant."""
+    return lag(b, name, u, t, **limits) if t > 0 else u
 
-    Block diagram::
 
-        -domega/r -> [ 1/(t1 s+1), dv_min..dv_max ] -> dP_v -> [ (1+t2 s)/(1+t3 s) ] -> dP_m
+def tgov1(b: ModelBuilder, tag: str, domega, *, R: float, T1: float, T2: float, T3: float,
+          VMAX: float, VMIN: float, Dt: float, p0: float):
+    """TGOV1 steam governor and reheat turbine (PSS/E and ANDES ``TGOV1``), deviation form.
 
-    The lead-lag is a lag ``z = dP_v/(t3 s+1)`` with ``dP_m = z + (t2/t3)(dP_v - z)``. Declares
-    the states ``tgov_v{tag}`` (``dP_v``, non-windup limited) and ``tgov_z{tag}``. The
-    turbine damping ``D_t`` of the PSS/E model is left out.
+    Block diagram (per unit of the governor's base, the group's capacity)::
+
+        -domega/R -> [ 1/(T1 s+1), VMIN..VMAX ] -> P_v -> [ (1+T2 s)/(1+T3 s) ] -(+)-> P_m
+                                                                  -Dt domega -^
+
+    The valve limits ``VMIN``, ``VMAX`` are absolute valve positions (the lag's non-windup
+    limits, ``VMIN - p0 .. VMAX - p0`` as deviations from the dispatch ``p0``); ``Dt`` is the
+    turbine damping. The lead-lag is a lag ``z = dP_v/(T3 s+1)`` with ``dP_m = z + (T2/T3)
+    (dP_v - z)``. Declares the states ``tgov_v{tag}`` (``dP_v``) and ``tgov_z{tag}``. In
+    steady state ``dP_m = -(1/R + Dt) domega``.
 
     Parameters
     ----------
@@ -509,19 +519,24 @@ def tgov1(b: ModelBuilder, tag: str, domega, r: float, t1: float, t2: float, t3:
         The group's tag, ``"[nuclear]"``.
     domega : casadi.SX
         Frequency deviation, pu of the nominal frequency.
-    r : float
-        Droop, pu speed per pu of the group's capacity.
-    t1 : float
-        Valve time constant, s.
-    t2, t3 : float
-        Lead and lag time constants of the reheater, s (``t3 > 0``).
-    dv_min, dv_max : float
-        Valve limits as deviations from the dispatch, pu of the group's capacity.
+    R : float
+        Permanent droop, pu speed per pu power.
+    T1 : float
+        Valve time constant, s (> 0).
+    T2, T3 : float
+        Lead and lag time constants of the reheater, s (``T3 > 0``).
+    VMAX, VMIN : float
+        Valve position limits, pu of the governor's base.
+    Dt : float
+        Turbine damping, pu power per pu speed.
+    p0 : float
+        Dispatch (valve position in steady state), pu of the governor's base.
 
     Returns
     -------
     casadi.SX
-        ``dP_m``, pu of the group's capacity (steady-state gain ``-1/r``).
+        ``dP_m``, the deviation of the mechanical power from ``p0``, pu of the group's
+        capacity.
 
     Examples
     --------
@@ -529,36 +544,72 @@ def tgov1(b: ModelBuilder, tag: str, domega, r: float, t1: float, t2: float, t3:
     >>> from vsps_toolbox.models import ModelBuilder
     >>> from vsps_toolbox.models.blocks import tgov1
     >>> b = ModelBuilder("tgov1")
-    >>> dp = tgov1(b, "[g]", b.input("domega"), 0.05, 0.5, 3.0, 10.0, dv_min=-0.9, dv_max=0.1)
+    >>> dp = tgov1(b, "[g]", b.input("domega"), R=0.05, T1=0.5, T2=3.0, T3=10.0, VMAX=1.0,
+    ...            VMIN=0.0, Dt=0.5, p0=0.9)
     >>> _ = b.output("dP", dp)
     >>> m = b.build()
     >>> _, _, A, B, C, D = m.linearization(m.x0, m.u0)
-    >>> m.states, round((D - C @ np.linalg.solve(A, B)).item(), 4)
-    (['tgov_v[g]', 'tgov_z[g]'], -20.0)
+    >>> m.states, round((D - C @ np.linalg.solve(A, B)).item(), 4)  # -(1/R + Dt)
+    (['tgov_v[g]', 'tgov_z[g]'], -20.5)
     """
-    pv = lag(b, f"tgov_v{tag}", -domega / r, t1, lo=dv_min, hi=dv_max)
-    z = lag(b, f"tgov_z{tag}", pv, t3)
-    return z + (t2 / t3) * (pv - z)
+    pv = lag(b, f"tgov_v{tag}", -domega / R, T1, lo=VMIN - p0, hi=VMAX - p0)
+    z = lag(b, f"tgov_z{tag}", pv, T3)
+    return z + (T2 / T3) * (pv - z) - Dt * domega
 
 
-def ieeeg1(b: ModelBuilder, tag: str, domega, *, k: float, t3: float, u_o: float, u_c: float,
-           t4: float, k1: float, t5: float, k3: float, t6: float, k5: float, dv_min: float,
-           dv_max: float):
-    """IEEEG1 steam governor and turbine (tandem reheat), deviation form.
+def ieeeg1_fractions(K: dict[str, float]) -> dict[str, float]:
+    """IEEEG1's stage fractions ``K1 .. K8`` normalized to sum 1 (as ANDES and PSS/E do).
 
-    Block diagram::
+    Parameters
+    ----------
+    K : dict of str to float
+        ``K1`` to ``K8`` (missing ones 0).
 
-        -k domega -(+)-> [1/t3, rate u_c..u_o] -> [1/s, travel dv_min..dv_max] -> dP_gv
-                  -^                                                             |
-                   +-------------------------------------------------------------+
-        dP_gv -> [1/(t4 s+1)] -> x4 -> [1/(t5 s+1)] -> x5 -> [1/(t6 s+1)] -> x6
-        dP_m = k1 x4 + k3 x5 + k5 x6
+    Returns
+    -------
+    dict of str to float
+        Each divided by their sum.
 
-    The valve position stays within its travel (deviations from the dispatch) and its speed
-    within ``[u_c, u_o]`` (pu/s); in steady state ``dP_m = -k (k1 + k3 + k5) domega``. The
-    governor's lead-lag ``(1 + T2 s)/(1 + T1 s)`` and the low-pressure fractions
-    ``K2, K4, K6, K8`` and ``K7`` stage of the full model are left out. Declares the states
-    ``g1_gv{tag}``, ``g1_x4{tag}``, ``g1_x5{tag}``, ``g1_x6{tag}``.
+    Raises
+    ------
+    ParameterError
+        If they do not sum to a positive number.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.models.blocks import ieeeg1_fractions
+    >>> ieeeg1_fractions({"K1": 0.3, "K3": 0.3, "K5": 0.4, "K7": 0.5})["K7"]
+    0.3333333333333333
+    """
+    keys = [f"K{i}" for i in range(1, 9)]
+    total = sum(float(K.get(k, 0.0)) for k in keys)
+    if not total > 0:
+        raise ParameterError(f"IEEEG1: K1 + ... + K8 = {total:g}: must be > 0")
+    return {k: float(K.get(k, 0.0)) / total for k in keys}
+
+
+def ieeeg1(b: ModelBuilder, tag: str, domega, *, K: float, T1: float, T2: float, T3: float,
+           UO: float, UC: float, PMAX: float, PMIN: float, T4: float, T5: float, T6: float,
+           T7: float, K1: float, K2: float, K3: float, K4: float, K5: float, K6: float,
+           K7: float, K8: float, p0: float):
+    """IEEEG1 steam governor and turbine (PSS/E and ANDES ``IEEEG1``), deviation form.
+
+    Block diagram (per unit of the governor's base)::
+
+        -domega -> [ K (1 + T2 s)/(1 + T1 s) ] -(+)-> [1/T3, rate UC..UO] -> [1/s, PMIN..PMAX] -> gv
+                                                -^                                                 |
+                                                 +-------------------------------------------------+
+        gv -> [1/(T4 s+1)] -> x4 -> [1/(T5 s+1)] -> x5 -> [1/(T6 s+1)] -> x6 -> [1/(T7 s+1)] -> x7
+        dP_m = (K1 + K2) x4 + (K3 + K4) x5 + (K5 + K6) x6 + (K7 + K8) x7   (K1..K8 normalized)
+
+    Both shafts' power (high pressure ``K1, K3, K5, K7``, low pressure ``K2, K4, K6, K8``) is
+    the group's: a single-bus grid receives them at one bus. The fractions are normalized to
+    sum 1 (:func:`ieeeg1_fractions`), as ANDES and PSS/E do, so the steady state is
+    ``dP_m = -K domega``. The valve position ``gv`` stays within ``PMIN .. PMAX`` (absolute,
+    pu) and its speed within ``UC .. UO`` (pu/s). A stage with zero time constant passes its
+    input through; ``T1 = 0`` needs ``T2 = 0``. Declares the states ``g1_ll{tag}`` (if
+    ``T1 > 0``), ``g1_gv{tag}``, and ``g1_x4{tag}`` .. ``g1_x7{tag}`` (those with a time
+    constant).
 
     Parameters
     ----------
@@ -568,19 +619,22 @@ def ieeeg1(b: ModelBuilder, tag: str, domega, *, k: float, t3: float, u_o: float
         The group's tag, ``"[coal]"``.
     domega : casadi.SX
         Frequency deviation, pu of the nominal frequency.
-    k : float
-        Governor gain (the inverse droop), pu of the group's capacity per pu speed.
-    t3 : float
-        Valve servo time constant, s.
-    u_o, u_c : float
-        Valve opening and closing rate limits, pu of the group's capacity per s
-        (``u_c < 0 < u_o``).
-    t4, t5, t6 : float
-        Steam chest, reheater and crossover time constants, s.
-    k1, k3, k5 : float
-        Power fractions of the three stages (summing to 1 for a droop of ``1/k``).
-    dv_min, dv_max : float
-        Valve travel as deviations from the dispatch, pu of the group's capacity.
+    K : float
+        Governor gain (the inverse droop), pu power per pu speed.
+    T1, T2 : float
+        Lag and lead of the governor's lead-lag, s.
+    T3 : float
+        Valve servo time constant, s (> 0).
+    UO, UC : float
+        Valve opening and closing rate limits, pu/s (``UC < 0 < UO``).
+    PMAX, PMIN : float
+        Valve position limits, pu of the governor's base.
+    T4, T5, T6, T7 : float
+        Steam chest, reheater, crossover and second reheater time constants, s (>= 0).
+    K1, K2, K3, K4, K5, K6, K7, K8 : float
+        Power fractions of the stages (high pressure odd, low pressure even).
+    p0 : float
+        Dispatch, pu of the governor's base.
 
     Returns
     -------
@@ -593,39 +647,55 @@ def ieeeg1(b: ModelBuilder, tag: str, domega, *, k: float, t3: float, u_o: float
     >>> from vsps_toolbox.models import ModelBuilder
     >>> from vsps_toolbox.models.blocks import ieeeg1
     >>> b = ModelBuilder("ieeeg1")
-    >>> dp = ieeeg1(b, "[g]", b.input("domega"), k=20.0, t3=0.1, u_o=0.1, u_c=-0.1, t4=0.4,
-    ...             k1=0.3, t5=9.0, k3=0.4, t6=0.5, k5=0.3, dv_min=-0.9, dv_max=0.1)
+    >>> dp = ieeeg1(b, "[g]", b.input("domega"), K=20.0, T1=0.0, T2=0.0, T3=0.1, UO=0.1,
+    ...             UC=-0.1, PMAX=1.0, PMIN=0.0, T4=0.4, T5=9.0, T6=0.5, T7=0.0, K1=0.3,
+    ...             K2=0.0, K3=0.4, K4=0.0, K5=0.3, K6=0.0, K7=0.0, K8=0.0, p0=0.8)
     >>> _ = b.output("dP", dp)
-    >>> _, _, A, B, C, D = b.build().linearization([0.0] * 4, [0.0])
-    >>> round((D - C @ np.linalg.solve(A, B)).item(), 4)  # -k (k1 + k3 + k5)
+    >>> m = b.build()
+    >>> _, _, A, B, C, D = m.linearization(m.x0, m.u0)
+    >>> round((D - C @ np.linalg.solve(A, B)).item(), 4)  # -K
     -20.0
     """
+    if T1 <= 0 and T2 != 0:
+        raise ParameterError(f"IEEEG1{tag}: T1 = {T1:g} with T2 = {T2:g}: a lead needs T1 > 0")
+    kn = ieeeg1_fractions({"K1": K1, "K2": K2, "K3": K3, "K4": K4, "K5": K5, "K6": K6,
+                           "K7": K7, "K8": K8})
+    u = -K * domega
+    if T1 > 0:
+        ll = lag(b, f"g1_ll{tag}", u, T1)
+        u = ll + (T2 / T1) * (u - ll)
     gv = b.state(f"g1_gv{tag}")
-    b.ode(f"g1_gv{tag}", stop(clip((-k * domega - gv) / t3, u_c, u_o), gv, dv_min, dv_max))
-    x4 = lag(b, f"g1_x4{tag}", gv, t4)
-    x5 = lag(b, f"g1_x5{tag}", x4, t5)
-    x6 = lag(b, f"g1_x6{tag}", x5, t6)
-    return k1 * x4 + k3 * x5 + k5 * x6
+    b.ode(f"g1_gv{tag}", stop(clip((u - gv) / T3, UC, UO), gv, PMIN - p0, PMAX - p0))
+    x4 = _lag_or_pass(b, f"g1_x4{tag}", gv, T4)
+    x5 = _lag_or_pass(b, f"g1_x5{tag}", x4, T5)
+    x6 = _lag_or_pass(b, f"g1_x6{tag}", x5, T6)
+    x7 = _lag_or_pass(b, f"g1_x7{tag}", x6, T7) if kn["K7"] or kn["K8"] else 0.0
+    return ((kn["K1"] + kn["K2"]) * x4 + (kn["K3"] + kn["K4"]) * x5
+            + (kn["K5"] + kn["K6"]) * x6 + (kn["K7"] + kn["K8"]) * x7)
 
 
-def hygov(b: ModelBuilder, tag: str, domega, *, r: float, r_t: float, t_r: float, t_f: float,
-          t_g: float, velm: float, g_max: float, g_min: float, t_w: float, a_t: float,
-          d_turb: float, q_nl: float, p0: float):
-    """HYGOV hydro governor and turbine (absolute form, per unit of the group's capacity).
+def hygov(b: ModelBuilder, tag: str, domega, *, R: float, r: float, Tr: float, Tf: float,
+          Tg: float, VELM: float, GMAX: float, GMIN: float, Tw: float, At: float, Dt: float,
+          qNL: float, p0: float):
+    """HYGOV hydro governor and turbine (PSS/E ``HYGOV``; ANDES names), absolute form.
 
-    Block diagram::
+    Block diagram (per unit of the governor's base)::
 
-        e = -domega - r (c - c_0)            (c_0 = g_0: the droop acts on the gate's change)
-        t_f de_f/dt = e - e_f                 (filter)
-        c = x_i + e_f / r_t,  dx_i/dt = e_f / (r_t t_r)      (PI: transient droop r_t, reset t_r)
-        dg/dt = clip((c - g)/t_g, -velm, velm), g in [g_min, g_max]   (gate servo, non-windup)
-        h = (q/g)^2,  t_w dq/dt = 1 - h       (rigid water column, unit static head)
-        P_m = a_t h (q - q_nl) - d_turb g domega
+        e = -domega - R (c - c_0)                      (permanent droop R on the gate command)
+        Tf de_f/dt = e - e_f                           (filter)
+        c = PI(e_f) = e_f / r + (1 / (r Tr)) int e_f   (temporary droop r, reset time Tr),
+            |dc/dt| <= VELM, GMIN <= c <= GMAX        (the limits act on c, as PSS/E draws them)
+        Tg dg/dt = c - g                               (gate servo)
+        h = (q/g)^2,  Tw dq/dt = 1 - h                 (rigid water column, unit static head)
+        P_m = At h (q - qNL) - Dt g domega
 
-    Starts in equilibrium at mechanical power ``p0``: ``h = 1``, ``q_0 = g_0 = c_0 = x_i0 =
-    p0/a_t + q_nl``, ``e_f = 0``. Declares the states ``hygov_e{tag}`` (``e_f``),
-    ``hygov_x{tag}`` (``x_i``), ``hygov_g{tag}`` (``g``) and ``hygov_q{tag}`` (``q``).
-    In steady state ``dP_m = -(a_t / r + d_turb g_0) domega``.
+    The PI is one state ``c`` (``dc/dt = e_f/(r Tr) + (e - e_f)/(r Tf)``) so that its
+    velocity and position limits act on the gate command, non-windup, as in the PSS/E block
+    diagram (ANDES implements the same placement but integrates ``e_f`` without the
+    ``1/(r Tr)`` gain: the same model only for ``r Tr = 1``). Starts in equilibrium at the
+    mechanical power ``p0``: ``h = 1``, ``q_0 = g_0 = c_0 = p0/At + qNL``, ``e_f = 0``.
+    Declares the states ``hygov_e{tag}`` (``e_f``), ``hygov_c{tag}`` (``c``), ``hygov_g{tag}``
+    and ``hygov_q{tag}``. In steady state ``dP_m = -(At/R + Dt g_0) domega``.
 
     Parameters
     ----------
@@ -635,30 +705,30 @@ def hygov(b: ModelBuilder, tag: str, domega, *, r: float, r_t: float, t_r: float
         The group's tag, ``"[hydro]"``.
     domega : casadi.SX
         Frequency deviation, pu of the nominal frequency.
-    r : float
+    R : float
         Permanent droop, pu speed per pu gate.
-    r_t : float
+    r : float
         Temporary droop, pu.
-    t_r : float
+    Tr : float
         Governor reset time, s.
-    t_f : float
-        Filter time constant, s.
-    t_g : float
-        Gate servo time constant, s.
-    velm : float
-        Gate rate limit, pu/s.
-    g_max, g_min : float
-        Gate travel, pu.
-    t_w : float
+    Tf : float
+        Filter time constant, s (> 0).
+    Tg : float
+        Gate servo time constant, s (> 0).
+    VELM : float
+        Gate command velocity limit, pu/s.
+    GMAX, GMIN : float
+        Gate command limits, pu.
+    Tw : float
         Water starting time, s.
-    a_t : float
+    At : float
         Turbine gain (pu power per pu of net flow at unit head).
-    d_turb : float
-        Turbine damping, pu power per pu speed deviation.
-    q_nl : float
+    Dt : float
+        Turbine damping, pu power per pu speed deviation and pu gate.
+    qNL : float
         No-load flow, pu.
     p0 : float
-        Initial mechanical power, pu of the group's capacity.
+        Initial mechanical power, pu of the governor's base.
 
     Returns
     -------
@@ -670,43 +740,118 @@ def hygov(b: ModelBuilder, tag: str, domega, *, r: float, r_t: float, t_r: float
     >>> from vsps_toolbox.models import ModelBuilder
     >>> from vsps_toolbox.models.blocks import hygov
     >>> b = ModelBuilder("hygov")
-    >>> pm = hygov(b, "[h]", b.input("domega"), r=0.05, r_t=0.3, t_r=5.0, t_f=0.05, t_g=0.5,
-    ...            velm=0.2, g_max=0.9, g_min=0.0, t_w=1.25, a_t=1.2, d_turb=0.2, q_nl=0.08,
-    ...            p0=0.8)
+    >>> pm = hygov(b, "[h]", b.input("domega"), R=0.05, r=0.3, Tr=5.0, Tf=0.05, Tg=0.5,
+    ...            VELM=0.2, GMAX=0.9, GMIN=0.0, Tw=1.25, At=1.2, Dt=0.2, qNL=0.08, p0=0.8)
     >>> _ = b.output("P_m", pm)
     >>> m = b.build()
     >>> m.states
-    ['hygov_e[h]', 'hygov_x[h]', 'hygov_g[h]', 'hygov_q[h]']
+    ['hygov_e[h]', 'hygov_c[h]', 'hygov_g[h]', 'hygov_q[h]']
     >>> round(m.outputs_of(m.x0, m.u0)["P_m"], 4), float(abs(m.f(m.x0, m.u0, m.p0).full()).max())
     (0.8, 0.0)
     """
-    # equilibrium: h = 1, q = p0/a_t + q_nl, g = q, c = g, e = 0 -> x_i = g + ... with r c = -domega
-    q0 = p0 / a_t + q_nl
-    g0 = q0
-    c0 = g0
-    xi0 = c0  # e_f = 0
+    q0 = p0 / At + qNL
+    g0 = c0 = q0
     e_f = b.state(f"hygov_e{tag}", 0.0)
-    x_i = b.state(f"hygov_x{tag}", xi0)
+    c = b.state(f"hygov_c{tag}", c0)
     g = b.state(f"hygov_g{tag}", g0)
     q = b.state(f"hygov_q{tag}", q0)
-    c = x_i + e_f / r_t
-    e = -domega - r * (c - c0)
-    b.ode(f"hygov_e{tag}", (e - e_f) / t_f)
-    b.ode(f"hygov_x{tag}", e_f / (r_t * t_r))
-    b.ode(f"hygov_g{tag}", stop(clip((c - g) / t_g, -velm, velm), g, g_min, g_max))
+    e = -domega - R * (c - c0)
+    b.ode(f"hygov_e{tag}", (e - e_f) / Tf)
+    b.ode(f"hygov_c{tag}", stop(clip(e_f / (r * Tr) + (e - e_f) / (r * Tf), -VELM, VELM), c,
+                                GMIN, GMAX))
+    b.ode(f"hygov_g{tag}", (c - g) / Tg)
     h = (q / ca.fmax(g, 1e-3)) ** 2
-    b.ode(f"hygov_q{tag}", (1.0 - h) / t_w)
-    return a_t * h * (q - q_nl) - d_turb * g * domega
+    b.ode(f"hygov_q{tag}", (1.0 - h) / Tw)
+    return At * h * (q - qNL) - Dt * g * domega
 
 
-def battery(b: ModelBuilder, tag: str, domega, r_b: float, t_b: float, p_lim: float):
-    """Battery with droop and a converter lag, deviation form.
+def gast(b: ModelBuilder, tag: str, domega, *, R: float, T1: float, T2: float, T3: float,
+         AT: float, KT: float, VMAX: float, VMIN: float, Dt: float, p0: float):
+    """GAST gas turbine governor (PSS/E and ANDES ``GAST``), deviation form.
 
-    Block diagram::
+    Block diagram (per unit of the governor's base)::
 
-        -domega/r_b -> [ 1/(t_b s+1), -p_lim..p_lim ] -> dP_b
+        p_d = p0 - domega/R
+        v_9 = AT + KT (AT - x3)                        (exhaust temperature limit)
+        [ 1/(T1 s+1), VMIN..VMAX ] (min(p_d, v_9)) -> x1 -> [ 1/(T2 s+1) ] -> x2 -> P_m = x2 - Dt domega
+        x2 -> [ 1/(T3 s+1) ] -> x3                     (load limit's measurement)
 
-    Declares the state ``battery{tag}`` (non-windup limited).
+    The low-value gate passes the smaller of the speed governor's demand and the load
+    limit; the fuel valve lag is non-windup limited to ``VMIN .. VMAX`` (absolute). Starts at
+    ``p0 <= AT``. Declares the states ``gast_x{tag}`` (``x3``), ``gast_v{tag}`` (``x1``) and
+    ``gast_t{tag}`` (``x2``), as deviations from ``p0``. In steady state below the load
+    limit ``dP_m = -(1/R + Dt) domega``.
+
+    Parameters
+    ----------
+    b : ModelBuilder
+        The model being built.
+    tag : str
+        The group's tag, ``"[gas]"``.
+    domega : casadi.SX
+        Frequency deviation, pu of the nominal frequency.
+    R : float
+        Droop, pu speed per pu power.
+    T1, T2, T3 : float
+        Fuel valve, turbine and load-limit measurement time constants, s (> 0).
+    AT : float
+        Ambient temperature load limit, pu of the governor's base.
+    KT : float
+        Load limit's feedback gain.
+    VMAX, VMIN : float
+        Fuel valve limits, pu of the governor's base.
+    Dt : float
+        Turbine damping, pu power per pu speed.
+    p0 : float
+        Dispatch, pu of the governor's base (at most ``AT``).
+
+    Returns
+    -------
+    casadi.SX
+        ``dP_m``, pu of the group's capacity.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from vsps_toolbox.models import ModelBuilder
+    >>> from vsps_toolbox.models.blocks import gast
+    >>> b = ModelBuilder("gast")
+    >>> dp = gast(b, "[g]", b.input("domega"), R=0.05, T1=0.4, T2=0.1, T3=3.0, AT=1.0, KT=2.0,
+    ...           VMAX=1.0, VMIN=0.0, Dt=0.0, p0=0.7)
+    >>> _ = b.output("dP", dp)
+    >>> m = b.build()
+    >>> _, _, A, B, C, D = m.linearization(m.x0, m.u0)
+    >>> m.states, round((D - C @ np.linalg.solve(A, B)).item(), 4)
+    (['gast_x[g]', 'gast_v[g]', 'gast_t[g]'], -20.0)
+    """
+    x3 = b.state(f"gast_x{tag}")  # declared first: the gate reads it
+    demand = -domega / R
+    limit = AT + KT * (AT - (p0 + x3)) - p0
+    x1 = lag(b, f"gast_v{tag}", _min(demand, limit), T1, lo=VMIN - p0, hi=VMAX - p0)
+    x2 = lag(b, f"gast_t{tag}", x1, T2)
+    b.ode(f"gast_x{tag}", (x2 - x3) / T3)
+    return x2 - Dt * domega
+
+
+def converter_droop(b: ModelBuilder, tag: str, domega, *, Ddn: float, Dup: float,
+                    fdbd1: float, fdbd2: float, Tlag: float, Pmax: float, Pmin: float,
+                    p0: float):
+    """Frequency droop of a converter-interfaced plant (wind, solar, battery): the frequency
+    path of WECC's plant controller ``REPC_A`` with its power limits, first order.
+
+    Block diagram (per unit of the plant's capacity)::
+
+        P_cmd = Dup max(fdbd1 - domega, 0) + Ddn min(fdbd2 - domega, 0)
+        [ 1/(Tlag s+1), Pmin..Pmax ] (P_cmd) -> dP
+
+    ``Dup`` (under-frequency) and ``Ddn`` (over-frequency) are the droop gains in pu power
+    per pu frequency, ``fdbd1 <= 0 <= fdbd2`` the deadband in pu frequency, ``Tlag`` the
+    plant controller's lag (REPC_A's ``Tlag``; the inverter's own current loop, REGC_A, is
+    much faster and left out), ``Pmin .. Pmax`` the absolute power limits (REEC_A's
+    ``Pmin``, ``Pmax``; a battery ``-1 .. 1``, a curtailed wind plant its headroom); the lag is
+    non-windup limited to them. Without a deadband and with ``Dup = Ddn`` the droop is the
+    linear ``-Dup domega``; with a deadband the linearization at nominal frequency has no
+    droop (inside the deadband). Declares the state ``droop_p{tag}``.
 
     Parameters
     ----------
@@ -716,27 +861,37 @@ def battery(b: ModelBuilder, tag: str, domega, r_b: float, t_b: float, p_lim: fl
         The group's tag, ``"[battery]"``.
     domega : casadi.SX
         Frequency deviation, pu of the nominal frequency.
-    r_b : float
-        Droop, pu speed per pu of the battery's capacity.
-    t_b : float
-        Converter (current) lag, s.
-    p_lim : float
-        Power limit of the response, pu of the battery's capacity.
+    Ddn, Dup : float
+        Droop gains for over- and under-frequency, pu power per pu frequency (>= 0).
+    fdbd1, fdbd2 : float
+        Deadband's lower (<= 0) and upper (>= 0) edge, pu frequency.
+    Tlag : float
+        Lag, s (> 0).
+    Pmax, Pmin : float
+        Power limits, pu of the capacity (``Pmin <= p0 <= Pmax``).
+    p0 : float
+        Dispatch, pu of the capacity.
 
     Returns
     -------
     casadi.SX
-        ``dP_b``, pu of the battery's capacity.
+        ``dP``, pu of the capacity.
 
     Examples
     --------
     >>> import numpy as np
     >>> from vsps_toolbox.models import ModelBuilder
-    >>> from vsps_toolbox.models.blocks import battery
-    >>> b = ModelBuilder("battery")
-    >>> _ = b.output("dP", battery(b, "[b]", b.input("domega"), 0.02, 0.02, 1.0))
+    >>> from vsps_toolbox.models.blocks import converter_droop
+    >>> b = ModelBuilder("droop")
+    >>> dp = converter_droop(b, "[b]", b.input("domega"), Ddn=50.0, Dup=50.0, fdbd1=0.0,
+    ...                      fdbd2=0.0, Tlag=0.02, Pmax=1.0, Pmin=-1.0, p0=0.0)
+    >>> _ = b.output("dP", dp)
     >>> _, _, A, B, C, D = b.build().linearization([0.0], [0.0])
-    >>> round((D - C @ np.linalg.solve(A, B)).item(), 4)  # -1/r_b
+    >>> round((D - C @ np.linalg.solve(A, B)).item(), 4)  # -Dup
     -50.0
     """
-    return lag(b, f"battery{tag}", -domega / r_b, t_b, lo=-p_lim, hi=p_lim)
+    if Dup == Ddn and fdbd1 == 0.0 and fdbd2 == 0.0:
+        cmd = -Dup * domega
+    else:
+        cmd = Dup * _max(fdbd1 - domega, 0.0) + Ddn * _min(fdbd2 - domega, 0.0)
+    return lag(b, f"droop_p{tag}", cmd, Tlag, lo=Pmin - p0, hi=Pmax - p0)

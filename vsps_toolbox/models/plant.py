@@ -1,4 +1,4 @@
-"""The plant: a grid with a pumped-storage plant of n units (1 to 8) at the PCC.
+"""The plant: a grid with a pumped-storage plant of n units (0 to 8) at the PCC.
 
 Signals (per unit ``i``): ``omega_r[i]``, ``P_e[i]``, ``P_m[i]``, ``G[i]``, ``G_rate[i]``,
 ``q[i]``, ``h[i]``, for VSPS units also ``I_r[i]``, ``I_s[i]``, ``U_r[i]``,
@@ -181,6 +181,13 @@ class Plant:
         """Number of pumped-storage units."""
         return len(self.units)
 
+    @property
+    def frequency_hz(self) -> float:
+        """Rated frequency, Hz: the grid's, else the units' (60 Hz for a grid alone)."""
+        if self.grid.frequency_hz is not None:
+            return float(self.grid.frequency_hz)
+        return float(self.units[0].unit.frequency_hz) if self.units else 60.0
+
     def residual(self) -> float:
         """Largest ``|dx/dt|`` at the steady state (0 up to solver tolerance).
 
@@ -268,6 +275,8 @@ def _flows_exist(units, pm, w) -> bool:
 def _unit_steady(units: list[UnitParameters], dispatch_pu: list[float], kind: UnitKind,
                  speeds: list[float] | None = None) -> list[UnitOperatingPoint]:
     """Steady state of all units on the shared penstock for a dispatch (pu machine base)."""
+    if not units:
+        return []
     hyd = units[0].hydraulics
     n = len(units)
     for u, p in zip(units, dispatch_pu, strict=True):
@@ -330,7 +339,8 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
     grid : GridParameters
         The grid without the plant.
     units : list of UnitParameters
-        1 to 8 units on one shared penstock (the hydraulics of the first unit apply).
+        0 to 8 units on one shared penstock (the hydraulics of the first unit apply); none:
+        a study of the grid alone.
     dispatch_mw : list of float
         Each unit's electrical output before the disturbance, MW, in ``(0, rated_power_mw]``
         (converted to pu of the unit's rated apparent power).
@@ -362,7 +372,8 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
     ------
     ParameterError
         If ``kind`` or ``plant`` is not one of its values, ``plant="detailed"`` is asked for
-        FSPS units, there are not 1 to 8 units or not one dispatch per unit, the units do
+        FSPS units, there are not 0 to 8 units or not one dispatch per unit, a unit is rated
+        for another frequency than the grid's ``frequency_hz``, the units do
         not share their ``[hydraulics]`` table, ``speeds`` is given for FSPS units or not
         one per unit, ``smoothing`` is negative or not finite, or the grid's inertia
         ``h_sys`` is not positive.
@@ -392,8 +403,8 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
         raise ParameterError(f"plant = {plant!r}: expected 'reduced' or 'detailed'")
     if plant == "detailed" and kind != "vsps":
         raise ParameterError("plant = 'detailed' is the doubly-fed machine: it needs kind='vsps'")
-    if not 1 <= len(units) <= 8:
-        raise ParameterError(f"number of units = {len(units)} outside [1, 8]")
+    if not 0 <= len(units) <= 8:
+        raise ParameterError(f"number of units = {len(units)} outside [0, 8]")
     if len(dispatch_mw) != len(units):
         raise ParameterError(f"{len(dispatch_mw)} dispatch values for {len(units)} units")
     for u, p in zip(units, dispatch_mw, strict=True):
@@ -401,7 +412,12 @@ def build_plant(grid: GridParameters, units: list[UnitParameters], dispatch_mw: 
             raise InfeasibleDispatchError(
                 f"unit {u.name!r}: dispatch = {p!r} MW is outside its rating (0, "
                 f"{u.unit.rated_power_mw:g}] MW")
-    if any(u.hydraulics != units[0].hydraulics for u in units):
+    f_grid = grid.frequency_hz
+    for u in units:
+        if f_grid is not None and u.unit.frequency_hz != f_grid:
+            raise ParameterError(f"unit {u.name!r} is rated for {u.unit.frequency_hz:g} Hz, the "
+                                 f"grid for {f_grid:g} Hz")
+    if units and any(u.hydraulics != units[0].hydraulics for u in units):
         raise ParameterError("units on one penstock must share their [hydraulics] table "
                              "(the conduit, head and turbine constants are common)")
     disp_pu = [p / u.unit.rated_apparent_power_mva for p, u in zip(dispatch_mw, units,
@@ -503,7 +519,9 @@ def _build_model(grid: GridParameters, units: list[UnitParameters],
     tags = [tag(i + 1) for i in range(len(units))]
     gates = [servo(b, t, b.input(f"G_ref{t}", op.G), u.servo, op.G)
              for t, u, op in zip(tags, units, ops, strict=True)]
-    q, heads = penstock(b, tags, gates, units[0].hydraulics, [op.q for op in ops])
+    # no pumped-storage unit: a study of the grid alone
+    q, heads = penstock(b, tags, gates, units[0].hydraulics, [op.q for op in ops]) if units \
+        else ([], [])
     injection = 0.0
     for i, (t, u, op) in enumerate(zip(tags, units, ops, strict=True)):
         hyd = u.hydraulics

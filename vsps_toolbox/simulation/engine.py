@@ -300,4 +300,4 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
               "realtime_factor": float(duration) / wall if wall > 0 else float("inf"),
               "units": [u_.name for u_ in plant.units],
               "unit_bases_mva": [u_.unit.rated_apparent_power_mva for u_ in plant.units],
-              "frequency_hz": plant.units[0].unit.frequency_hz})
+              "frequency_hz": plant.frequency_hz})
