@@ -325,7 +325,8 @@ def test_grid_round_trips_through_toml(tmp_path):
     back = GridParameters.from_toml(path)
     assert back == grid and back.h_sys == pytest.approx(H_SYS0)
     path.write_text(path.read_text().replace('kind = "hydro"', 'kind = "fusion"'))
-    with pytest.raises(ParameterError, match="kind = 'fusion'; valid: steam_reheat"):
+    with pytest.raises(ParameterError, match="kind = 'fusion'; valid: TGOV1, IEEEG1, HYGOV, GAST, "
+                       "DROOP, .*steam_reheat"):
         GridParameters.from_toml(path)
 
 
@@ -434,7 +435,7 @@ def test_detailed_stator_flux_mode_is_resolved_not_aliased(stock):
 
 
 @pytest.mark.parametrize(("edit", "message"), [
-    (lambda d: d.update(extra=1), "unknown key 'extra'; valid: d_sys, h_extra, [[group]]"),
+    (lambda d: d.update(extra=1), "unknown key 'extra'; valid: d_sys, h_extra, frequency_hz, [[group]]"),
     (lambda d: d["group"][0].update(colour="red"), "[[group]] 1 has unknown key 'colour'"),
     (lambda d: d["group"][1].pop("capacity_mw"), "[[group]] 2 is missing 'capacity_mw'"),
     (lambda d: d.update(group=[]), "a grid needs at least one [[group]]"),
@@ -471,10 +472,12 @@ def test_grid_file_values_reach_the_grid(tmp_path):
     back = GridParameters.from_toml(grid.to_toml(tmp_path / "g.toml"))
     assert back == grid
     assert back.h_sys == pytest.approx(1.5 + 3.3 * 120.0 / 100.0)  # the battery has no inertia
-    # droop shares: HYGOV's gate droop r acts through a_t; the battery's directly
-    assert back.groups[0].droop_share == pytest.approx(1.2 * 1.2 / 0.04)
+    # droop shares: HYGOV's gate droop r acts through a_t, its turbine damping d_turb at the
+    # dispatch's gate g0 = 0.5/1.2 + 0.08 adds; the battery's droop acts directly
+    hydro = 1.2 * (1.2 / 0.04 + 0.2 * (0.5 / 1.2 + 0.08))
+    assert back.groups[0].droop_share == pytest.approx(hydro, rel=1e-12)
     assert back.groups[1].droop_share == pytest.approx(0.5 / 0.03)
-    assert back.droop_sum == pytest.approx(1.2 * 1.2 / 0.04 + 0.5 / 0.03)
+    assert back.droop_sum == pytest.approx(hydro + 0.5 / 0.03)
 
 
 def test_power_droop_of_every_kind():
@@ -483,7 +486,8 @@ def test_power_droop_of_every_kind():
     d = DEFAULTS
     expect = {"steam": d["steam"]["r"], "steam_reheat": d["steam_reheat"]["r"],
               "battery": d["battery"]["r"],
-              "hydro": d["hydro"]["r"] / d["hydro"]["a_t"],
+              "hydro": 1.0 / (d["hydro"]["a_t"] / d["hydro"]["r"] + d["hydro"]["d_turb"]
+                              * (0.5 / d["hydro"]["a_t"] + d["hydro"]["q_nl"])),
               "low_order_reheat": d["low_order_reheat"]["r"] / d["low_order_reheat"]["k_m"],
               "ieeeg1": 1.0 / (d["ieeeg1"]["k"] * (d["ieeeg1"]["k1"] + d["ieeeg1"]["k3"]
                                                    + d["ieeeg1"]["k5"])),

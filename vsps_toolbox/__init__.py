@@ -24,6 +24,7 @@ _EXPORTS = {
     **dict.fromkeys(("Assumptions", "ConstraintRow", "ConstraintSet", "Derivation",
                      "EquivalentConstraints", "OperatingPoint", "correction_factor", "derive"),
                     ".symbolic"),
+    **dict.fromkeys(("GenerationGroup", "GridParameters"), ".models"),
 }
 
 __all__ = ["AssumptionError", "InfeasibleUnitError", "OperatingPointError", "ParameterError",

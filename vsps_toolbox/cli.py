@@ -96,7 +96,9 @@ def _parser() -> argparse.ArgumentParser:
                          description="Simulate the modified IEEE 24-bus system with "
                          "pumped-storage units at bus 13 after +100 MW at each of buses 5, 8, "
                          "14. Results, a figure and the metrics are written all or nothing.")
-    sim.add_argument("case", choices=["ieee24"], help="test system")
+    sim.add_argument("case", nargs="?", default="ieee24", choices=["ieee24"],
+                     help="test system (with --grid: your grid instead)")
+    _grid_argument(sim)
     _system_argument(sim)
     _kind_argument(sim)
     sim.add_argument("--controller", choices=list(CONTROLLERS), default="governor",
@@ -111,7 +113,11 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--unit", default="paper-250MW", metavar="UNIT",
                      help="unit parameter file or stock name")
     sim.add_argument("--units-online", type=int, default=2, metavar="N",
-                     help="pumped-storage units at bus 13 (bus 13 holds 591 MW)")
+                     help="pumped-storage units at bus 13 (bus 13 holds 591 MW; 0: the grid "
+                     "alone)")
+    sim.add_argument("--step", type=float, default=100.0, metavar="MW",
+                     help="load step at each of buses 5, 8 and 14 at t = 0, MW (with --grid: "
+                     "three such steps, one step of 3 x MW)")
     sim.add_argument("--duration", type=float, default=20.0, help="simulated time, s")
     sim.add_argument("--dispatch", type=float, default=200.0,
                      help="each unit's output before the step, MW")
@@ -144,6 +150,7 @@ def _parser() -> argparse.ArgumentParser:
                     "the AMPC's loops are analysed in discrete time")
     an.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a setting of the controller (repeatable)")
+    _grid_argument(an)
     an.add_argument("--head", type=float, default=1.0, help="static head, pu")
     an.add_argument("--units-online", type=int, default=2, metavar="N",
                     help="units on the penstock, 1-8")
@@ -171,7 +178,9 @@ def _parser() -> argparse.ArgumentParser:
                         "and the performance bound (perfect-foresight optimal control under the "
                         "same limits). Prints the table next to the paper's figures; writes the "
                         "Fig. 8 and Fig. 9 analogues and the report all or nothing.")
-    cs.add_argument("case", nargs="?", default="ieee24", choices=["ieee24"], help="test system")
+    cs.add_argument("case", nargs="?", default="ieee24", choices=["ieee24"],
+                    help="test system (with --grid: your grid instead)")
+    _grid_argument(cs)
     _system_argument(cs)
     cs.add_argument("--unit", default="paper-250MW", metavar="UNIT",
                     help="unit parameter file or stock name, on every position of the plant")
@@ -209,7 +218,9 @@ def _parser() -> argparse.ArgumentParser:
                         "(paper Sec. IV): the objective is the maximum frequency deviation (Hz) "
                         "with a penalty for every limit overrun. The AMPC's coordinates are N, "
                         "Nc, p_pcc, p_i; VIC's k_vi, k_d. Writes the settings as TOML.")
-    tu.add_argument("case", choices=["ieee24"], help="test system")
+    tu.add_argument("case", nargs="?", default="ieee24", choices=["ieee24"],
+                    help="test system (with --grid: your grid instead)")
+    _grid_argument(tu)
     _system_argument(tu)
     tu.add_argument("--controller", choices=["ampc", "vic"], required=True,
                     help="the controller to tune")
@@ -233,6 +244,45 @@ def _parser() -> argparse.ArgumentParser:
     un.add_argument("--export", nargs=2, metavar=("NAME", "FILE"),
                     help="copy stock set NAME to FILE (a template for your unit)")
     un.add_argument("--force", action="store_true", help="replace FILE if it exists")
+
+    gr = sub.add_parser("grid", formatter_class=_Help,
+                        help="your own grid: import PSS/E or ANDES dynamic data, check the "
+                        "single-bus equivalent",
+                        description="Import a PSS/E .raw + .dyr pair (or an ANDES .xlsx/.json "
+                        "case) into the single-bus grid equivalent the other commands take with "
+                        "--grid, or compare that equivalent with ANDES's full time-domain "
+                        "simulation of the network. Needs ANDES: pip install "
+                        "'vsps-toolbox[grid]'.")
+    gsub = gr.add_subparsers(dest="grid_command", required=True, metavar="ACTION")
+    for name, helptext in (("import", "write the single-bus equivalent as TOML"),
+                           ("check", "compare the equivalent with ANDES's network simulation "
+                            "after a load step")):
+        g = gsub.add_parser(name, formatter_class=_Help, help=helptext, description=helptext)
+        g.add_argument("case", metavar="CASE", help="PSS/E .raw (with DYR) or ANDES .xlsx/.json")
+        g.add_argument("dyr", metavar="DYR", nargs="?", default=None,
+                       help="PSS/E .dyr dynamic data of a .raw case")
+        g.add_argument("--aggregate", choices=["model", "machine"], default="model",
+                       help="one group per governor model and parameter set (capacity-"
+                       "weighted), or one group per machine")
+        g.add_argument("--unsupported", choices=["fixed", "error"], default="fixed",
+                       help="machines whose governor model the toolbox lacks: fixed output "
+                       "(their inertia kept), or an error naming them")
+        g.add_argument("--load-damping", type=float, default=0.0, metavar="D",
+                       help="load damping to add, pu power per pu frequency on 100 MVA (the "
+                       "machines' own damping D is always included)")
+        if name == "import":
+            g.add_argument("--out", metavar="FILE", required=True, help="the grid file (TOML)")
+            g.add_argument("--force", action="store_true", help="replace FILE if it exists")
+        else:
+            g.add_argument("--step", type=float, required=True, metavar="MW",
+                           help="load step at t = 1 s, MW (positive: more load)")
+            g.add_argument("--bus", type=int, default=None, metavar="N",
+                           help="the bus of the step's load (default: spread over every load in "
+                           "proportion)")
+            g.add_argument("--duration", type=float, default=20.0, metavar="S",
+                           help="simulated time, s")
+            g.add_argument("--plot", metavar="PNG", help="write the overlaid frequency traces")
+            g.add_argument("--force", action="store_true", help="replace PNG if it exists")
     return p
 
 
@@ -241,6 +291,27 @@ def _kind_argument(parser: argparse.ArgumentParser) -> None:
                         default="vsps", help="kind of pumped-storage unit: fixed-speed "
                         "(synchronous machine, with its governor) or variable-speed (doubly-"
                         "fed); --units is the same option")
+
+
+def _grid_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--grid", metavar="FILE", default=None,
+                        help="your grid (TOML: GridParameters.to_toml, vsps grid import) in "
+                        "place of the modified IEEE 24-bus system; the pumped-storage plant is "
+                        "connected to it")
+
+
+def _grid_of(args: argparse.Namespace):
+    """The grid of ``--grid FILE`` (None without it), read and validated."""
+    if getattr(args, "grid", None) is None:
+        return None
+    from .models.grid import GridParameters
+
+    if getattr(args, "system", "rts") != "rts":
+        raise VSPSError(f"--system {args.system} is a variant of the IEEE 24-bus system: leave "
+                        "it out with --grid")
+    if not Path(args.grid).is_file():
+        raise VSPSError(f"--grid {args.grid}: no such file")
+    return GridParameters.from_toml(args.grid)
 
 
 def _system_argument(parser: argparse.ArgumentParser, default: str = "rts") -> None:
@@ -343,8 +414,11 @@ def _simulate(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.duration) and 2.0 <= args.duration <= 3600):
         raise VSPSError(f"--duration {args.duration:g}: valid range [2, 3600] s (the metrics "
                         "average the last 2 s)")
-    if not 1 <= args.units_online <= 8:
-        raise VSPSError(f"--units-online {args.units_online}: valid range [1, 8]")
+    if not 0 <= args.units_online <= 8:
+        raise VSPSError(f"--units-online {args.units_online}: valid range [0, 8] (0: the grid "
+                        "alone)")
+    if not (math.isfinite(args.step) and abs(args.step) <= 1e5):
+        raise VSPSError(f"--step {args.step:g}: valid range [-100000, 100000] MW")
     if args.record_dt is not None and not (math.isfinite(args.record_dt)
                                            and 1e-4 <= args.record_dt <= 1.0):
         raise VSPSError(f"--record-dt {args.record_dt:g}: valid range [0.0001, 1] s")
@@ -357,8 +431,11 @@ def _simulate(args: argparse.Namespace) -> int:
     if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
         raise VSPSError(f"--out {args.out}: not a directory")
     outputs = OutputSet(args.force, FORCE_HINT)
-    tag = args.kind if args.kind == "fsps" else f"{args.kind}-{args.controller}"
-    case_tag = args.case if args.system == "rts" else f"{args.case}-{args.system}"
+    grid = _grid_of(args)
+    tag = ("alone" if args.units_online == 0 else args.kind if args.kind == "fsps"
+           else f"{args.kind}-{args.controller}")
+    case_tag = (Path(args.grid).stem if grid is not None else
+                args.case if args.system == "rts" else f"{args.case}-{args.system}")
     stem = Path(args.out) / f"{case_tag}-{tag}-{args.plant}" if args.out else None
     staged = {e: outputs.add(stem.with_name(stem.name + e)) for e in (".npz", ".json", ".png")} \
         if stem is not None else {}
@@ -373,7 +450,7 @@ def _simulate(args: argparse.Namespace) -> int:
         try:
             case = ieee24(args.kind, args.controller, unit=unit, dispatch_mw=args.dispatch,
                           plant=args.plant, settings=settings, units_online=args.units_online,
-                          system=args.system)
+                          system=args.system, grid=grid, load_step_mw=args.step)
         except VSPSError as exc:
             if str(exc).startswith("units_online ="):
                 raise VSPSError(str(exc).replace("units_online =", "--units-online", 1)) \
@@ -517,7 +594,10 @@ def _analyze(args: argparse.Namespace) -> int:
     if args.kind == "fsps" and args.speed is not None:
         raise VSPSError("--speed holds a VSPS rotor speed; fixed-speed units run at 1 pu")
     if not 1 <= args.units_online <= 8:
-        raise VSPSError(f"--units-online {args.units_online}: valid range [1, 8]")
+        raise VSPSError(f"--units-online {args.units_online}: valid range [1, 8] (the analysis "
+                        "is of the units' loops; vsps simulate --units-online 0 studies the grid "
+                        "alone)")
+    own_grid = _grid_of(args)
     if not args.workers >= 1:
         raise VSPSError(f"--workers {args.workers}: must be >= 1")
     if args.resume and not args.out:
@@ -570,6 +650,8 @@ def _analyze(args: argparse.Namespace) -> int:
     json_path = outputs.add(args.json) if args.json else None
 
     from .cases import ieee24_grid
+
+    grid = own_grid if own_grid is not None else ieee24_grid()
     from .controllers.catalog import analysis_controllers
     from .linear import grid_points, sweep
     from .plotting import plot_bode_family, plot_margin_map, plot_pole_migration, save_figure
@@ -588,14 +670,14 @@ def _analyze(args: argparse.Namespace) -> int:
             except OSError as exc:
                 raise VSPSError(f"--scheduler {args.scheduler}: cannot connect ({exc})") from None
             with client:
-                res = sweep(unit, points, ieee24_grid(), analysis_controllers, executor=client,
+                res = sweep(unit, points, grid, analysis_controllers, executor=client,
                             progress=progress, store=store, participation=False)
         elif args.workers > 1:
             with _local_workers(args.workers, args.quiet) as ex:
-                res = sweep(unit, points, ieee24_grid(), analysis_controllers, executor=ex,
+                res = sweep(unit, points, grid, analysis_controllers, executor=ex,
                             progress=progress, store=store, participation=False)
         else:
-            res = sweep(unit, points, ieee24_grid(), analysis_controllers, progress=progress,
+            res = sweep(unit, points, grid, analysis_controllers, progress=progress,
                         store=store, participation=False)
         table = res.table
         if not table["ok"].any():
@@ -649,6 +731,43 @@ def _has_tabulate() -> bool:
     import importlib.util
 
     return importlib.util.find_spec("tabulate") is not None
+
+
+def _grid(args: argparse.Namespace) -> int:
+    for path in (args.case, args.dyr):
+        if path is not None and not Path(path).is_file():
+            raise VSPSError(f"{path}: no such file")
+    if not (math.isfinite(args.load_damping) and args.load_damping >= 0):
+        raise VSPSError(f"--load-damping {args.load_damping:g}: valid range [0, inf) pu")
+    outputs = OutputSet(args.force, FORCE_HINT)
+    if args.grid_command == "import":
+        out = outputs.add(args.out)
+        from .models.grid_import import import_grid
+
+        imported = import_grid(args.case, args.dyr, aggregate=args.aggregate,
+                               unsupported=args.unsupported, load_damping=args.load_damping)
+        with outputs:
+            imported.grid.to_toml(out, overwrite=True)
+        print(imported.summary())
+        print(f"written: {args.out} (use it as vsps simulate --grid {args.out})")
+        return 0
+    if not (math.isfinite(args.step) and args.step != 0 and abs(args.step) <= 1e5):
+        raise VSPSError(f"--step {args.step:g}: valid range [-100000, 100000] MW, not 0")
+    if not (math.isfinite(args.duration) and 2.0 < args.duration <= 600.0):
+        raise VSPSError(f"--duration {args.duration:g}: valid range (2, 600] s")
+    png = outputs.add(args.plot) if args.plot else None
+    from .cases.network import compare
+
+    result = compare(args.case, args.dyr, step_mw=args.step, bus=args.bus,
+                     aggregate=args.aggregate, unsupported=args.unsupported,
+                     t_end=args.duration, load_damping=args.load_damping)
+    if png is not None:
+        from .plotting import save_figure
+
+        with outputs:
+            save_figure(result.plot(), png, overwrite=True)
+    print(result.summary())
+    return 0
 
 
 def _units(args: argparse.Namespace) -> int:
@@ -720,6 +839,10 @@ def _case_study(args: argparse.Namespace) -> int:
         raise VSPSError(f"--bound-horizon {args.bound_horizon:g}: valid range (0, --duration "
                         f"= {args.duration:g}] s")
     unit = load_unit(args.unit)
+    grid = _grid_of(args)
+    if grid is not None and args.sensitivity:
+        raise VSPSError("--sensitivity varies the IEEE 24-bus system's assumptions: leave it "
+                        "out with --grid")
     settings = {}
     if args.settings:
         from .cases.tuning import read_settings
@@ -757,7 +880,7 @@ def _case_study(args: argparse.Namespace) -> int:
         for kind in ("fsps", "vsps"):
             ieee24(kind, unit=unit, dispatch_mw=args.dispatch, load_step_mw=args.step,
                    units_online=args.units_online, system=args.system,
-                   plant=args.plant if kind == "vsps" else "reduced")
+                   plant=args.plant if kind == "vsps" else "reduced", grid=grid)
     except VSPSError as exc:
         msg = str(exc)
         if msg.startswith("units_online ="):
@@ -777,15 +900,17 @@ def _case_study(args: argparse.Namespace) -> int:
                         print(f"tuning {k} for {unit.name} (pattern search)", file=sys.stderr)
                     settings[k], _ = tune(k, system=args.system, unit=unit,
                                           duration=args.duration, executor=ex,
-                                          progress=not quiet)
+                                          progress=not quiet, grid=grid)
             if not quiet:
-                print(f"case study on the {args.system} system: FSPS, VIC, AMPC"
+                where = f"the {args.system} system" if grid is None else args.grid
+                print(f"case study on {where}: FSPS, VIC, AMPC"
                       + ("" if args.no_bound else ", bound"), file=sys.stderr)
             study = case_study(system=args.system, unit=unit, step_mw=args.step,
                                dispatch_mw=args.dispatch, units_online=args.units_online,
                                plant=args.plant, bound=not args.no_bound,
                                duration=args.duration, bound_horizon=args.bound_horizon,
-                               settings=settings, executor=ex, progress=not quiet)
+                               settings=settings, executor=ex, progress=not quiet,
+                               grid=grid)
             sens = None
             if args.sensitivity:
                 from .cases.sensitivity import sensitivity
@@ -829,6 +954,7 @@ def _tune(args: argparse.Namespace) -> int:
     if not 0 < args.epsilon < 1:
         raise VSPSError(f"--epsilon {args.epsilon:g}: valid range (0, 1)")
     unit = load_unit(args.unit)
+    grid = _grid_of(args)
     outputs = OutputSet(args.force, FORCE_HINT)
     out = outputs.add(args.out)
     hist = outputs.add(args.history) if args.history else None
@@ -839,12 +965,15 @@ def _tune(args: argparse.Namespace) -> int:
         try:
             best, search = tune(args.controller, system=args.system, unit=unit,
                                 duration=args.duration, max_evaluations=args.max_evaluations,
-                                epsilon=args.epsilon, executor=ex, progress=not args.quiet)
+                                epsilon=args.epsilon, executor=ex, progress=not args.quiet,
+                                grid=grid)
         finally:
             if ex is not None:
                 ex.shutdown()
-        note = (f"unit {unit.name}, system {args.system}, {args.duration:g} s runs; "
-                f"regenerate: vsps tune ieee24 --system {args.system} --controller "
+        where = f"system {args.system}" if grid is None else f"grid {args.grid}"
+        again = f"--system {args.system}" if grid is None else f"--grid {args.grid}"
+        note = (f"unit {unit.name}, {where}, {args.duration:g} s runs; "
+                f"regenerate: vsps tune {again} --controller "
                 f"{args.controller} --unit {args.unit} --out FILE")
         out.write_text(settings_toml(args.controller, best, search, note), encoding="utf-8")
         if hist is not None:
@@ -864,7 +993,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(_with_negative_ranges(list(sys.argv[1:] if argv is None
                                                         else argv)))
     commands = {"derive": _derive, "simulate": _simulate, "analyze": _analyze, "units": _units,
-                "case-study": _case_study, "tune": _tune}
+                "case-study": _case_study, "tune": _tune, "grid": _grid}
     try:
         return commands[args.command](args)
     except VSPSError as exc:

@@ -259,7 +259,7 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
            unit: UnitParameters | None = None, dispatch_mw: float = 200.0,
            load_step_mw: float = 100.0, sample_time: float = 0.01, plant: str = "reduced",
            settings: Settings | dict | None = None, units_online: int = 2,
-           system: str = "rts", grid_change=None) -> Case:
+           system: str = "rts", grid_change=None, grid: GridParameters | None = None) -> Case:
     """The paper's case: +100 MW at each of buses 5, 8 and 14 at t = 0.
 
     Builds the grid (:func:`ieee24_grid`), the plant of ``units_online`` identical units at
@@ -293,12 +293,18 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
         The controller's settings (default: the controller's defaults; the tuned ones are
         :func:`~vsps_toolbox.cases.tuning.tuned_settings`).
     units_online : int, optional
-        Identical units at bus 13 (default 2; 1 to 8, and at most as many as bus 13's 591 MW
-        holds: 2 of the stock 250 MW unit; the rest of the bus stays solar).
+        Identical units at bus 13, 0 to 8 (default 2; 0: the grid alone, no controllers).
     system : {"rts", "calibrated"}, optional
         The test system's variant (:data:`~vsps_toolbox.cases.ieee24.SYSTEMS`): the RTS data
         with a fast battery, or calibrated to the paper's fixed-speed speed drop of 0.05 pu
         (default ``"rts"``).
+    grid : GridParameters, optional
+        A grid of your own in place of the modified RTS-24 (e.g.
+        :meth:`vsps_toolbox.GridParameters.from_toml`, or ``vsps grid import``): its groups
+        keep the dispatch of the file (the plant's output comes on top: the load the grid
+        serves is its own generation plus the plant's), the load steps the same (three of
+        ``load_step_mw`` at t = 0: in one frequency they are one step of ``3 load_step_mw``),
+        no bus-13 room check; ``system`` must then be ``"rts"``. Default None.
     grid_change : GridChange, optional
         One changed assumption of the grid (:class:`~vsps_toolbox.cases.strength.GridChange`,
         applied by :func:`~vsps_toolbox.cases.strength.apply_change`), for sensitivity studies.
@@ -338,32 +344,52 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
         raise InfeasibleDispatchError(f"dispatch = {dispatch_mw!r} MW is outside the unit's "
                                       f"rating (0, {unit.unit.rated_power_mw:g}] MW")
     if isinstance(units_online, bool) or not isinstance(units_online, (int, np.integer)) \
-            or not 1 <= units_online <= 8:
-        raise ParameterError(f"units_online = {units_online!r}: valid range 1 to 8 units")
+            or not 0 <= units_online <= 8:
+        raise ParameterError(f"units_online = {units_online!r}: valid range 0 to 8 units")
     n = int(units_online)
-    room = int(BUS13_MW // unit.unit.rated_power_mw)
-    if n > room:
-        raise ParameterError(f"units_online = {n}: bus {PLANT_BUS} holds {BUS13_MW:g} MW, room "
-                             f"for at most {room} units of {unit.unit.rated_power_mw:g} MW")
-    grid = ieee24_grid(n * dispatch_mw, n, unit.unit.rated_power_mw, system)
+    own = grid is not None
+    if own:
+        if system != "rts":
+            raise ParameterError(f"system = {system!r} is a variant of the RTS-24: with a grid "
+                                 "of your own leave it at 'rts'")
+    else:
+        room = int(BUS13_MW // unit.unit.rated_power_mw)
+        if n > room:
+            raise ParameterError(f"units_online = {n}: bus {PLANT_BUS} holds {BUS13_MW:g} MW, "
+                                 f"room for at most {room} units of "
+                                 f"{unit.unit.rated_power_mw:g} MW")
+        grid = ieee24_grid(n * dispatch_mw, n, unit.unit.rated_power_mw, system)
     if grid_change is not None:
         from .strength import apply_change
 
         grid = apply_change(grid, grid_change)
     model = build_plant(grid, [unit] * n, [dispatch_mw] * n, kind, plant)
     ctrl: list[Controller] = for_plant(model, controller, settings=settings,
-                                       sample_time=sample_time)
-    scenario = Scenario(f"+{3 * load_step_mw:g} MW: {load_step_mw:g} MW at each of buses 5, 8, "
-                        "14 at t = 0",
-                        tuple(LoadStep(0.0, load_step_mw, bus) for bus in (5, 8, 14)))
-    prefix = "ieee24" if system == "rts" else f"ieee24-{system}"
+                                       sample_time=sample_time) if n else []
+    if own:
+        scenario = Scenario(f"+{3 * load_step_mw:g} MW at t = 0",
+                            tuple(LoadStep(0.0, load_step_mw) for _ in range(3)))
+    else:
+        scenario = Scenario(f"+{3 * load_step_mw:g} MW: {load_step_mw:g} MW at each of buses "
+                            "5, 8, 14 at t = 0",
+                            tuple(LoadStep(0.0, load_step_mw, bus) for bus in (5, 8, 14)))
+    if n == 0:
+        name = ("grid" if own else "ieee24" if system == "rts" else f"ieee24-{system}") \
+            + "-alone"
+        title = (("Your grid" if own else "Modified IEEE 24-bus system"
+                  + (" (calibrated)" if system != "rts" else ""))
+                 + f" without pumped storage: {scenario.name}")
+        return Case(name, model, ctrl, scenario, title)
+    prefix = "grid" if own else "ieee24" if system == "rts" else f"ieee24-{system}"
     name = f"{prefix}-{kind}-{plant}" if kind == "fsps" else f"{prefix}-{kind}-{controller}-{plant}"
     what = ("FSPS with governors" if kind == "fsps" else
             f"VSPS, {CONTROLLER_TITLES.get(controller, controller)}")
     size = f"{n} × {unit.unit.rated_power_mw:g} MW" if n > 1 else \
         f"one {unit.unit.rated_power_mw:g} MW"
-    title = (f"Modified IEEE 24-bus system{' (calibrated)' if system != 'rts' else ''}, "
-             f"{size} {what} at bus {PLANT_BUS}"
+    where = f"at bus {PLANT_BUS}" if not own else "on it"
+    title = (("Your grid, " if own else
+              f"Modified IEEE 24-bus system{' (calibrated)' if system != 'rts' else ''}, ")
+             + f"{size} {what} {where}"
              + (" (detailed DFIM)" if plant == "detailed" else "")
              + f": {scenario.name}")
     return Case(name, model, ctrl, scenario, title)

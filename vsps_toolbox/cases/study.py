@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 from ..controllers.settings import Settings
 from ..errors import ParameterError
+from ..models.grid import GridParameters
 from ..params import UnitParameters
 
 __all__ = ["PAPER_PCT", "CaseStudy", "case_study", "improvements", "CONTROLLER_KEYS"]
@@ -197,7 +198,8 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
                step_mw: float = 100.0, dispatch_mw: float = 200.0, units_online: int = 2,
                plant: str = "reduced", bound: bool = True, duration: float = 30.0,
                bound_horizon: float = 10.0, settings: Mapping[str, Settings] | None = None,
-               executor: Executor | None = None, progress: bool | None = None) -> CaseStudy:
+               executor: Executor | None = None, progress: bool | None = None,
+               grid: GridParameters | None = None) -> CaseStudy:
     """Run the paper's comparison: FSPS, VSPS + VIC, VSPS + AMPC, and the bound.
 
     Every case is built first (an infeasible request fails before any run); the FSPS
@@ -234,6 +236,10 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
         default None: one after another.
     progress : bool, optional
         A progress bar on stderr unless False (default None: shown).
+
+    grid : GridParameters, optional
+        A grid of your own in place of the modified RTS-24 (``grid`` of
+        :func:`~vsps_toolbox.cases.ieee24`); default None.
 
     Returns
     -------
@@ -296,7 +302,7 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
     for k in ("vic", "ampc"):
         chosen.setdefault(k, tuned_settings(k, system))
     base = {"unit": unit, "dispatch_mw": dispatch_mw, "load_step_mw": step_mw,
-            "units_online": units_online, "system": system}
+            "units_online": units_online, "system": system, "grid": grid}
     from .ieee24 import ieee24
 
     # build every case first: an infeasible request fails before any run

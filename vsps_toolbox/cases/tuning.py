@@ -24,6 +24,7 @@ from importlib import resources
 import tomli_w
 
 from ..errors import ParameterError
+from ..models.grid import GridParameters
 from ..params import UnitParameters
 from ..search import Dimension, SearchResult, pattern_search
 
@@ -82,6 +83,8 @@ class TuningObjective:
     base : tuple, optional
         Settings held fixed, as ``(name, value)`` pairs (hashable, picklable; default none):
         the search's coordinates override them.
+    grid : GridParameters, optional
+        A grid of your own in place of the modified RTS-24 (default None).
 
     Examples
     --------
@@ -102,6 +105,7 @@ class TuningObjective:
     duration: float = 30.0
     penalty: float = 10.0
     base: tuple = ()
+    grid: GridParameters | None = None
 
     def __call__(self, x: dict) -> tuple[float, dict]:
         """The objective at ``x`` (see the class docstring): ``(value in Hz, info)``."""
@@ -115,7 +119,7 @@ class TuningObjective:
         except ParameterError as exc:  # e.g. Nc > N: not a valid design
             return FAILED, {"error": str(exc)}
         case = ieee24("vsps", self.controller, unit=self.unit, settings=settings,
-                      system=self.system)
+                      system=self.system, grid=self.grid)
         from ..simulation.engine import SimulationError
 
         try:
@@ -140,7 +144,8 @@ class TuningObjective:
 def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = None,
          x0: dict | None = None, duration: float = 30.0, penalty: float = 10.0,
          m1: float = 2.0, m2: float = 0.5, epsilon: float = 0.05, max_evaluations: int = 60,
-         executor=None, progress: bool | None = None) -> tuple[object, SearchResult]:
+         executor=None, progress: bool | None = None,
+         grid: GridParameters | None = None) -> tuple[object, SearchResult]:
     """Tune a controller's settings by pattern search; returns ``(settings, search)``.
 
     ``x0`` defaults to the shipped (or default) settings' values of the coordinates in
@@ -177,6 +182,9 @@ def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = 
     progress : bool, optional
         ``False`` hides the search's progress bar over the evaluations (on stderr); ``True``
         and the default None show it.
+    grid : GridParameters, optional
+        A grid of your own in place of the modified RTS-24 (default None: the start is
+        still the settings shipped for ``system``).
 
     Returns
     -------
@@ -209,7 +217,7 @@ def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = 
     x0 = {d.name: getattr(start, d.name) for d in space} | dict(x0 or {})
     base = tuple((k, v) for k, v in start.to_dict().items()
                  if k not in x0 and not isinstance(v, dict | list | tuple))
-    obj = TuningObjective(controller, system, unit, duration, penalty, base)
+    obj = TuningObjective(controller, system, unit, duration, penalty, base, grid)
     res = pattern_search(obj, x0, space, m1=m1, m2=m2, epsilon=epsilon,
                          max_evaluations=max_evaluations, executor=executor, progress=progress)
     best = cls.from_mapping({**dict(base), **{k: res.x[k] for k in x0}})

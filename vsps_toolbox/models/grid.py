@@ -431,8 +431,9 @@ class GridParameters:
         """Read a grid written by :meth:`to_toml` (or by hand), validating every group.
 
         Keys: ``d_sys`` (default 0.2) and ``h_extra`` (default 0), both on the 100 MVA base,
-        ``frequency_hz`` (optional), and a ``[[group]]`` array with the :class:`vsps_toolbox.models.GenerationGroup`
-        fields (``name``, ``kind``, ``capacity_mw``, ``dispatch_mw`` required).
+        ``frequency_hz`` (optional), and a ``[[group]]`` array with the
+        :class:`vsps_toolbox.models.GenerationGroup` fields (``name``, ``kind``,
+        ``capacity_mw``, ``dispatch_mw`` required).
 
         Parameters
         ----------
