@@ -236,6 +236,9 @@ def test_ieee14_equivalent_nadir_within_5_percent():
     assert abs(tb.loc["nadir_hz", "relative_error"]) <= 0.05
     fig = c.plot()
     assert len(fig.axes) == 1 and len(fig.axes[0].lines) == 5 + 2 + 2
+    # the machines deliver the step and 0.12 MW more losses; the equivalent has no network
+    assert net.delivered_mw == pytest.approx(11.30, abs=0.01) and eq.delivered_mw is None
+    assert "losses changed by +0.12 MW" in c.summary()
 
 
 def test_kundur_comparison_runs():
@@ -247,6 +250,12 @@ def test_kundur_comparison_runs():
     assert np.isfinite(tb.to_numpy()).all()
     assert c.network.nominal_hz + c.network.nadir_hz == pytest.approx(59.7005, abs=5e-4)
     assert c.equivalent.nadir_hz < 0 and c.equivalent.deviation_at(20.0) < 0
+    # the tie lines' losses: 151.3 MW delivered for the 136.7 MW step; stepping the
+    # equivalent by what the network's machines delivered closes the gap to about 1 %
+    assert c.network.delivered_mw == pytest.approx(151.34, abs=0.05)
+    lossy = single_bus_load_step(c.imported.grid, step_mw=c.network.delivered_mw)
+    assert abs(lossy.nadir_hz / c.network.nadir_hz - 1) < 0.02
+    assert abs(lossy.deviation_at(20.0) / c.network.deviation_at(20.0) - 1) < 0.02
 
 
 def test_single_bus_droop_steady_state():

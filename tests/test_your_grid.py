@@ -164,3 +164,66 @@ def test_analyze_on_a_grid_file(tmp_path, capsys):
                  str(b), "--quiet"]) == 0
     capsys.readouterr()
     assert json.loads(a.read_text()) == json.loads(b.read_text())
+
+
+# --- vsps grid import / check ---------------------------------------------------------------
+
+def _vsps(tmp_path, *args):
+    return subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", *args], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_grid_import_then_simulate_in_two_commands(tmp_path):
+    andes = pytest.importorskip("andes")
+    raw, dyr = andes.get_case("ieee14/ieee14.raw"), andes.get_case("ieee14/ieee14.dyr")
+    p = _vsps(tmp_path, "grid", "import", raw, dyr, "--out", "ieee14.toml")
+    assert p.returncode == 0, p.stderr
+    assert "5 synchronous machines" in p.stdout and "inertia 2550 MW s" in p.stdout
+    grid = GridParameters.from_toml(tmp_path / "ieee14.toml")
+    assert grid.h_sys == pytest.approx(25.5) and grid.frequency_hz == 60.0
+    assert sorted(g.kind for g in grid.groups) == ["IEEEG1", "TGOV1"]
+    p = _vsps(tmp_path, "simulate", "--grid", "ieee14.toml", "--units-online", "1",
+              "--dispatch", "60", "--step", "5", "--controller", "vic", "--quiet", "--json",
+              "r.json")
+    assert p.returncode == 0, p.stderr
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["load_step_mw"] == 15.0 and 0.05 < report["metrics"]["max_deviation_hz"] < 0.5
+    # the grid file exists: refused without --force, the file untouched
+    before = (tmp_path / "ieee14.toml").read_bytes()
+    p = _vsps(tmp_path, "grid", "import", raw, dyr, "--out", "ieee14.toml")
+    assert p.returncode == 2 and "pass --force" in p.stderr
+    assert (tmp_path / "ieee14.toml").read_bytes() == before
+
+
+def test_grid_check_prints_the_comparison_and_writes_the_figure(tmp_path):
+    andes = pytest.importorskip("andes")
+    p = _vsps(tmp_path, "grid", "check", andes.get_case("ieee14/ieee14.raw"),
+              andes.get_case("ieee14/ieee14.dyr"), "--step", "11.185", "--bus", "3", "--plot",
+              "check.png")
+    assert p.returncode == 0, p.stderr
+    assert "nadir: network 59.8826 Hz" in p.stdout and "relative error: nadir +1.3%" in p.stdout
+    assert (tmp_path / "check.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("setup,args,words", [
+    (None, ["import", "missing.raw", "missing.dyr", "--out", "g.toml"], "missing.raw: no such file"),
+    ("bad-dyr", ["import", "{raw}", "bad.dyr", "--out", "g.toml"], "bad.dyr"),
+    ("ieesgo", ["import", "{ieesgo}", "--unsupported", "error", "--out", "g.toml"], "IEESGO"),
+    (None, ["check", "missing.raw", "--step", "10"], "missing.raw: no such file"),
+    ("bad-dyr", ["check", "{raw}", "{dyr}", "--step", "0"], "--step 0: valid range"),
+    ("bad-dyr", ["import", "{raw}", "{dyr}", "--load-damping", "-1", "--out", "g.toml"],
+     "--load-damping -1: valid range"),
+])
+def test_grid_errors_are_one_line_exit_2_and_write_nothing(tmp_path, setup, args, words):
+    andes = pytest.importorskip("andes")
+    work = tmp_path / "work"
+    work.mkdir()
+    names = {"raw": andes.get_case("ieee14/ieee14.raw"), "dyr": andes.get_case("ieee14/ieee14.dyr"),
+             "ieesgo": andes.get_case("ieee14/ieee14_ieesgo.xlsx")}
+    if setup == "bad-dyr":
+        (work / "bad.dyr").write_text("this is not a dynamic data file /\n")
+    before = sorted(p.name for p in work.iterdir())
+    p = _vsps(work, "grid", *[a.format(**names) for a in args])
+    assert p.returncode == 2 and words in p.stderr, p.stderr
+    assert len(p.stderr.strip().splitlines()) == 1
+    assert sorted(q.name for q in work.iterdir()) == before

@@ -744,9 +744,9 @@ def _grid(args: argparse.Namespace) -> int:
         out = outputs.add(args.out)
         from .models.grid_import import import_grid
 
-        imported = import_grid(args.case, args.dyr, aggregate=args.aggregate,
-                               unsupported=args.unsupported, load_damping=args.load_damping)
-        with outputs:
+        with outputs:  # a failed import leaves nothing behind
+            imported = import_grid(args.case, args.dyr, aggregate=args.aggregate,
+                                   unsupported=args.unsupported, load_damping=args.load_damping)
             imported.grid.to_toml(out, overwrite=True)
         print(imported.summary())
         print(f"written: {args.out} (use it as vsps simulate --grid {args.out})")
@@ -758,13 +758,13 @@ def _grid(args: argparse.Namespace) -> int:
     png = outputs.add(args.plot) if args.plot else None
     from .cases.network import compare
 
-    result = compare(args.case, args.dyr, step_mw=args.step, bus=args.bus,
-                     aggregate=args.aggregate, unsupported=args.unsupported,
-                     t_end=args.duration, load_damping=args.load_damping)
-    if png is not None:
-        from .plotting import save_figure
+    with outputs:
+        result = compare(args.case, args.dyr, step_mw=args.step, bus=args.bus,
+                         aggregate=args.aggregate, unsupported=args.unsupported,
+                         t_end=args.duration, load_damping=args.load_damping)
+        if png is not None:
+            from .plotting import save_figure
 
-        with outputs:
             save_figure(result.plot(), png, overwrite=True)
     print(result.summary())
     return 0

@@ -56,6 +56,10 @@ class NetworkResponse:
         single-bus equivalent.
     label : str, optional
         What was simulated, for tables and legends.
+    delivered_mw : float, optional
+        How much more the machines delivered at the end than before the step, MW (ANDES: the
+        step plus the change of the network's losses); None for the single-bus equivalent,
+        which has no network (it delivers the step).
 
     Examples
     --------
@@ -72,6 +76,7 @@ class NetworkResponse:
     nominal_hz: float
     machine_f_hz: dict = field(default_factory=dict)
     label: str = ""
+    delivered_mw: float | None = None
 
     @property
     def deviation_hz(self) -> np.ndarray:
@@ -236,12 +241,18 @@ def andes_load_step(case, dyr=None, *, step_mw: float, bus=None, t_step: float =
     t = np.asarray(ss.dae.ts.t, float)
     x = np.asarray(ss.dae.ts.x, float)
     f0 = float(ss.config.freq)
+    y = np.asarray(ss.dae.ts.y, float)
+    before = max(int(np.searchsorted(t, t_step)) - 1, 0)  # the last sample before the step
     num = np.zeros(len(t))
     den = 0.0
+    delivered = 0.0
     machines: dict = {}
     for mdl in ss.SynGen.models.values():
         if not mdl.n or not hasattr(mdl, "omega") or not hasattr(mdl, "M"):
             continue
+        if hasattr(mdl, "Pe"):  # system-base pu
+            pe = y[:, mdl.Pe.a] * np.asarray(mdl.u.v, float)
+            delivered += float(np.sum(pe[-1] - pe[before])) * float(ss.config.mva)
         w = x[:, mdl.omega.a]
         m = np.asarray(mdl.M.v, float) * np.asarray(mdl.u.v, float)
         num += w @ m
@@ -252,7 +263,8 @@ def andes_load_step(case, dyr=None, *, step_mw: float, bus=None, t_step: float =
     if not den > 0:
         raise ParameterError(f"{name}: no synchronous machine in service to weigh the "
                              "centre-of-inertia frequency")
-    return NetworkResponse(t, num / den * f0, f0, machines, label=f"ANDES {name}")
+    return NetworkResponse(t, num / den * f0, f0, machines, label=f"ANDES {name}",
+                           delivered_mw=delivered)
 
 
 def single_bus_load_step(grid: GridParameters, *, step_mw: float, t_step: float = 1.0,
@@ -405,6 +417,11 @@ class Comparison:
             f"{r['t_nadir_s']:+.1%}",
             f"deviation at {self.t_end:g} s: network {n['deviation_end_hz']:+.4f} Hz, "
             f"equivalent {e['deviation_end_hz']:+.4f} Hz ({r['deviation_end_hz']:+.1%})",
+            *([] if self.network.delivered_mw is None else [
+                f"the network's machines delivered {self.network.delivered_mw:+.2f} MW at "
+                f"{self.t_end:g} s for the {self.step_mw:g} MW step: its losses changed by "
+                f"{self.network.delivered_mw - self.step_mw:+.2f} MW, which the single bus "
+                "(no network, no losses) leaves out"]),
         ])
 
     def plot(self) -> Figure:

@@ -429,7 +429,7 @@ def import_grid(case, dyr=None, *, aggregate: Literal["model", "machine"] = "mod
                  for i in range(mdl.n)) * sb
     load_mw = float((ss.PQ.p0.v * ss.PQ.u.v).sum()) * sb if ss.PQ.n else 0.0
     return GridImport(
-        grid=GridParameters(tuple(groups), d_sys=d_sys),
+        grid=GridParameters(tuple(groups), d_sys=d_sys, frequency_hz=float(ss.config.freq)),
         machines=machines, unsupported=bad, converters=others,
         nominal_hz=float(ss.config.freq), total_load_mw=load_mw, total_generation_mw=gen_mw,
         inertia_mws=sum(m["h_s"] * m["mva"] for m in machines), source=source,
