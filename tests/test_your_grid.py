@@ -142,11 +142,11 @@ def test_a_grid_file_gives_the_built_in_systems_results(tmp_path, capsys):
     (["tune", "--grid", "nope.toml", "--controller", "vic", "--out", "x.toml"],
      "no such file"),
 ])
-def test_grid_errors_are_one_line_and_write_nothing(tmp_path, args, words):
-    p = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", *args], cwd=tmp_path,
-                       capture_output=True, text=True, timeout=300)
-    assert p.returncode == 2 and words in p.stderr, p.stderr
-    assert len(p.stderr.strip().splitlines()) == 1
+def test_grid_errors_are_one_line_and_write_nothing(tmp_path, monkeypatch, capsys, args, words):
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1, err
     assert list(tmp_path.iterdir()) == []
 
 
@@ -214,16 +214,18 @@ def test_grid_check_prints_the_comparison_and_writes_the_figure(tmp_path):
     ("bad-dyr", ["import", "{raw}", "{dyr}", "--load-damping", "-1", "--out", "g.toml"],
      "--load-damping -1: valid range"),
 ])
-def test_grid_errors_are_one_line_exit_2_and_write_nothing(tmp_path, setup, args, words):
+def test_grid_errors_are_one_line_exit_2_and_write_nothing(tmp_path, monkeypatch, capsys, setup,
+                                                           args, words):
     andes = pytest.importorskip("andes")
     work = tmp_path / "work"
     work.mkdir()
+    monkeypatch.chdir(work)
     names = {"raw": andes.get_case("ieee14/ieee14.raw"), "dyr": andes.get_case("ieee14/ieee14.dyr"),
              "ieesgo": andes.get_case("ieee14/ieee14_ieesgo.xlsx")}
     if setup == "bad-dyr":
         (work / "bad.dyr").write_text("this is not a dynamic data file /\n")
     before = sorted(p.name for p in work.iterdir())
-    p = _vsps(work, "grid", *[a.format(**names) for a in args])
-    assert p.returncode == 2 and words in p.stderr, p.stderr
-    assert len(p.stderr.strip().splitlines()) == 1
+    assert main(["grid", *[a.format(**names) for a in args]]) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1, err
     assert sorted(q.name for q in work.iterdir()) == before

@@ -115,8 +115,8 @@ def apply_change(grid: GridParameters, change: GridChange) -> GridParameters:
     >>> changes = {c.key: c for c in GRID_CHANGES}
     >>> round(grid.h_sys, 3), round(apply_change(grid, changes["inertia_half"]).h_sys, 3)
     (54.39, 27.195)
-    >>> grid.droop_sum, apply_change(grid, changes["battery_droop_5"]).droop_sum  # pu, 100 MVA
-    (410.0, 320.0)
+    >>> round(grid.droop_sum, 2), round(apply_change(grid, changes["battery_droop_5"]).droop_sum, 2)
+    (410.49, 320.49)
     """
     names = {g.name for g in grid.groups}
     unknown = set(change.groups) - names

@@ -558,7 +558,7 @@ def tgov1(b: ModelBuilder, tag: str, domega, *, R: float, T1: float, T2: float, 
 
 
 def ieeeg1_fractions(K: dict[str, float]) -> dict[str, float]:
-    """IEEEG1's stage fractions ``K1 .. K8`` normalized to sum 1 (as ANDES and PSS/E do).
+    """IEEEG1's stage fractions K1 to K8 normalized to sum 1 (as ANDES and PSS/E do).
 
     Parameters
     ----------

@@ -39,7 +39,7 @@ from ..errors import ParameterError, ParameterFileError
 from ..params.bases import SYSTEM_BASE_MVA
 from .grid import MODELS, GenerationGroup, GridParameters
 
-__all__ = ["GridImport", "import_grid", "SUPPORTED_GOVERNORS"]
+__all__ = ["GridImport", "import_grid"]
 
 #: ANDES governor models imported as the toolbox's kind of the same name.
 SUPPORTED_GOVERNORS = ("TGOV1", "IEEEG1", "HYGOV", "GAST")
