@@ -91,17 +91,23 @@ def _study_table(report: dict) -> str:
 def case_study_outputs(out: str) -> None:
     """The case study on the RTS variant (table, Fig. 8 and 9 analogues) and the grid-strength
     table, from runs of the code."""
+    from concurrent.futures import ProcessPoolExecutor
+
     from vsps_toolbox.cases.strength import grid_strength
     from vsps_toolbox.cases.study import case_study
 
-    study = case_study(progress=False)
+    # the runs side by side on two processes (the same results as serially: tested in the
+    # case study's own tests); the build is the suite's longest test
+    with ProcessPoolExecutor(2) as ex:
+        study = case_study(progress=False, executor=ex)
+        strength = grid_strength(progress=False, executor=ex)
     _write(os.path.join(out, "case_study.md"), _study_table(study.report))
     figs = study.figures()
     for k, fig in figs.items():
         save_figure(fig, os.path.join(out, f"case_study_{k}.png"), overwrite=True, dpi=150)
     rows = ["| changed assumption | FSPS nadir (Hz) | (pu) | at (s) | recovers | droop sum "
             "(pu, 100 MVA) | grid headroom (MW) | H_sys (s) |", "|---|---|---|---|---|---|---|---|"]
-    for r in grid_strength(progress=False):
+    for r in strength:
         if r["nadir_hz"] is None:
             rows.append(f"| {r['change']} | failed: {r['note']} | | | | | | |")
             continue
