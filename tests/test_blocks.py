@@ -162,7 +162,7 @@ def test_vsps_shaft_swing_with_friction():
     assert abs(float(np.asarray(m.f([w], [0.8, pe], m.p0)).ravel()[0])) < 1e-15
 
 
-TGOV1 = dict(R=0.05, T1=0.5, T2=3.0, T3=10.0, VMAX=1.0, VMIN=0.0, Dt=0.4)
+TGOV1 = dict(R=0.05, T1=0.5, T2=3.0, T3=10.0, VMAX=0.95, VMIN=0.0, Dt=0.4)
 
 
 def test_tgov1_response_turbine_damping_and_valve_limits():
@@ -170,9 +170,9 @@ def test_tgov1_response_turbine_damping_and_valve_limits():
     m = single(lambda b, dw: blocks.tgov1(b, "", dw, p0=p0, **k))
     same_response(linear(m), -(1 / k["R"]) / (k["T1"] * s + 1) * (1 + k["T2"] * s)
                   / (1 + k["T3"] * s) - k["Dt"])
-    # the valve limits are absolute positions: at 0.9 it can open 0.1, close 0.9
+    # the valve limits are absolute positions: at 0.9 it can open 0.05, close 0.9
     _, _, y = simulate(m, lambda t: [-0.02], 80.0, max_step=0.05)  # wants +0.4
-    assert y[-1, 0] == pytest.approx(0.1 + 0.02 * k["Dt"], rel=1e-3)
+    assert y[-1, 0] == pytest.approx(0.05 + 0.02 * k["Dt"], rel=1e-3)
     _, _, y = simulate(m, lambda t: [0.1], 80.0, max_step=0.05)  # wants -2.0, closes to 0
     assert y[-1, 0] == pytest.approx(-0.9 - 0.1 * k["Dt"], rel=1e-3)
 
@@ -262,7 +262,7 @@ def test_hygov_limits_act_on_the_gate_command_before_the_servo():
     assert c.min() == pytest.approx(k["GMIN"], abs=1e-4)
 
 
-GAST = dict(R=0.05, T1=0.4, T2=0.1, T3=3.0, AT=1.0, KT=2.0, VMAX=1.0, VMIN=0.0, Dt=0.3)
+GAST = dict(R=0.05, T1=0.4, T2=0.1, T3=3.0, AT=0.9, KT=2.0, VMAX=1.0, VMIN=0.0, Dt=0.3)
 
 
 def test_gast_small_signal_and_its_limits():
@@ -273,8 +273,10 @@ def test_gast_small_signal_and_its_limits():
     m = single(lambda b, dw: blocks.gast(b, "", dw, p0=p0, **k))
     same_response(linear(m), -(1 / k["R"]) / ((k["T1"] * s + 1) * (k["T2"] * s + 1)) - k["Dt"])
     _, x, y = simulate(m, lambda t: [-0.05], 60.0, max_step=0.02)  # wants +1.0 pu
-    assert y[-1, 0] == pytest.approx(k["AT"] - p0 + 0.05 * k["Dt"], rel=1e-3)  # at AT
-    assert x[:, m.states.index("gast_v")].max() <= k["AT"] - p0 + 0.05  # overshoot bounded
+    # at AT, below the valve's VMAX: the temperature limit, not the valve, holds it
+    assert y[-1, 0] == pytest.approx(k["AT"] - p0 + 0.05 * k["Dt"], rel=1e-3)
+    # until the measured temperature (T3) catches up the valve runs to VMAX, never above
+    assert x[:, m.states.index("gast_v")].max() == pytest.approx(k["VMAX"] - p0, abs=1e-6)
     _, _, y = simulate(m, lambda t: [0.2], 60.0, max_step=0.02)  # wants -4 pu: VMIN
     assert y[-1, 0] == pytest.approx(k["VMIN"] - p0 - 0.2 * k["Dt"], rel=1e-3)
 
@@ -372,3 +374,26 @@ def test_a_small_step_shares_by_droop_and_the_initial_rocof_is_the_inertias():
     for g in grid.groups:
         if g.droop_share:
             assert res[f"dP[{g.name}]"][-1] == pytest.approx(-g.droop_share * dw, rel=1e-4)
+
+
+def test_identical_units_share_the_conduit_in_their_steady_state():
+    """Two identical units on a shared conduit with friction (the stock unit has none): the
+    one flow both carry gives the net head h_0 - f_pc (2 q)^2 - f_p q^2, the model balances,
+    and a slightly different dispatch (the general solve) lands next to it."""
+    from dataclasses import replace
+
+    from vsps_toolbox import load_unit
+    from vsps_toolbox.cases import ieee24_grid
+    from vsps_toolbox.models.plant import build_plant
+
+    stock = load_unit("paper-250MW")
+    unit = replace(stock, hydraulics=replace(stock.hydraulics, f_pc=0.05))
+    p = build_plant(ieee24_grid(), [unit, unit], [200.0, 200.0])
+    h = unit.hydraulics
+    q = p.unit_ops[0].q
+    assert p.unit_ops[0].h == pytest.approx(h.h_0 - h.f_pc * (2 * q) ** 2 - h.f_p * q**2,
+                                            rel=1e-14)
+    assert p.residual() < 1e-12
+    near = build_plant(ieee24_grid(), [unit, unit], [200.0, 199.999]).unit_ops[0]
+    assert near.q == pytest.approx(q, rel=1e-5) and near.h == pytest.approx(p.unit_ops[0].h,
+                                                                             rel=1e-5)
