@@ -280,9 +280,11 @@ def margins(L, omega=None) -> Margins:
         # at the Nyquist frequency a real loop's response is real: on the negative axis it is
         # a phase crossover the grid cannot bracket
         wpc = np.append(wpc, w[-1])
-    wpc = np.array([x for x in wpc if at(x).real < 0])
+    on_axis = [(x, at(x)) for x in wpc]  # each crossover evaluated once
+    on_axis = [(x, v) for x, v in on_axis if v.real < 0]
+    wpc = np.array([x for x, _ in on_axis])
     with np.errstate(divide="ignore"):
-        gms = np.array([1.0 / abs(at(x)) for x in wpc])
+        gms = np.array([1.0 / abs(v) for _, v in on_axis])
     pms = np.array([np.remainder(np.degrees(np.angle(at(x))), 360.0) - 180.0 for x in wgc])
     if len(gms) and not np.all(np.isinf(gms)):
         k = int(np.argmin(np.abs(np.log(gms))))
