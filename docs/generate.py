@@ -60,10 +60,9 @@ def main(out: str) -> None:
 
 def _study_table(report: dict) -> str:
     """The case study's report as a markdown table, with the paper's figures."""
-    from vsps_toolbox.cases.study import PAPER_PCT
-
     c, imp, share = report["controllers"], report["improvement_pct"], report["share_of_bound"]
-    paper = {"vic": PAPER_PCT["vic_vs_fsps"], "ampc": PAPER_PCT["ampc_vs_fsps"]}
+    pct = report["paper_pct"]
+    paper = {"vic": pct["vic_vs_fsps"], "ampc": pct["ampc_vs_fsps"]}
     lines = ["| | max deviation (Hz) | (pu) | at (s) | RoCoF (Hz/s) | vs FSPS (%) | paper (%) | "
              "share of the bound |", "|---|---|---|---|---|---|---|---|"]
     for k, name in (("fsps", "FSPS"), ("vic", "VSPS + VIC"), ("ampc", "VSPS + AMPC"),
@@ -78,7 +77,7 @@ def _study_table(report: dict) -> str:
                      f"{paper.get(k, '-')} | "
                      f"{f'{share[k]:.3f}' if k in share else '-'} |")
     lines += ["", f"AMPC relative to VIC: {imp['ampc_vs_vic']:.2f} % (the paper: "
-              f"{PAPER_PCT['ampc_vs_vic']:.2f} %). Run time {report['wall_time_s']:.0f} s."]
+              f"{pct['ampc_vs_vic']:.2f} %). Run time {report['wall_time_s']:.0f} s."]
     lim = ["", "| | unit | I_r | I_s | U_r (fraction of the limit) | omega_r min (pu) | "
            "G max (pu) |", "|---|---|---|---|---|---|---|"]
     for k in ("vic", "ampc"):

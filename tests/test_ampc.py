@@ -298,7 +298,9 @@ def test_literal_eq2_cuts_power_first_the_default_does_not():
     p_set, low, chatter = out["literal"]
     assert low < p_set - 0.1
     p_set, low, chatter_d = out["default"]
-    assert low >= p_set - 1e-9
+    # the no-reverse bound is a QP row: PIQP keeps it to its primal tolerance (eps_abs 1e-8
+    # on the scaled problem); 10 eps_abs leaves room for the scaling (seen: 9.6e-9 below)
+    assert low >= p_set - 10 * AMPCSettings().eps_abs
     assert chatter_d < 0.2 * chatter
 
 
@@ -532,7 +534,8 @@ def test_no_reverse_keeps_the_power_command_from_going_against_the_imbalance():
         res = simulate(case.plant, case.controllers, case.scenario, 1.0, progress=False)
         p_set = case.plant.u0[case.plant.model.index("input", "P_ref[1]")]  # the dispatch
         out[no_reverse] = (p_set, res["P_ref[1]"].min())
-    assert out[True][1] >= out[True][0] - 1e-9
+    # to PIQP's primal tolerance (10 eps_abs: see test_literal_eq2_cuts_power_first_...)
+    assert out[True][1] >= out[True][0] - 10 * AMPCSettings().eps_abs
     assert out[False][1] < out[False][0] - 0.1
 
 

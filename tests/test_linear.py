@@ -288,7 +288,8 @@ def test_unstable_points_strict_json_and_bad_points_are_rows(stock):
 def test_vic_acts_through_the_optimizers_feedforward(stock):
     grid = ieee24_grid()
     base = analyze_point(stock, AnalysisPoint(power=0.8), grid, analysis_controllers)
-    with_vic = analyze_point(stock, AnalysisPoint(power=0.8, gains={"k_vi": 2.0, "k_d": 5.0}),
+    with_vic = analyze_point(stock, AnalysisPoint(power=0.8, controller="vic",
+                                                  gains={"k_vi": 2.0, "k_d": 5.0}),
                              grid, analysis_controllers)
     assert with_vic["point"]["controller"] == "vic"
     assert {"G_ref[1]", "P_ref[1]"} <= set(with_vic["margins"]) and "P_ref[1]" not in \

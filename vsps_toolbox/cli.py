@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import json
 import math
 import os
@@ -21,7 +20,6 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from . import __version__
-from .controllers.names import CONTROLLERS
 from .errors import VSPSError
 from .params import OutputSet, load_unit, stock_unit_path, stock_units
 
@@ -101,12 +99,7 @@ def _parser() -> argparse.ArgumentParser:
     _grid_argument(sim)
     _system_argument(sim)
     _kind_argument(sim)
-    sim.add_argument("--controller", choices=list(CONTROLLERS), default="governor",
-                     help="controller of the VSPS units: " + "; ".join(
-                         f"{k}: {v}" for k, v in CONTROLLERS.items()))
-    sim.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                     help="a setting of the controller (repeatable), e.g. --set N=30 --set "
-                     "prediction=lti (AMPCSettings), --set k_vi=6 (VICSettings)")
+    _controller_arguments(sim, "governor")
     sim.add_argument("--plant", choices=["reduced", "detailed"], default="reduced",
                      help="VSPS unit model: reduced power loop, or the detailed dq DFIM with "
                      "rotor-side vector control (the verification plant)")
@@ -145,16 +138,12 @@ def _parser() -> argparse.ArgumentParser:
                     help="rotor speeds to hold, pu of synchronous speed (VSPS); default: the "
                     "optimizer's speed for each power")
     _kind_argument(an)
-    an.add_argument("--controller", choices=list(CONTROLLERS), default=None,
-                    help="controller of the VSPS units (default governor, or vic with --vic); "
-                    "the AMPC's loops are analysed in discrete time")
-    an.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                    help="a setting of the controller (repeatable)")
+    _controller_arguments(an, "governor", " (a discrete controller's loops are analysed in "
+                          "discrete time)")
     _grid_argument(an)
     an.add_argument("--head", type=float, default=1.0, help="static head, pu")
     an.add_argument("--units-online", type=int, default=2, metavar="N",
                     help="units on the penstock, 1-8")
-    an.add_argument("--vic", metavar="K_VI[,K_D]", help="VIC gains (selects --controller vic)")
     an.add_argument("--workers", type=int, default=1,
                     help="worker processes on this machine (1: serial): a Dask LocalCluster "
                     "with 'vsps-toolbox[cluster]' installed, else a process pool")
@@ -198,11 +187,16 @@ def _parser() -> argparse.ArgumentParser:
     cs.add_argument("--no-bound", action="store_true", help="skip the performance bound")
     cs.add_argument("--bound-horizon", type=float, default=10.0, metavar="S",
                     help="the bound's horizon, s (a lower bound for any longer run)")
+    cs.add_argument("--controllers", metavar="NAME[,NAME...]", default=None,
+                    help="the compared controllers, registered names (vsps controllers lists "
+                    "them); the fixed-speed units are always the reference; default: the "
+                    "paper's comparison, " + "fsps,vic,ampc".replace(",", ", "))
     cs.add_argument("--settings", metavar="FILE",
-                    help="controller settings (TOML with [ampc] and/or [vic] tables, as vsps "
-                    "tune writes); default: the settings shipped for the stock unit")
+                    help="controller settings (TOML with one table per controller, [NAME], as "
+                    "vsps tune writes); default: the settings shipped for the stock unit")
     cs.add_argument("--tune", action="store_true",
-                    help="tune VIC and the AMPC for this unit first (pattern search; minutes)")
+                    help="tune every compared controller that has a tuning space for this unit "
+                    "first (pattern search; minutes)")
     cs.add_argument("--sensitivity", action="store_true",
                     help="also run the sensitivity study (dispatch, T_w, gate rate, grid "
                     "inertia and droop, speed floor, sample time)")
@@ -222,8 +216,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="test system (with --grid: your grid instead)")
     _grid_argument(tu)
     _system_argument(tu)
-    tu.add_argument("--controller", choices=["ampc", "vic"], required=True,
-                    help="the controller to tune")
+    tu.add_argument("--controller", required=True, metavar="NAME",
+                    help="the controller to tune: a registered controller with a tuning space "
+                    "(vsps controllers lists them)")
     tu.add_argument("--unit", default="paper-250MW", metavar="UNIT",
                     help="unit parameter file or stock name")
     tu.add_argument("--out", metavar="FILE", required=True, help="the settings file (TOML)")
@@ -237,6 +232,13 @@ def _parser() -> argparse.ArgumentParser:
     tu.add_argument("--force", action="store_true", help="replace existing output files")
     tu.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    sub.add_parser("controllers", formatter_class=_Help,
+                   help="the registered controllers (the toolbox's and installed packages')",
+                   description="List every registered controller: its name (for --controller "
+                   "and --controllers), the units it controls, whether it is one per unit or "
+                   "one per plant, continuous or discrete, its settings class and tuning "
+                   "coordinates, and what it does. Packages add controllers through the "
+                   "entry-point group vsps_toolbox.controllers.")
     un = sub.add_parser("units", formatter_class=_Help, help="the stock unit parameter sets",
                         description="List the stock unit parameter sets, show where one is, or "
                         "copy one to a file to edit as your own unit.")
@@ -284,6 +286,16 @@ def _parser() -> argparse.ArgumentParser:
             g.add_argument("--plot", metavar="PNG", help="write the overlaid frequency traces")
             g.add_argument("--force", action="store_true", help="replace PNG if it exists")
     return p
+
+
+def _controller_arguments(parser: argparse.ArgumentParser, default: str,
+                          note: str = "") -> None:
+    parser.add_argument("--controller", default=default, metavar="NAME",
+                        help="controller of the VSPS units: a registered controller (vsps "
+                        "controllers lists them)" + note)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a setting of the controller (repeatable), typed and checked by "
+                        "its settings class, e.g. --set N=30 --set prediction=lti")
 
 
 def _kind_argument(parser: argparse.ArgumentParser) -> None:
@@ -425,9 +437,11 @@ def _simulate(args: argparse.Namespace) -> int:
     unit = load_unit(args.unit)
     if args.plant == "detailed" and args.kind != "vsps":
         raise VSPSError("--plant detailed is the doubly-fed machine: it needs --kind vsps")
-    if args.kind == "fsps" and (args.controller != "governor" or args.set):
-        raise VSPSError("--controller and --set apply to variable-speed units: use --kind vsps")
-    settings = _settings(args.controller, args.set)
+    _controller(args.controller, args.kind)
+    if args.kind == "fsps" and args.set:
+        raise VSPSError("--set applies to the controllers of variable-speed units: use --kind "
+                        "vsps")
+    settings = _settings(args.controller, args.set) if args.kind == "vsps" else None
     if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
         raise VSPSError(f"--out {args.out}: not a directory")
     outputs = OutputSet(args.force, FORCE_HINT)
@@ -452,12 +466,7 @@ def _simulate(args: argparse.Namespace) -> int:
                           plant=args.plant, settings=settings, units_online=args.units_online,
                           system=args.system, grid=grid, load_step_mw=args.step)
         except VSPSError as exc:
-            if str(exc).startswith("units_online ="):
-                raise VSPSError(str(exc).replace("units_online =", "--units-online", 1)) \
-                    from None
-            if "dispatch" in str(exc) or "steady state" in str(exc):
-                raise VSPSError(f"--dispatch {args.dispatch:g}: {exc}") from None
-            raise
+            raise _as_option(exc, args) from None
         if settings is not None:
             print(f"{type(settings).__name__}: " + ", ".join(
                 f"{k} = {v}" for k, v in settings.to_dict().items()))
@@ -525,41 +534,62 @@ def _jsonable(v):
 
 
 def _settings(controller: str, items: list[str]):
-    """Controller settings from ``--set KEY=VALUE`` items (typed by the settings class)."""
-    if controller not in ("vic", "ampc"):
+    """Controller settings from ``--set KEY=VALUE`` items, typed and checked by the
+    settings' :class:`~vsps_toolbox.params.Spec` (:meth:`Settings.from_text`)."""
+    from .controllers import registry
+
+    spec = registry.get(controller)
+    if spec.settings is None:
         if items:
             raise VSPSError(f"--set: the {controller} controller takes no settings")
         return None
-    if controller == "vic":
-        from .controllers.vic import VICSettings as cls
-    else:
-        from .controllers.ampc.settings import AMPCSettings as cls
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    values: dict = {}
+    text: dict[str, str] = {}
     for item in items:
-        key, sep, text = item.partition("=")
-        key = key.strip()
-        if not sep or key not in fields:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
             raise VSPSError(f"--set {item!r}: expected KEY=VALUE with KEY one of "
-                            + ", ".join(fields))
-        default = getattr(cls(), key)
-        try:
-            if isinstance(default, bool):
-                values[key] = text.strip().lower() in ("1", "true", "on", "yes")
-            elif isinstance(default, int):
-                values[key] = int(text)
-            elif isinstance(default, float):
-                values[key] = float(text)
-            elif isinstance(default, tuple):
-                values[key] = tuple(v.strip() for v in text.split(",") if v.strip())
-            elif isinstance(default, str):
-                values[key] = text.strip()
-            else:
-                raise VSPSError(f"--set {key}: set it from Python ({type(default).__name__})")
-        except ValueError:
-            raise VSPSError(f"--set {item!r}: {text!r} is not a valid "
-                            f"{type(default).__name__}") from None
-    return cls.from_mapping(values)
+                            + ", ".join(spec.settings.field_names()))
+        text[key.strip()] = value
+    try:
+        return spec.settings.from_text(text)
+    except VSPSError as exc:
+        raise VSPSError(f"--set {exc.parameter}={text.get(exc.parameter, '')}: {exc}"
+                        if exc.parameter in text else f"--set: {exc}") from None
+
+
+#: The library's parameter names and the options that set them.
+_OPTIONS = {"units_online": "--units-online", "dispatch_mw": "--dispatch",
+            "load_step_mw": "--step", "step_mw": "--step", "system": "--system",
+            "controllers": "--controllers", "controller": "--controller",
+            "bound_horizon": "--bound-horizon", "plant": "--plant"}
+
+
+def _as_option(exc: VSPSError, args: argparse.Namespace) -> VSPSError:
+    """A library error as the option that caused it, by the error's type and ``parameter``
+    (never by its text)."""
+    from .models.plant import InfeasibleDispatchError
+
+    if isinstance(exc, InfeasibleDispatchError):
+        return VSPSError(f"--dispatch {args.dispatch:g}: {exc}")
+    option = _OPTIONS.get(exc.parameter or "")
+    if option is None:
+        return exc
+    return VSPSError(f"{option} {exc.value}: {exc.reason()}")
+
+
+def _controller(name: str, kind: str = "vsps") -> str:
+    """``--controller NAME`` checked against the registry (one line if not registered)."""
+    from .controllers import registry
+
+    try:
+        spec = registry.get(name)
+    except VSPSError:
+        raise VSPSError(f"--controller {name}: not registered; registered: "
+                        + ", ".join(registry.names())) from None
+    if spec.plant_kind != kind and not spec.baseline:
+        raise VSPSError(f"--controller {name} controls {spec.plant_kind.upper()} units: use "
+                        f"--kind {spec.plant_kind}")
+    return name
 
 
 def _range(text: str, name: str) -> list[float]:
@@ -607,24 +637,10 @@ def _analyze(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.head) and 0.3 < args.head <= 1.5):
         raise VSPSError(f"--head {args.head:g}: valid range (0.3, 1.5] pu")
     gains = {}
-    if args.vic:
-        vals = args.vic.split(",")
-        try:
-            if len(vals) > 2:
-                raise ValueError
-            gains["k_vi"] = float(vals[0])
-            gains["k_d"] = float(vals[1]) if len(vals) > 1 else 0.0
-        except ValueError:
-            raise VSPSError(f"--vic {args.vic!r}: expected K_VI or K_VI,K_D") from None
-        if not all(math.isfinite(v) and v >= 0 for v in gains.values()):
-            raise VSPSError(f"--vic {args.vic!r}: gains must be finite and >= 0")
-        if args.kind != "vsps":
-            raise VSPSError("--vic acts on the power command of a VSPS unit: use --kind vsps")
-    controller = args.controller or ("vic" if args.vic else "governor")
-    if args.vic and controller != "vic":
-        raise VSPSError(f"--vic sets VIC gains: it needs --controller vic, not {controller}")
-    if args.kind == "fsps" and (controller != "governor" or args.set):
-        raise VSPSError("--controller and --set apply to variable-speed units: use --kind vsps")
+    controller = _controller(args.controller, args.kind)
+    if args.kind == "fsps" and args.set:
+        raise VSPSError("--set applies to the controllers of variable-speed units: use --kind "
+                        "vsps")
     extra = _settings(controller, args.set)
     if extra is not None:
         gains.update({k: v for k, v in extra.to_dict().items()
@@ -770,6 +786,18 @@ def _grid(args: argparse.Namespace) -> int:
     return 0
 
 
+def _controllers(args: argparse.Namespace) -> int:
+    from .controllers import registry
+
+    for spec in registry.specs():
+        settings = spec.settings.__name__ if spec.settings else "no settings"
+        tune = ", ".join(d.name for d in spec.tuning_space) or "not tunable"
+        print(f"{spec.name}: {spec.description}\n    {spec.plant_kind.upper()} units, one per "
+              f"{spec.scope}, {'discrete' if spec.discrete else 'continuous'}; {settings}; "
+              f"tuning: {tune}; shipped for: {', '.join(spec.tuned) or 'none'}")
+    return 0
+
+
 def _units(args: argparse.Namespace) -> int:
     if args.path:
         print(stock_unit_path(args.path))
@@ -843,49 +871,28 @@ def _case_study(args: argparse.Namespace) -> int:
     if grid is not None and args.sensitivity:
         raise VSPSError("--sensitivity varies the IEEE 24-bus system's assumptions: leave it "
                         "out with --grid")
-    settings = {}
-    if args.settings:
-        from .cases.tuning import read_settings
+    from .cases.study import case_study, study_controllers
+    from .controllers import registry
+    from .plotting import save_figure
 
-        try:
-            text = Path(args.settings).read_text(encoding="utf-8")
-        except OSError as exc:
-            raise VSPSError(f"--settings {args.settings}: cannot read ({exc.strerror})") \
-                from None
-        import tomllib
-
-        try:
-            tables = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise VSPSError(f"--settings {args.settings}: not TOML ({exc})") from None
-        unknown = set(tables) - {"ampc", "vic"}
-        if unknown:
-            raise VSPSError(f"--settings {args.settings}: unknown table [{sorted(unknown)[0]}];"
-                            " valid: [ampc], [vic]")
-        settings = {k: read_settings(k, text) for k in tables}
+    try:
+        names = study_controllers(None if args.controllers is None else
+                                  [c.strip() for c in args.controllers.split(",") if c.strip()])
+    except VSPSError as exc:
+        raise _as_option(exc, args) from None
+    specs = {n: registry.get(n) for n in names}
+    settings = _settings_file(args.settings, [n for n in names if specs[n].settings]) \
+        if args.settings else {}
     if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
         raise VSPSError(f"--out {args.out}: not a directory")
     outputs = OutputSet(args.force, FORCE_HINT)
-    names = ["case-study.json", "fig8.png", "fig9.png", "table.txt"]
+    files = ["case-study.json", "fig8.png", "table.txt"]
+    if any(s.plant_kind == "vsps" for s in specs.values()):
+        files.append("fig9.png")
     if args.sensitivity:
-        names += ["sensitivity.json", "sensitivity.png"]
-    staged = {n: outputs.add(Path(args.out) / n) for n in names} if args.out else {}
+        files += ["sensitivity.json", "sensitivity.png"]
+    staged = {n: outputs.add(Path(args.out) / n) for n in files} if args.out else {}
     json_path = outputs.add(args.json) if args.json else None
-
-    from .cases import ieee24
-    from .cases.study import case_study
-    from .plotting import save_figure
-
-    try:  # an infeasible request fails here, before any run and with nothing written
-        for kind in ("fsps", "vsps"):
-            ieee24(kind, unit=unit, dispatch_mw=args.dispatch, load_step_mw=args.step,
-                   units_online=args.units_online, system=args.system,
-                   plant=args.plant if kind == "vsps" else "reduced", grid=grid)
-    except VSPSError as exc:
-        msg = str(exc)
-        if msg.startswith("units_online ="):
-            raise VSPSError(msg.replace("units_online =", "--units-online", 1)) from None
-        raise VSPSError(f"--dispatch {args.dispatch:g}: {msg}") from None
     quiet = args.quiet
     with outputs:
         ex = _executor(args.workers)
@@ -893,8 +900,8 @@ def _case_study(args: argparse.Namespace) -> int:
             if args.tune:
                 from .cases.tuning import tune
 
-                for k in ("vic", "ampc"):
-                    if k in settings:
+                for k in names:
+                    if k in settings or not specs[k].tuning_space:
                         continue
                     if not quiet:
                         print(f"tuning {k} for {unit.name} (pattern search)", file=sys.stderr)
@@ -903,20 +910,23 @@ def _case_study(args: argparse.Namespace) -> int:
                                           progress=not quiet, grid=grid)
             if not quiet:
                 where = f"the {args.system} system" if grid is None else args.grid
-                print(f"case study on {where}: FSPS, VIC, AMPC"
+                print(f"case study on {where}: " + ", ".join(specs[n].title for n in names)
                       + ("" if args.no_bound else ", bound"), file=sys.stderr)
-            study = case_study(system=args.system, unit=unit, step_mw=args.step,
-                               dispatch_mw=args.dispatch, units_online=args.units_online,
-                               plant=args.plant, bound=not args.no_bound,
-                               duration=args.duration, bound_horizon=args.bound_horizon,
-                               settings=settings, executor=ex, progress=not quiet,
-                               grid=grid)
+            try:
+                study = case_study(system=args.system, unit=unit, step_mw=args.step,
+                                   dispatch_mw=args.dispatch, units_online=args.units_online,
+                                   plant=args.plant, bound=not args.no_bound,
+                                   duration=args.duration, bound_horizon=args.bound_horizon,
+                                   settings=settings, executor=ex, progress=not quiet,
+                                   grid=grid, controllers=names)
+            except VSPSError as exc:
+                raise _as_option(exc, args) from None
             sens = None
             if args.sensitivity:
                 from .cases.sensitivity import sensitivity
 
                 sens = sensitivity(system=args.system, unit=unit, executor=ex,
-                                   progress=not quiet)
+                                   progress=not quiet, controllers=names)
         finally:
             if ex is not None:
                 ex.shutdown()
@@ -926,8 +936,8 @@ def _case_study(args: argparse.Namespace) -> int:
         table = study.table()
         if staged:
             figs = study.figures()
-            save_figure(figs["fig8"], staged["fig8.png"], overwrite=True)
-            save_figure(figs["fig9"], staged["fig9.png"], overwrite=True)
+            for name, fig in figs.items():
+                save_figure(fig, staged[f"{name}.png"], overwrite=True)
             staged["case-study.json"].write_text(json.dumps(report, indent=2,
                                                             default=_jsonable), encoding="utf-8")
             staged["table.txt"].write_text(table + "\n", encoding="utf-8")
@@ -947,6 +957,27 @@ def _case_study(args: argparse.Namespace) -> int:
     return 0
 
 
+def _settings_file(path: str, allowed: list[str]) -> dict:
+    """``--settings FILE``: one settings table per compared controller."""
+    import tomllib
+
+    from .cases.tuning import read_settings
+
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise VSPSError(f"--settings {path}: cannot read ({exc.strerror})") from None
+    try:
+        tables = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise VSPSError(f"--settings {path}: not TOML ({exc})") from None
+    unknown = sorted(set(tables) - set(allowed))
+    if unknown:
+        raise VSPSError(f"--settings {path}: unknown table [{unknown[0]}]; valid: "
+                        + ", ".join(f"[{k}]" for k in allowed))
+    return {k: read_settings(k, text) for k in tables}
+
+
 def _tune(args: argparse.Namespace) -> int:
     _common_case_checks(args)
     if not 1 <= args.max_evaluations <= 10000:
@@ -955,10 +986,16 @@ def _tune(args: argparse.Namespace) -> int:
         raise VSPSError(f"--epsilon {args.epsilon:g}: valid range (0, 1)")
     unit = load_unit(args.unit)
     grid = _grid_of(args)
+    from .cases.tuning import settings_toml, tune, tuning_space
+
+    _controller(args.controller)
+    try:
+        tuning_space(args.controller)
+    except VSPSError as exc:
+        raise _as_option(exc, args) from None
     outputs = OutputSet(args.force, FORCE_HINT)
     out = outputs.add(args.out)
     hist = outputs.add(args.history) if args.history else None
-    from .cases.tuning import settings_toml, tune
 
     with outputs:
         ex = _executor(args.workers)
@@ -993,6 +1030,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(_with_negative_ranges(list(sys.argv[1:] if argv is None
                                                         else argv)))
     commands = {"derive": _derive, "simulate": _simulate, "analyze": _analyze, "units": _units,
+                "controllers": _controllers,
                 "case-study": _case_study, "tune": _tune, "grid": _grid}
     try:
         return commands[args.command](args)

@@ -27,6 +27,17 @@ class VSPSError(ValueError):
     Catch it to handle any of the toolbox's own errors at once; it is a
     :class:`ValueError`, so ``except ValueError`` catches it as well.
 
+    Parameters
+    ----------
+    *args : object
+        The message (as for any exception).
+    parameter : str, optional
+        The name of the offending parameter as the library calls it (``"units_online"``,
+        ``"dispatch_mw"``, ``"controller"``), when one parameter is at fault; the CLI maps it
+        to its option (``--units-online``) without reading the message. Default None.
+    value : object, optional
+        The offending value (default None).
+
     Examples
     --------
     >>> from vsps_toolbox import VSPSError, load_unit
@@ -36,6 +47,37 @@ class VSPSError(ValueError):
     ...     print(type(exc).__name__, isinstance(exc, ValueError))
     ParameterFileError True
     """
+
+    def __init__(self, *args: object, parameter: str | None = None,
+                 value: object = None) -> None:
+        super().__init__(*args)
+        #: The offending parameter's name (None: not one parameter).
+        self.parameter = parameter
+        #: The offending value.
+        self.value = value
+
+    def reason(self) -> str:
+        """The message without its leading ``parameter = value`` (what an option's own
+        message puts after ``--option VALUE:``).
+
+        Returns
+        -------
+        str
+            The message after ``"{parameter} = {value!r}: "`` when it starts so, else the
+            whole message.
+
+        Examples
+        --------
+        >>> from vsps_toolbox import ParameterError
+        >>> ParameterError("units_online = 9: valid range 0 to 8 units",
+        ...                parameter="units_online", value=9).reason()
+        'valid range 0 to 8 units'
+        """
+        msg = str(self)
+        head = f"{self.parameter} = {self.value!r}"
+        if self.parameter is not None and msg.startswith(head):
+            return msg[len(head):].lstrip(": ").strip() or msg
+        return msg
 
 
 class ParameterError(VSPSError):

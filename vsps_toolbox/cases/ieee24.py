@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from pypower.case24_ieee_rts import case24_ieee_rts
 
-from ..controllers import Controller, for_plant
+from ..controllers import Controller, for_plant, resolve
 from ..controllers.settings import Settings
 from ..errors import ParameterError
 from ..models.grid import DEFAULTS, GenerationGroup, GridParameters
@@ -40,8 +40,6 @@ from ..simulation.events import LoadStep, Scenario
 __all__ = ["Case", "ieee24", "ieee24_grid", "mix_table", "H_SYS0", "D_SYS0", "PLANT_BUS",
            "SYSTEMS", "CALIBRATED_BATTERY_LAG_S"]
 
-#: How a figure title names a VSPS controller.
-CONTROLLER_TITLES = {"governor": "constant power", "vic": "VIC", "ampc": "AMPC"}
 #: Generation capacity at bus 13 in the RTS (MW): the pumped-storage units and solar.
 BUS13_MW = 591.0
 #: The grid's inertia constant without the bus-13 plant, s on the 100 MVA system base (the
@@ -271,11 +269,12 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
     ----------
     kind : {"vsps", "fsps"}, optional
         Variable-speed or fixed-speed pumped-storage units (default ``"vsps"``).
-    controller : {"governor", "vic", "ampc"}, optional
-        For VSPS units (:data:`vsps_toolbox.controllers.CONTROLLERS`): constant power command
-        with the speed governor and feedforward, virtual inertia control over it, or the
-        adaptive MPC (default ``"governor"``). FSPS units have their governors and accept
-        only ``"governor"``.
+    controller : str, optional
+        A registered controller (:data:`vsps_toolbox.controllers.CONTROLLERS`): for VSPS units
+        ``"governor"`` (constant power command with the speed governor and feedforward,
+        the default), ``"vic"`` (virtual inertia control over it), ``"ampc"`` (the adaptive
+        MPC) or one of your own; FSPS units have their governors (``"governor"`` or
+        ``"fsps"``).
     unit : UnitParameters, optional
         The pumped-storage unit (default: the stock ``paper-250MW``).
     dispatch_mw : float, optional
@@ -345,7 +344,8 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
                                       f"rating (0, {unit.unit.rated_power_mw:g}] MW")
     if isinstance(units_online, bool) or not isinstance(units_online, (int, np.integer)) \
             or not 0 <= units_online <= 8:
-        raise ParameterError(f"units_online = {units_online!r}: valid range 0 to 8 units")
+        raise ParameterError(f"units_online = {units_online!r}: valid range 0 to 8 units",
+                             parameter="units_online", value=units_online)
     n = int(units_online)
     own = grid is not None
     if own:
@@ -357,7 +357,8 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
         if n > room:
             raise ParameterError(f"units_online = {n}: bus {PLANT_BUS} holds {BUS13_MW:g} MW, "
                                  f"room for at most {room} units of "
-                                 f"{unit.unit.rated_power_mw:g} MW")
+                                 f"{unit.unit.rated_power_mw:g} MW",
+                                 parameter="units_online", value=n)
         grid = ieee24_grid(n * dispatch_mw, n, unit.unit.rated_power_mw, system)
     if grid_change is not None:
         from .strength import apply_change
@@ -382,8 +383,8 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
         return Case(name, model, ctrl, scenario, title)
     prefix = "grid" if own else "ieee24" if system == "rts" else f"ieee24-{system}"
     name = f"{prefix}-{kind}-{plant}" if kind == "fsps" else f"{prefix}-{kind}-{controller}-{plant}"
-    what = ("FSPS with governors" if kind == "fsps" else
-            f"VSPS, {CONTROLLER_TITLES.get(controller, controller)}")
+    spec = resolve(kind, controller)
+    what = spec.title if kind == "fsps" else f"VSPS, {spec.title}"
     size = f"{n} × {unit.unit.rated_power_mw:g} MW" if n > 1 else \
         f"one {unit.unit.rated_power_mw:g} MW"
     where = f"at bus {PLANT_BUS}" if not own else "on it"

@@ -97,28 +97,36 @@ def _unit_for(base: UnitParameters, v: Variation) -> UnitParameters:
     return base.replace(**changes)
 
 
+def _settings_for(spec, system: str, v: Variation):
+    """A configuration's settings in variation ``v``: the shipped ones, with the variation's
+    sample time for a controller whose settings hold its own (the AMPC's)."""
+    from .tuning import tuned_settings
+
+    st = tuned_settings(spec.name, system) if spec.settings is not None else None
+    if v.sample_time is not None and st is not None and "sample_time" in st.field_names():
+        st = st.replace(sample_time=v.sample_time)
+    return st
+
+
 def _one(v: Variation, system: str, unit: UnitParameters | None, duration: float,
-         bound_horizon: float, bound: bool) -> dict:
+         bound_horizon: float, bound: bool, controllers: tuple = ()) -> dict:
+    from ..controllers import registry
     from ..params import load_unit
     from ..simulation import simulate
     from ..simulation.metrics import frequency_metrics
     from .bound import BoundSettings, performance_bound
     from .ieee24 import ieee24
-    from .study import improvements, shares_of_bound
-    from .tuning import tuned_settings
+    from .study import improvements, shares_of_bound, study_controllers
 
     u = _unit_for(unit or load_unit("paper-250MW"), v)
     disp = v.dispatch_mw or 200.0
-    ampc = tuned_settings("ampc", system)
-    if v.sample_time is not None:
-        ampc = ampc.replace(sample_time=v.sample_time)
     common = {"unit": u, "dispatch_mw": disp, "system": system, "grid_change": v.grid}
     dev, row = {}, {"group": v.group, "variation": v.label}
     errors = []
-    runs = [("fsps", "fsps", "governor", None),
-            ("vic", "vsps", "vic", tuned_settings("vic", system)),
-            ("ampc", "vsps", "ampc", ampc)]
-    for key, kind, ctrl, st in runs + ([("bound", "vsps", "governor", None)] if bound else []):
+    names = study_controllers(list(controllers) or None)
+    specs = [registry.get(n) for n in names]
+    runs = [(s.name, s.plant_kind, s.name, _settings_for(s, system, v)) for s in specs]
+    for key, kind, ctrl, st in runs + ([("bound", "vsps", None, None)] if bound else []):
         try:  # a variation may leave a configuration without a feasible run: say which
             case = ieee24(kind, ctrl, settings=st, **common)
             if key == "bound":
@@ -136,7 +144,7 @@ def _one(v: Variation, system: str, unit: UnitParameters | None, duration: float
             errors.append(f"{key}: {msg[:160]}")
     if errors:
         row["error"] = "; ".join(errors)
-    if {"fsps", "vic", "ampc"} <= set(dev):
+    if set(names) <= set(dev):
         row.update({f"{k}_pct": val for k, val in improvements(dev).items()})
         if "bound" in dev:
             row.update({f"share_{k}": val for k, val in shares_of_bound(dev).items()})
@@ -152,6 +160,9 @@ class Sensitivity:
     rows : list of dict
         One row per variation, with the keys :func:`sensitivity` describes (maximum
         deviations in Hz, improvements in %).
+    controllers : list of str, optional
+        The compared configurations, the fixed-speed reference first (default: read from
+        the rows' ``NAME_hz`` keys).
 
     Examples
     --------
@@ -160,7 +171,8 @@ class Sensitivity:
     >>> from vsps_toolbox.cases.sensitivity import Sensitivity
     >>> sens = Sensitivity([
     ...     {"group": "stock", "variation": "the stock case", "fsps_hz": 0.913,
-    ...      "vic_vs_fsps_pct": 32.1, "ampc_vs_fsps_pct": 45.2, "ampc_vs_vic_pct": 19.4},
+    ...      "vic_hz": 0.62, "ampc_hz": 0.5, "vic_vs_fsps_pct": 32.1,
+    ...      "ampc_vs_fsps_pct": 45.2, "ampc_vs_vic_pct": 19.4},
     ...     {"group": "T_w", "variation": "T_w x 2", "error": "ampc: the integrator failed"}])
     >>> print(sens.table())
     variation                         FSPS Hz   VIC %  AMPC % AMPC/VIC %  bound %
@@ -172,6 +184,30 @@ class Sensitivity:
     """
 
     rows: list[dict]
+    controllers: list[str] = field(default_factory=list)
+
+    def _names(self) -> list[str]:
+        """The compared configurations, in the rows' order (the fixed-speed one first)."""
+        if self.controllers:
+            return list(self.controllers)
+        for r in self.rows:
+            names = [k[:-3] for k in r if k.endswith("_hz") and k != "bound_hz"]
+            if "error" not in r:
+                return names
+        return [k[:-3] for k in self.rows[0] if k.endswith("_hz") and k != "bound_hz"] \
+            if self.rows else []
+
+    def _pairs(self) -> list[tuple[str, str]]:
+        """The improvements shown: every configuration against the first, then every other
+        pair, as (key, label)."""
+        from .study import _title
+
+        names = self._names()
+        ref = names[0] if names else ""
+        out = [(f"{x}_vs_{ref}_pct", f"{_title(x)} %") for x in names[1:]]
+        out += [(f"{x}_vs_{o}_pct", f"{_title(x)}/{_title(o)} %")
+                for j, x in enumerate(names) for o in names[1:j]]
+        return out
 
     def table(self) -> str:
         """The rows as a plain-text table, below the paper's improvements.
@@ -180,20 +216,28 @@ class Sensitivity:
         -------
         str
             One line per variation: the FSPS maximum deviation (Hz) and the improvements
-            VIC and AMPC over FSPS, AMPC over VIC and, when solved, the bound's over FSPS
-            (%); a failed variation shows its ``error``.
+            of every configuration over FSPS, of every other pair (AMPC over VIC) and, when
+            solved, the bound's over FSPS (%); a failed variation shows its ``error``.
         """
-        head = (f"{'variation':32s} {'FSPS Hz':>8s} {'VIC %':>7s} {'AMPC %':>7s} "
-                f"{'AMPC/VIC %':>10s} {'bound %':>8s}")
-        lines = [head, "paper" + " " * 37 + f"{35.28:7.2f} {49.07:7.2f} {21.30:10.2f}"]
+        from .study import paper_pct
+
+        names = self._names()
+        ref = names[0] if names else ""
+        pairs = self._pairs()
+        widths = [max(7, len(lab)) for _, lab in pairs]
+        head = f"{'variation':32s} {'FSPS Hz':>8s} " + " ".join(
+            f"{lab:>{w}s}" for (_, lab), w in zip(pairs, widths, strict=True)) + f" {'bound %':>8s}"
+        paper = paper_pct(names)
+        lines = [head, f"{'paper':32s} {'':8s} " + " ".join(
+            (f"{paper[k[:-4]]:{w}.2f}" if k[:-4] in paper else " " * w)
+            for (k, _), w in zip(pairs, widths, strict=True)).rstrip()]
         for r in self.rows:
-            if "vic_vs_fsps_pct" not in r:
-                lines.append(f"{r['variation']:32s} failed: {r['error']}")
+            if not pairs or pairs[0][0] not in r:
+                lines.append(f"{r['variation']:32s} failed: {r.get('error', '')}")
                 continue
-            lines.append(f"{r['variation']:32s} {r['fsps_hz']:8.3f} {r['vic_vs_fsps_pct']:7.2f} "
-                         f"{r['ampc_vs_fsps_pct']:7.2f} {r['ampc_vs_vic_pct']:10.2f} "
-                         + (f"{r['bound_vs_fsps_pct']:8.2f}" if "bound_vs_fsps_pct" in r
-                            else ""))
+            lines.append(f"{r['variation']:32s} {r[f'{ref}_hz']:8.3f} " + " ".join(
+                f"{r[k]:{w}.2f}" for (k, _), w in zip(pairs, widths, strict=True))
+                + (f" {r[f'bound_vs_{ref}_pct']:8.2f}" if f"bound_vs_{ref}_pct" in r else ""))
         return "\n".join(lines)
 
     def plot(self):
@@ -208,19 +252,25 @@ class Sensitivity:
         import numpy as np
         from matplotlib.figure import Figure
 
-        ok = [r for r in self.rows if "vic_vs_fsps_pct" in r]
+        from .study import _title, paper_pct
+
+        names = self._names()
+        ref = names[0] if names else ""
+        pairs = self._pairs()
+        ok = [r for r in self.rows if pairs and pairs[0][0] in r]
         fig = Figure(figsize=(10, 0.45 * len(ok) + 2), layout="constrained")
         ax = fig.subplots()
         y = np.arange(len(ok))
-        keys = [("vic_vs_fsps_pct", "VIC vs FSPS", "C1"), ("ampc_vs_fsps_pct", "AMPC vs FSPS",
-                                                             "C2"),
-                ("ampc_vs_vic_pct", "AMPC vs VIC", "C4"), ("bound_vs_fsps_pct", "bound vs FSPS",
-                                                            "k")]
+        colors = _pair_colors(names)
+        keys = [(k, lab.replace(" %", "").replace("/", " vs ")
+                 + ("" if "/" in lab else f" vs {_title(ref)}"), colors[k]) for k, lab in pairs]
+        keys.append((f"bound_vs_{ref}_pct", f"bound vs {_title(ref)}", "k"))
+        h = 0.8 / len(keys)
         for j, (k, lab, c) in enumerate(keys):
             vals = [r.get(k, np.nan) for r in ok]
-            ax.barh(y + (j - 1.5) * 0.2, vals, height=0.2, color=c, label=lab)
-        for val, c in ((35.28, "C1"), (49.07, "C2"), (21.30, "C4")):
-            ax.axvline(val, color=c, ls="--", lw=1)
+            ax.barh(y + (j - (len(keys) - 1) / 2) * h, vals, height=h, color=c, label=lab)
+        for k, val in paper_pct(names).items():
+            ax.axvline(val, color=colors[f"{k}_pct"], ls="--", lw=1)
         ax.set_yticks(y, [r["variation"] for r in ok])
         ax.invert_yaxis()
         ax.set_xlabel("reduction of the maximum frequency deviation (%); dashed: the paper's")
@@ -231,10 +281,30 @@ class Sensitivity:
         return fig
 
 
+def _pair_colors(names: list[str]) -> dict[str, str]:
+    """A colour per improvement: each configuration's own against the reference, then
+    the colour cycle past the registered ones for the other pairs."""
+    from ..controllers import registry
+
+    ref = names[0] if names else ""
+    out, spare = {}, 4
+    for j, x in enumerate(names):
+        try:
+            out[f"{x}_vs_{ref}_pct"] = registry.get(x).color
+        except Exception:  # noqa: BLE001 - a row of a controller no longer registered
+            out[f"{x}_vs_{ref}_pct"] = f"C{spare}"
+            spare += 1
+        for o in names[1:j]:
+            out[f"{x}_vs_{o}_pct"] = f"C{spare}"
+            spare += 1
+    return out
+
+
 def sensitivity(variations: Sequence[Variation] = VARIATIONS, *, system: str = "rts",
                 unit: UnitParameters | None = None, duration: float = 30.0,
                 bound: bool = True, bound_horizon: float = 10.0,
-                executor: Executor | None = None, progress: bool | None = None) -> Sensitivity:
+                executor: Executor | None = None, progress: bool | None = None,
+                controllers: Sequence[str] | None = None) -> Sensitivity:
     """Run the case study once per variation (FSPS, VIC, AMPC and the bound).
 
     Each variation runs the three configurations of
@@ -262,14 +332,18 @@ def sensitivity(variations: Sequence[Variation] = VARIATIONS, *, system: str = "
         :mod:`concurrent.futures` executor, a Dask client); default None: one after another.
     progress : bool, optional
         A progress bar on stderr unless False (default None: shown).
+    controllers : sequence of str, optional
+        The compared configurations (registered names; default None: the paper's three, as
+        :func:`~vsps_toolbox.cases.study.study_controllers` gives them).
 
     Returns
     -------
     Sensitivity
-        Rows: ``group``, ``variation``, ``fsps_hz``, ``vic_hz``, ``ampc_hz``, ``bound_hz``
-        (maximum deviations, Hz), the improvements ``vic_vs_fsps_pct``, ``ampc_vs_fsps_pct``,
-        ``ampc_vs_vic_pct``, ``bound_vs_fsps_pct`` (%, only when FSPS, VIC and the AMPC all
-        ran), the shares of the bound ``share_vic``, ``share_ampc`` (fractions, with the
+        Rows: ``group``, ``variation``, ``NAME_hz`` per configuration (``fsps_hz``,
+        ``vic_hz``, ``ampc_hz``) and ``bound_hz`` (maximum deviations, Hz), the improvements
+        of every pair ``vic_vs_fsps_pct``, ``ampc_vs_fsps_pct``, ``ampc_vs_vic_pct``,
+        ``bound_vs_fsps_pct`` (%, only when every configuration ran), the shares of the
+        bound ``share_NAME`` (``share_vic``, ``share_ampc``: fractions, with the
         bound); ``error`` when a configuration of the variation has no feasible run.
 
     Raises
@@ -294,11 +368,14 @@ def sensitivity(variations: Sequence[Variation] = VARIATIONS, *, system: str = "
     """
     from tqdm.auto import tqdm
 
-    args = [(v, system, unit, duration, bound_horizon, bound) for v in variations]
+    from .study import study_controllers
+
+    names = tuple(study_controllers(controllers))
+    args = [(v, system, unit, duration, bound_horizon, bound, names) for v in variations]
     if executor is None:
         it = (_one(*a) for a in args)
     else:  # submit/result: concurrent.futures executors and Dask clients alike
         futures = [executor.submit(_one, *a) for a in args]
         it = (f.result() for f in futures)
     rows = list(tqdm(it, total=len(args), desc="sensitivity", disable=progress is False))
-    return Sensitivity(rows)
+    return Sensitivity(rows, list(names))

@@ -1,82 +1,180 @@
-"""The paper's case study: FSPS, VSPS + VIC and VSPS + AMPC on its 300 MW step, with the bound.
+"""The paper's case study: FSPS, VSPS + VIC and VSPS + AMPC on its 300 MW step, with the bound,
+or any registered controllers.
 
-:func:`case_study` runs the three controllers (and the performance bound of
-:mod:`.bound`) on one version of the modified IEEE 24-bus case and returns a
-:class:`CaseStudy`: the results, and a report with the paper's figures next to ours.
+:func:`case_study` runs the chosen controllers (default the paper's three, the registry's
+``case_study`` entries) and the performance bound of :mod:`.bound` on one version of the
+modified IEEE 24-bus case and returns a :class:`CaseStudy`: the results, and a report with the
+paper's figures next to ours.
 
 The paper's claim (its Sec. V): relative to fixed-speed units the maximum frequency deviation
 falls by 35.28 % with VIC and by 49.07 % with the AMPC, and the AMPC's is 21.30 % below VIC's.
-An improvement here is ``100 (d_ref - d) / d_ref`` for maximum deviations ``d``; the share of
-the bound is ``(d_fsps - d) / (d_fsps - d_bound)``: the part of the best possible
-improvement a controller achieves.
+An improvement here is ``100 (d_ref - d) / d_ref`` for maximum deviations ``d``, for every
+controller against the fixed-speed units and for every pair; the share of the bound is
+``(d_fsps - d) / (d_fsps - d_bound)``: the part of the best improvement found (the bound is
+the best a local NLP solver found, see :mod:`.bound`) that a controller achieves.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 
+from ..controllers import registry
 from ..controllers.settings import Settings
 from ..errors import ParameterError
 from ..models.grid import GridParameters
 from ..params import UnitParameters
 
-__all__ = ["PAPER_PCT", "CaseStudy", "case_study", "improvements", "CONTROLLER_KEYS"]
-
-#: The paper's improvements of the maximum frequency deviation, %.
-PAPER_PCT = {"vic_vs_fsps": 35.28, "ampc_vs_fsps": 49.07, "ampc_vs_vic": 21.30}
-#: The compared configurations: (key, kind, controller).
-CONTROLLER_KEYS = (("fsps", "fsps", "governor"), ("vic", "vsps", "vic"), ("ampc", "vsps", "ampc"))
+__all__ = ["CaseStudy", "case_study", "improvements", "shares_of_bound", "paper_pct",
+           "study_controllers"]
 
 
-def improvements(dev: Mapping[str, float]) -> dict[str, float]:
-    """Improvements (%) of the maximum deviations ``dev`` (keys ``fsps``, ``vic``, ``ampc`` and
-    optionally ``bound``), as the paper reports them.
+def _reference() -> str:
+    """The configuration every improvement is measured against: the fixed-speed baseline."""
+    return registry.default_for("fsps").name
 
-    An improvement of ``x`` over ``ref`` is ``100 (dev[ref] - dev[x]) / dev[ref]``.
+
+def study_controllers(controllers: Sequence[str] | None = None) -> list[str]:
+    """The configurations of a case study: ``controllers`` (default the registry's
+    ``case_study`` entries, the paper's three), the fixed-speed reference first.
 
     Parameters
     ----------
-    dev : mapping of str to float
-        Maximum frequency deviations by configuration (any one unit, e.g. Hz): ``fsps``,
-        ``vic``, ``ampc``, and optionally ``bound``.
+    controllers : sequence of str, optional
+        Registered names (default None: the paper's comparison).
+
+    Returns
+    -------
+    list of str
+        The names in the given order, with the fixed-speed baseline put first (added if
+        missing: every improvement is measured against it), without repetitions.
+
+    Raises
+    ------
+    ParameterError
+        If a name is not registered, or the list is empty.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.cases.study import study_controllers
+    >>> study_controllers(), study_controllers(["ampc", "governor"])
+    (['fsps', 'vic', 'ampc'], ['fsps', 'ampc', 'governor'])
+    """
+    if controllers is None:
+        names = [s.name for s in registry.specs() if s.case_study]
+    else:
+        if isinstance(controllers, str) or not len(controllers):
+            raise ParameterError(f"controllers = {controllers!r}: expected a non-empty list of "
+                                 f"registered names ({', '.join(registry.names())})",
+                                 parameter="controllers", value=controllers)
+        names = [registry.get(c).name for c in controllers]
+    ref = _reference()
+    out = [ref]
+    for n in names:
+        if n not in out:
+            out.append(n)
+    return out
+
+
+def paper_pct(controllers: Sequence[str]) -> dict[str, float]:
+    """The paper's improvements among ``controllers``, %, keyed as :func:`improvements`.
+
+    Parameters
+    ----------
+    controllers : sequence of str
+        Registered names.
 
     Returns
     -------
     dict of str to float
-        ``vic_vs_fsps``, ``ampc_vs_fsps``, ``ampc_vs_vic`` and, with a bound,
-        ``bound_vs_fsps``, in % (positive: a smaller deviation).
-
-    Raises
-    ------
-    KeyError
-        If ``fsps``, ``vic`` or ``ampc`` is missing (let through).
+        ``"X_vs_REF"`` for every entry's ``paper_pct`` whose reference is among
+        ``controllers``.
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.study import PAPER_PCT, improvements
+    >>> from vsps_toolbox.cases.study import paper_pct
+    >>> paper_pct(["fsps", "vic", "ampc"])
+    {'vic_vs_fsps': 35.28, 'ampc_vs_fsps': 49.07, 'ampc_vs_vic': 21.3}
+    """
+    out = {}
+    for name in controllers:
+        for ref, value in registry.get(name).paper_pct.items():
+            if ref in controllers:
+                out[f"{name}_vs_{ref}"] = float(value)
+    return out
+
+
+def improvements(dev: Mapping[str, float]) -> dict[str, float]:
+    """Improvements (%) of the maximum deviations ``dev``, for every pair of configurations.
+
+    An improvement of ``x`` over ``ref`` is ``100 (dev[ref] - dev[x]) / dev[ref]``; each pair
+    appears once, as ``"x_vs_ref"`` with ``ref`` the earlier of the two in ``dev`` (so every
+    controller is measured against the fixed-speed units when they come first). With a
+    ``bound`` entry, ``bound_vs_REF`` against the fixed-speed reference.
+
+    Parameters
+    ----------
+    dev : mapping of str to float
+        Maximum frequency deviations by configuration (any one unit, e.g. Hz), the reference
+        first (``fsps``, ``vic``, ``ampc``, ...), and optionally ``bound``.
+
+    Returns
+    -------
+    dict of str to float
+        ``"x_vs_ref"`` for every pair in ``dev``'s order and, with a bound,
+        ``bound_vs_fsps``, in % (positive: a smaller deviation).
+
+    Examples
+    --------
+    >>> from vsps_toolbox.cases.study import improvements, paper_pct
     >>> pct = improvements({"fsps": 3.0, "vic": 1.9416, "ampc": 1.5279})
     >>> {k: round(v, 2) for k, v in pct.items()}
     {'vic_vs_fsps': 35.28, 'ampc_vs_fsps': 49.07, 'ampc_vs_vic': 21.31}
-    >>> PAPER_PCT
-    {'vic_vs_fsps': 35.28, 'ampc_vs_fsps': 49.07, 'ampc_vs_vic': 21.3}
+    >>> paper_pct(["fsps", "vic", "ampc"])["ampc_vs_fsps"]
+    49.07
     """
     def pct(ref, x):
         return 100.0 * (dev[ref] - dev[x]) / dev[ref]
 
-    out = {"vic_vs_fsps": pct("fsps", "vic"), "ampc_vs_fsps": pct("fsps", "ampc"),
-           "ampc_vs_vic": pct("vic", "ampc")}
-    if "bound" in dev:
-        out["bound_vs_fsps"] = pct("fsps", "bound")
+    names = [k for k in dev if k != "bound"]
+    out = {f"{x}_vs_{ref}": pct(ref, x) for j, x in enumerate(names) for ref in names[:j]}
+    ref = _reference()
+    if "bound" in dev and ref in dev:
+        out[f"bound_vs_{ref}"] = pct(ref, "bound")
     return out
 
 
 def shares_of_bound(dev: Mapping[str, float]) -> dict[str, float]:
-    """``(d_fsps - d) / (d_fsps - d_bound)`` for VIC and the AMPC."""
-    gap = dev["fsps"] - dev["bound"]
-    return {k: (dev["fsps"] - dev[k]) / gap for k in ("vic", "ampc")}
+    """``(d_fsps - d) / (d_fsps - d_bound)`` for every configuration but the fixed-speed one.
+
+    Parameters
+    ----------
+    dev : mapping of str to float
+        Maximum frequency deviations by configuration, with ``fsps`` and ``bound``.
+
+    Returns
+    -------
+    dict of str to float
+        The share of the bound's improvement over FSPS that each configuration achieves
+        (1: the bound's, 0: none, negative: worse than FSPS).
+
+    Raises
+    ------
+    KeyError
+        If ``dev`` has no ``fsps`` or ``bound`` entry.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.cases.study import shares_of_bound
+    >>> shares = shares_of_bound({"fsps": 1.0, "vic": 0.9, "ampc": 0.8, "bound": 0.7})
+    >>> {k: round(v, 4) for k, v in shares.items()}
+    {'vic': 0.3333, 'ampc': 0.6667}
+    """
+    ref = _reference()
+    gap = dev[ref] - dev["bound"]
+    return {k: (dev[ref] - dev[k]) / gap for k in dev if k not in (ref, "bound")}
 
 
 @dataclass
@@ -86,12 +184,14 @@ class CaseStudy:
     Parameters
     ----------
     results : dict of str to SimulationResult
-        The runs by configuration: ``fsps``, ``vic``, ``ampc``.
+        The runs by configuration (registered controller names: ``fsps``, ``vic``, ``ampc``,
+        ...).
     bound : BoundResult or None
         The performance bound, if it was solved.
     report : dict
-        The numbers (see :func:`case_study`); :meth:`table` needs its ``controllers``,
-        ``improvement_pct`` and ``limits`` (of ``vic`` and ``ampc``).
+        The numbers (see :func:`case_study`); :meth:`table` needs its ``controllers`` (the
+        fixed-speed reference first), ``improvement_pct`` and ``limits`` (of the VSPS
+        configurations), and shows ``paper_pct`` and ``share_of_bound`` where given.
     titles : dict of str to str, optional
         Each run's case title, by configuration (default empty).
 
@@ -99,11 +199,12 @@ class CaseStudy:
     --------
     A hand-made report (:func:`case_study` computes one in minutes):
 
-    >>> from vsps_toolbox.cases.study import CaseStudy, improvements
+    >>> from vsps_toolbox.cases.study import CaseStudy, improvements, paper_pct
     >>> dev = {"fsps": 0.913, "vic": 0.818, "ampc": 0.700}  # Hz
     >>> ctrl = {k: {"max_deviation_hz": d, "max_deviation_pu": d / 60, "time_s": 2.5,
     ...             "rocof_hz_s": 0.9} for k, d in dev.items()}
     >>> study = CaseStudy({}, None, {"controllers": ctrl, "improvement_pct": improvements(dev),
+    ...                              "paper_pct": paper_pct(list(dev)),
     ...                              "limits": {"vic": {}, "ampc": {}}})
     >>> print(study.table())
               max dev (Hz)     (pu)  at (s)  RoCoF (Hz/s)  vs FSPS (%)  paper (%)  share of bound
@@ -126,11 +227,15 @@ class CaseStudy:
         dict of str to matplotlib.figure.Figure
             ``fig8``: the frequency and power responses
             (:func:`vsps_toolbox.plotting.case_study.plot_response`); ``fig9``: the limits'
-            use (:func:`vsps_toolbox.plotting.case_study.plot_limits`). Not shown.
+            use (:func:`vsps_toolbox.plotting.case_study.plot_limits`), only with a
+            variable-speed configuration. Not shown.
         """
         from ..plotting.case_study import plot_limits, plot_response
 
-        return {"fig8": plot_response(self), "fig9": plot_limits(self)}
+        figs = {"fig8": plot_response(self)}
+        if self.report.get("limits"):
+            figs["fig9"] = plot_limits(self)
+        return figs
 
     def table(self) -> str:
         """The comparison as a plain-text table (what ``vsps case-study`` prints).
@@ -140,41 +245,58 @@ class CaseStudy:
         str
             Per configuration (and the bound): maximum deviation (Hz, pu), its time (s), the
             RoCoF (Hz/s), the improvement over FSPS and the paper's (%), the share of the
-            bound; then AMPC vs VIC, and per VSPS configuration and unit the limits' use.
+            bound; then every other pair (``AMPC vs VIC``), and per VSPS configuration and
+            unit the limits' use.
         """
         r = self.report
         rows = [f"{'':8s} {'max dev (Hz)':>13s} {'(pu)':>8s} {'at (s)':>7s} {'RoCoF (Hz/s)':>13s}"
                 f" {'vs FSPS (%)':>12s} {'paper (%)':>10s} {'share of bound':>15s}"]
-        paper = {"vic": PAPER_PCT["vic_vs_fsps"], "ampc": PAPER_PCT["ampc_vs_fsps"]}
-        for k in ("fsps", "vic", "ampc", "bound"):
+        names = [k for k in r["controllers"] if k != "bound"]
+        ref = names[0] if names else _reference()
+        paper = r.get("paper_pct", {})
+        for k in [*names, "bound"]:
             c = r["controllers"].get(k)
             if c is None:
                 continue
-            imp = r["improvement_pct"].get(f"{k}_vs_fsps")
+            imp = r["improvement_pct"].get(f"{k}_vs_{ref}")
             share = r.get("share_of_bound", {}).get(k)
             rocof = c.get("rocof_hz_s")
+            p = paper.get(f"{k}_vs_{ref}")
             rows.append(f"{k:8s} {c['max_deviation_hz']:13.4f} {c['max_deviation_pu']:8.5f} "
                         f"{c['time_s']:7.2f} "
                         + (f"{rocof:13.3f}" if rocof is not None else f"{'':>13s}")
                         + (f" {imp:12.2f}" if imp is not None else f" {'':>12s}")
-                        + (f" {paper[k]:10.2f}" if k in paper else f" {'':>10s}")
+                        + (f" {p:10.2f}" if p is not None else f" {'':>10s}")
                         + (f" {share:15.3f}" if share is not None else ""))
-        iv = r["improvement_pct"]["ampc_vs_vic"]
-        rows.append(f"AMPC vs VIC: {iv:.2f} % (paper {PAPER_PCT['ampc_vs_vic']:.2f} %)")
-        for k in ("vic", "ampc"):
-            for unit, lim in r["limits"][k].items():
+        for j, x in enumerate(names):
+            for other in names[1:j]:
+                iv = r["improvement_pct"][f"{x}_vs_{other}"]
+                p = paper.get(f"{x}_vs_{other}")
+                rows.append(f"{_title(x)} vs {_title(other)}: {iv:.2f} %"
+                            + (f" (paper {p:.2f} %)" if p is not None else ""))
+        for k, units in r["limits"].items():
+            for unit, lim in units.items():
                 rows.append(f"{k} {unit}: I_r {lim['i_r']:.3f}, I_s {lim['i_s']:.3f}, "
                             f"U_r {lim['u_r']:.3f} of their limits; omega_r min "
                             f"{lim['omega_r_min']:.4f} pu; G max {lim['g_max']:.4f} pu")
         return "\n".join(rows)
 
 
-def _run(key: str, kind: str, controller: str, kw: dict, duration: float):
+def _title(name: str) -> str:
+    """How a table names a configuration (its registry title; the name if unregistered)."""
+    try:
+        return registry.get(name).title
+    except ParameterError:
+        return name
+
+
+def _run(key: str, spec, kw: dict, duration: float):
     from ..simulation import simulate
     from ..simulation.engine import SimulationError
     from .ieee24 import ieee24
 
-    case = ieee24(kind, controller, **kw)
+    registry.register(spec)  # a worker process of a fresh interpreter learns the entry
+    case = ieee24(spec.plant_kind, spec.name, **kw)
     try:
         res = simulate(case.plant, case.controllers, case.scenario, duration, progress=False)
     except SimulationError as exc:
@@ -190,7 +312,7 @@ def _bound(kw: dict, horizon: float):
     from .ieee24 import ieee24
 
     kw = {**kw, "plant": "reduced", "settings": None}
-    case = ieee24("vsps", "governor", **kw)
+    case = ieee24("vsps", **kw)  # the baseline controllers: the bound replaces them
     return performance_bound(case, BoundSettings(horizon_s=horizon), progress=False)
 
 
@@ -199,8 +321,10 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
                plant: str = "reduced", bound: bool = True, duration: float = 30.0,
                bound_horizon: float = 10.0, settings: Mapping[str, Settings] | None = None,
                executor: Executor | None = None, progress: bool | None = None,
-               grid: GridParameters | None = None) -> CaseStudy:
-    """Run the paper's comparison: FSPS, VSPS + VIC, VSPS + AMPC, and the bound.
+               grid: GridParameters | None = None,
+               controllers: Sequence[str] | None = None) -> CaseStudy:
+    """Run the paper's comparison: FSPS, VSPS + VIC, VSPS + AMPC (or any registered
+    controllers), and the bound.
 
     Every case is built first (an infeasible request fails before any run); the FSPS
     configuration always runs on the reduced plant.
@@ -229,39 +353,46 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
         controller's maximum deviation over a run at least this long (a longer horizon can
         only raise it).
     settings : mapping, optional
-        ``{"vic": VICSettings, "ampc": AMPCSettings}`` (either or both); default the settings
-        shipped for the stock unit (:func:`~vsps_toolbox.cases.tuning.tuned_settings`).
+        Settings by controller name (``{"vic": VICSettings, "ampc": AMPCSettings}``, any of
+        the compared controllers that have settings); default the settings shipped for
+        ``system`` (:func:`~vsps_toolbox.cases.tuning.tuned_settings`).
     executor : Executor, optional
         Runs the configurations (and the bound) in parallel (anything with ``submit``);
         default None: one after another.
     progress : bool, optional
         A progress bar on stderr unless False (default None: shown).
-
     grid : GridParameters, optional
         A grid of your own in place of the modified RTS-24 (``grid`` of
         :func:`~vsps_toolbox.cases.ieee24`); default None.
+    controllers : sequence of str, optional
+        The compared configurations, registered controller names (default None: the paper's
+        ``fsps``, ``vic``, ``ampc``); the fixed-speed reference is always run first
+        (:func:`study_controllers`).
 
     Returns
     -------
     CaseStudy
-        ``report`` holds ``controllers`` (per configuration ``fsps``, ``vic``, ``ampc`` the
-        keys of :func:`~vsps_toolbox.simulation.metrics.frequency_metrics`; for ``bound``
-        those of :meth:`~vsps_toolbox.cases.bound.BoundResult.metrics` with ``rocof_hz_s``
-        None, ``horizon_s`` and ``plant``), ``improvement_pct`` (%), ``paper_pct``,
-        ``share_of_bound`` (fractions, empty without the bound), ``limits`` (per VSPS
-        configuration only, ``vic`` and ``ampc``, and unit: ``i_r``, ``i_s``, ``u_r`` as
-        fractions of the limit, ``omega_r_min`` and ``g_max`` in pu, ``g_rate`` and
-        ``speed_range`` as fractions; the FSPS run has no DFIM limits and no entry),
-        ``limit_values`` (the unit's ``I_r``, ``I_s``, ``U_r`` limits, pu of the machine
-        base, ``G`` and ``omega_r_min`` in pu), ``settings``, ``plant``, ``system``, ``unit``,
-        ``step_mw``, ``dispatch_mw``, ``units_online``, ``duration_s`` and ``wall_time_s``.
+        ``report`` holds ``controllers`` (per configuration the keys of
+        :func:`~vsps_toolbox.simulation.metrics.frequency_metrics`; for ``bound`` those of
+        :meth:`~vsps_toolbox.cases.bound.BoundResult.metrics` with ``rocof_hz_s`` None,
+        ``horizon_s`` and ``plant``), ``improvement_pct`` (%, every configuration against
+        FSPS and every pair, :func:`improvements`), ``paper_pct`` (the paper's, where it
+        has them), ``share_of_bound`` (fractions, empty without the bound), ``limits`` (per
+        VSPS configuration and unit: ``i_r``, ``i_s``, ``u_r`` as fractions of the limit,
+        ``omega_r_min`` and ``g_max`` in pu, ``g_rate`` and ``speed_range`` as fractions;
+        the FSPS run has no DFIM limits and no entry), ``limit_values`` (the unit's ``I_r``,
+        ``I_s``, ``U_r`` limits, pu of the machine base, ``G`` and ``omega_r_min`` in pu),
+        ``settings`` (of the configurations that have settings), ``plant``, ``system``,
+        ``unit``, ``step_mw``, ``dispatch_mw``, ``units_online``, ``duration_s`` and
+        ``wall_time_s``.
 
     Raises
     ------
     ParameterError
         If ``system`` or ``plant`` is not one of its values, ``bound_horizon`` is outside
-        ``(0, duration]``, ``settings`` has a key other than ``vic`` and ``ampc``, or a case
-        cannot be built (:func:`~vsps_toolbox.cases.ieee24`).
+        ``(0, duration]``, a controller is not registered, ``settings`` has a key that is not
+        a compared controller with settings, or a case cannot be built
+        (:func:`~vsps_toolbox.cases.ieee24`).
     InfeasibleDispatchError
         If ``dispatch_mw`` has no steady state (before any run).
     SimulationError
@@ -274,8 +405,8 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
     The study runs three 30 s simulations and the bound (minutes), so it is not run here;
     it returns a :class:`CaseStudy` (its ``table()`` is what ``vsps case-study`` prints):
 
-    >>> from vsps_toolbox.cases.study import CONTROLLER_KEYS, case_study
-    >>> [key for key, kind, controller in CONTROLLER_KEYS]
+    >>> from vsps_toolbox.cases.study import case_study, study_controllers
+    >>> study_controllers()
     ['fsps', 'vic', 'ampc']
     >>> study = case_study(bound=False, progress=False)  # doctest: +SKIP
     >>> sorted(study.results)  # doctest: +SKIP
@@ -284,36 +415,42 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
     from tqdm.auto import tqdm
 
     from ..simulation.metrics import frequency_metrics, limit_utilization
-    from .ieee24 import SYSTEMS
+    from .ieee24 import SYSTEMS, ieee24
     from .tuning import tuned_settings
 
     if system not in SYSTEMS:
-        raise ParameterError(f"system = {system!r}: expected one of {', '.join(SYSTEMS)}")
+        raise ParameterError(f"system = {system!r}: expected one of {', '.join(SYSTEMS)}",
+                             parameter="system", value=system)
     if plant not in ("reduced", "detailed"):
-        raise ParameterError(f"plant = {plant!r}: expected 'reduced' or 'detailed'")
+        raise ParameterError(f"plant = {plant!r}: expected 'reduced' or 'detailed'",
+                             parameter="plant", value=plant)
     if not 0 < bound_horizon <= duration:
         raise ParameterError(f"bound_horizon = {bound_horizon!r}: valid range (0, duration = "
-                             f"{duration:g}] s")
+                             f"{duration:g}] s", parameter="bound_horizon", value=bound_horizon)
+    names = study_controllers(controllers)
+    specs = {n: registry.get(n) for n in names}
+    with_settings = [n for n in names if specs[n].settings is not None]
     chosen = dict(settings or {})
-    unknown = set(chosen) - {"vic", "ampc"}
+    unknown = set(chosen) - set(with_settings)
     if unknown:
         raise ParameterError(f"settings: unknown controller {sorted(unknown)[0]!r}; valid: "
-                             "vic, ampc")
-    for k in ("vic", "ampc"):
-        chosen.setdefault(k, tuned_settings(k, system))
+                             + ", ".join(with_settings), parameter="settings",
+                             value=sorted(unknown)[0])
+    for k in with_settings:
+        chosen[k] = specs[k].make_settings(chosen[k]) if k in chosen else \
+            tuned_settings(k, system)
     base = {"unit": unit, "dispatch_mw": dispatch_mw, "load_step_mw": step_mw,
             "units_online": units_online, "system": system, "grid": grid}
-    from .ieee24 import ieee24
 
     # build every case first: an infeasible request fails before any run
     cases = {}
-    for key, kind, ctrl in CONTROLLER_KEYS:
-        kw = {**base, "plant": plant if kind == "vsps" else "reduced",
-              "settings": chosen.get(key)}
-        cases[key] = (kind, ctrl, kw)
-        ieee24(kind, ctrl, **kw)
+    for key in names:
+        vsps = specs[key].plant_kind == "vsps"
+        kw = {**base, "plant": plant if vsps else "reduced", "settings": chosen.get(key)}
+        cases[key] = kw
+        ieee24(specs[key].plant_kind, key, **kw)
     t0 = time.perf_counter()
-    jobs = [("run", key, kind, ctrl, kw) for key, (kind, ctrl, kw) in cases.items()]
+    jobs = [("run", key, specs[key], kw) for key, kw in cases.items()]
     if bound:
         jobs.insert(0, ("bound",))
     bar = tqdm(total=len(jobs), desc="case study", unit="run", disable=progress is False)
@@ -342,13 +479,13 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
 
     units = [unit or load_unit("paper-250MW")] * units_online
     ctrl_metrics, limits, dev = {}, {}, {}
-    for key, res in results.items():
+    for key in names:
+        res = results[key]
         m = frequency_metrics(res)
         ctrl_metrics[key] = m
         dev[key] = m["max_deviation_hz"]
-        kind = cases[key][0]
-        if kind == "vsps":
-            lim = limit_utilization(res, units, kind)
+        if specs[key].plant_kind == "vsps":
+            lim = limit_utilization(res, units, "vsps")
             limits[key] = {u: {"i_r": v["i_r"], "i_s": v["i_s"], "u_r": v["u_r"],
                                "omega_r_min": v["omega_r_min"], "g_max": v["G_max"],
                                "g_rate": v["G_rate"], "speed_range": v["speed_range"]}
@@ -360,13 +497,13 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
     report = {
         "controllers": ctrl_metrics,
         "improvement_pct": improvements(dev),
-        "paper_pct": dict(PAPER_PCT),
+        "paper_pct": paper_pct(names),
         "share_of_bound": shares_of_bound(dev) if bound_res is not None else {},
         "limits": limits,
         "limit_values": {"I_r": units[0].dfim.i_r_max, "I_s": units[0].dfim.i_s_max,
                          "U_r": units[0].dfim.u_r_max, "G": units[0].servo.g_max,
                          "omega_r_min": units[0].dfim.speed_min},
-        "settings": {k: chosen[k].to_dict() for k in ("ampc", "vic")},
+        "settings": {k: chosen[k].to_dict() for k in with_settings},
         "plant": plant, "system": system,
         "unit": (unit.name if unit is not None else "paper-250MW"),
         "step_mw": step_mw, "dispatch_mw": dispatch_mw, "units_online": units_online,

@@ -1,6 +1,8 @@
-"""Tuning the AMPC and the VIC on the case study by pattern search (paper Sec. IV, Fig. 5).
+"""Tuning controllers on the case study by pattern search (paper Sec. IV, Fig. 5).
 
-Both controllers are tuned by the same code, on the same objective, so that the comparison is
+Every registered controller with a tuning space (its
+:class:`~vsps_toolbox.controllers.ControllerSpec`'s ``tuning_space``: the AMPC's and VIC's,
+or one of your own) is tuned by the same code, on the same objective, so that the comparison is
 fair (the paper tunes VIC "to minimize the maximum grid frequency deviation as much as possible
 within the constraints"): the closed-loop maximum frequency deviation in Hz, plus
 ``penalty`` Hz per unit of limit overrun (the largest of ``I_r``, ``I_s``, ``U_r`` beyond
@@ -8,10 +10,10 @@ their limits, the rotor speed below its floor, as fractions), and :data:`FAILED`
 time left when a run fails (a stalled rotor, an integrator failure): a later failure is
 less bad, which gives the search a direction out of a region where every run fails.
 
-The settings shipped for the stock unit
-(``vsps_toolbox/cases/tuned/<system>-<controller>.toml``) were written by
-``vsps tune ieee24 --system SYSTEM --controller ampc|vic --out FILE``;
-:func:`tuned_settings` reads them.
+The settings shipped for the stock unit (a registry entry's ``tuned``; the toolbox's own in
+``vsps_toolbox/controllers/tuned/<system>-<controller>.toml``) were written by
+``vsps tune ieee24 --system SYSTEM --controller NAME --out FILE``; :func:`tuned_settings`
+reads them.
 """
 
 from __future__ import annotations
@@ -19,7 +21,6 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass
-from importlib import resources
 
 import tomli_w
 
@@ -28,31 +29,48 @@ from ..models.grid import GridParameters
 from ..params import UnitParameters
 from ..search import Dimension, SearchResult, pattern_search
 
-__all__ = ["SPACES", "FAILED", "TuningObjective", "tune", "tuned_settings", "settings_toml"]
+__all__ = ["FAILED", "TuningObjective", "tune", "tuning_space", "tuned_settings", "settings_toml",
+           "read_settings"]
 
 #: The objective of a run that fails, Hz (worse than any run that finishes).
 FAILED = 100.0
 
-#: The search space per controller: the paper's (N, Nc, p_pcc, p_i) for the AMPC (weights in
-#: decades), the gains for VIC.
-SPACES: dict[str, tuple[Dimension, ...]] = {
-    "ampc": (Dimension("N", 10, 80, step=10, integer=True),
-             Dimension("Nc", 2, 40, step=4, integer=True),
-             Dimension("p_pcc", 1e2, 1e8, step=1.0, log=True),
-             Dimension("p_i", 1e-4, 1e2, step=1.0, log=True)),
-    "vic": (Dimension("k_vi", 0.0, 30.0, step=3.0),
-            Dimension("k_d", 0.0, 20.0, step=1.5)),
-}
+def _spec(controller: str):
+    """The registry's entry of a tunable controller."""
+    from ..controllers import registry
+
+    spec = registry.get(controller)
+    if not spec.tuning_space:
+        tunable = [s.name for s in registry.specs() if s.tuning_space]
+        raise ParameterError(f"controller = {controller!r} has no tuning space; tunable: "
+                             + ", ".join(tunable), parameter="controller", value=controller)
+    return spec
 
 
-def _settings_class(controller: str):
-    from ..controllers import AMPCSettings, VICSettings
+def tuning_space(controller: str) -> tuple[Dimension, ...]:
+    """The coordinates :func:`tune` searches for ``controller`` (its registry entry's).
 
-    try:
-        return {"ampc": AMPCSettings, "vic": VICSettings}[controller]
-    except KeyError:
-        raise ParameterError(f"controller = {controller!r}: tuning applies to 'ampc' or "
-                             "'vic'") from None
+    Parameters
+    ----------
+    controller : str
+        A registered controller with a tuning space.
+
+    Returns
+    -------
+    tuple of Dimension
+
+    Raises
+    ------
+    ParameterError
+        If ``controller`` is not registered or has no tuning space.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.cases.tuning import tuning_space
+    >>> [(d.name, d.low, d.high) for d in tuning_space("vic")]
+    [('k_vi', 0.0, 30.0), ('k_d', 0.0, 20.0)]
+    """
+    return _spec(controller).tuning_space
 
 
 @dataclass(frozen=True)
@@ -70,8 +88,9 @@ class TuningObjective:
 
     Parameters
     ----------
-    controller : {"ampc", "vic"}
-        The controller tuned.
+    controller : str
+        A registered controller with a tuning space (``"ampc"``, ``"vic"``, or one of your
+        own).
     system : {"rts", "calibrated"}, optional
         The test system's variant (default ``"rts"``).
     unit : UnitParameters, optional
@@ -113,12 +132,13 @@ class TuningObjective:
         from ..simulation.metrics import frequency_metrics, limit_utilization
         from .ieee24 import ieee24
 
-        cls = _settings_class(self.controller)
+        spec = _spec(self.controller)
+        cls = spec.settings
         try:
             settings = cls.from_mapping({**dict(self.base), **x})
         except ParameterError as exc:  # e.g. Nc > N: not a valid design
             return FAILED, {"error": str(exc)}
-        case = ieee24("vsps", self.controller, unit=self.unit, settings=settings,
+        case = ieee24(spec.plant_kind, self.controller, unit=self.unit, settings=settings,
                       system=self.system, grid=self.grid)
         from ..simulation.engine import SimulationError
 
@@ -129,7 +149,7 @@ class TuningObjective:
             left = self.duration - (exc.t if exc.t is not None else 0.0)
             return FAILED + left, {"error": str(exc).splitlines()[0][:200], "failed_at_s": exc.t}
         m = frequency_metrics(res)
-        lim = limit_utilization(res, case.plant.units, "vsps")
+        lim = limit_utilization(res, case.plant.units, spec.plant_kind)
         over = 0.0
         for u, v in zip(case.plant.units, lim.values(), strict=True):
             over = max(over, v["i_r"] - 1, v["i_s"] - 1, v["u_r"] - 1,
@@ -149,14 +169,15 @@ def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = 
     """Tune a controller's settings by pattern search; returns ``(settings, search)``.
 
     ``x0`` defaults to the shipped (or default) settings' values of the coordinates in
-    :data:`SPACES`. The returned settings are the best point's, the other fields as shipped.
+    :func:`tuning_space` (the registry entry's). The returned settings are the best point's,
+    the other fields as shipped.
     Each evaluation is one :class:`TuningObjective` run (see
     :func:`vsps_toolbox.search.pattern_search` for the search).
 
     Parameters
     ----------
-    controller : {"ampc", "vic"}
-        The controller to tune.
+    controller : str
+        A registered controller with a tuning space (``"ampc"``, ``"vic"``, ...).
     system : {"rts", "calibrated"}, optional
         The test system's variant (default ``"rts"``); its shipped settings are the start.
     unit : UnitParameters, optional
@@ -196,7 +217,7 @@ def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = 
     Raises
     ------
     ParameterError
-        If ``controller`` is not ``"ampc"`` or ``"vic"``, the search's options are invalid
+        If ``controller`` is not registered or has no tuning space, the search's options are invalid
         (:func:`~vsps_toolbox.search.pattern_search`), or no evaluated setting gave a run
         that finishes (start from other settings, ``x0``).
 
@@ -205,15 +226,16 @@ def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = 
     A tuning takes tens of runs of 30 s (many minutes), so it is not run here; it returns the
     best settings and the :class:`~vsps_toolbox.search.SearchResult`:
 
-    >>> from vsps_toolbox.cases.tuning import SPACES, tune
-    >>> [d.name for d in SPACES["vic"]]
+    >>> from vsps_toolbox.cases.tuning import tune, tuning_space
+    >>> [d.name for d in tuning_space("vic")]
     ['k_vi', 'k_d']
     >>> best, search = tune("vic", max_evaluations=20, progress=False)  # doctest: +SKIP
     >>> best.k_vi, search.value  # doctest: +SKIP
     """
-    cls = _settings_class(controller)
+    spec = _spec(controller)
+    cls = spec.settings
     start = tuned_settings(controller, system)
-    space = SPACES[controller]
+    space = spec.tuning_space
     x0 = {d.name: getattr(start, d.name) for d in space} | dict(x0 or {})
     base = tuple((k, v) for k, v in start.to_dict().items()
                  if k not in x0 and not isinstance(v, dict | list | tuple))
@@ -237,8 +259,8 @@ def settings_toml(controller: str, settings, search: SearchResult | None = None,
 
     Parameters
     ----------
-    controller : {"ampc", "vic"}
-        The table's name.
+    controller : str
+        The table's name (the controller's registered name).
     settings : VICSettings or AMPCSettings
         The settings to write.
     search : SearchResult, optional
@@ -285,7 +307,13 @@ def read_settings(controller: str, text: str):
     if controller not in doc:
         raise ParameterError(f"no [{controller}] table in the settings file; tables: "
                              + ", ".join(doc))
-    return _settings_class(controller).from_mapping(doc[controller])
+    from ..controllers import registry
+
+    cls = registry.get(controller).settings
+    if cls is None:
+        raise ParameterError(f"controller = {controller!r} takes no settings",
+                             parameter="controller", value=controller)
+    return cls.from_mapping(doc[controller])
 
 
 def tuned_settings(controller: str, system: str = "rts"):
@@ -294,22 +322,23 @@ def tuned_settings(controller: str, system: str = "rts"):
 
     Parameters
     ----------
-    controller : {"ampc", "vic"}
-        The controller.
+    controller : str
+        A registered controller.
     system : {"rts", "calibrated"}, optional
         The test system's variant (default ``"rts"``); a variant without a shipped file
         (``"calibrated"`` for the AMPC) gives the defaults.
 
     Returns
     -------
-    VICSettings or AMPCSettings
-        Read from ``vsps_toolbox/cases/tuned/<system>-<controller>.toml``, or the class's
-        defaults.
+    Settings or None
+        The registry entry's shipped settings for ``system`` (the toolbox's own read from
+        ``vsps_toolbox/controllers/tuned/<system>-<controller>.toml``), or the class's
+        defaults; None for a controller without settings.
 
     Raises
     ------
     ParameterError
-        If ``controller`` is not ``"ampc"`` or ``"vic"``, ``system`` is not a variant of the
+        If ``controller`` is not registered, ``system`` is not a variant of the
         test system, or the shipped file is invalid.
 
     Examples
@@ -321,12 +350,11 @@ def tuned_settings(controller: str, system: str = "rts"):
     >>> s.N, s.Nc, s.sample_time
     (40, 2, 0.1)
     """
-    cls = _settings_class(controller)
+    from ..controllers import registry
     from .ieee24 import SYSTEMS
 
+    spec = registry.get(controller)
     if system not in SYSTEMS:
-        raise ParameterError(f"system = {system!r}: valid: {', '.join(SYSTEMS)}")
-    path = resources.files(__package__) / "tuned" / f"{system}-{controller}.toml"
-    if not path.is_file():
-        return cls()
-    return read_settings(controller, path.read_text(encoding="utf-8"))
+        raise ParameterError(f"system = {system!r}: valid: {', '.join(SYSTEMS)}",
+                             parameter="system", value=system)
+    return spec.tuned_settings(system)

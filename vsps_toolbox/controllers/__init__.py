@@ -1,5 +1,7 @@
 """Controllers on one contract (:class:`Controller`): the baseline governors, virtual inertia
-control and the adaptive MPC, and the catalogue of which a plant gets.
+control and the adaptive MPC, the one registry of controllers (:func:`register`,
+:class:`ControllerSpec`; installed packages add theirs through the entry-point group
+``vsps_toolbox.controllers``) and the catalogue of which a plant gets.
 
 Names are loaded on first access (the controllers pull in CasADi, python-control and PIQP).
 """
@@ -9,8 +11,10 @@ import importlib
 _EXPORTS = {
     "AMPC": ".ampc", "AMPCSettings": ".ampc",
     "Controller": ".base", "SampledLTI": ".base",
-    "CONTROLLERS": ".names",
-    "analysis_controllers": ".catalog", "for_plant": ".catalog",
+    "CONTROLLERS": ".registry", "ControllerSpec": ".registry", "register": ".registry",
+    "unregister": ".registry", "get_controller": ".registry",
+    "analysis_controllers": ".catalog", "for_plant": ".catalog", "resolve": ".catalog",
+    "steady_input": ".base",
     "FSPSGovernor": ".governor", "VSPSSpeedGovernor": ".governor",
     "Playback": ".playback",
     "Settings": ".settings",
@@ -22,7 +26,8 @@ __all__ = list(_EXPORTS)
 
 def __getattr__(name: str):
     if name in _EXPORTS:
-        value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+        attr = "get" if name == "get_controller" else name
+        value = getattr(importlib.import_module(_EXPORTS[name], __name__), attr)
         globals()[name] = value
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

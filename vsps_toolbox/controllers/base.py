@@ -42,7 +42,7 @@ import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["Controller", "SampledLTI"]
+__all__ = ["Controller", "SampledLTI", "steady_input"]
 
 
 class Controller(ABC):
@@ -167,6 +167,44 @@ class Controller(ABC):
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(name={self.name!r}, sample_time={self.sample_time:g}, "
                 f"delay={self.delay:g})")
+
+
+def steady_input(plant, name: str) -> float:
+    """The value of plant input ``name`` at the plant's steady state (``plant.u0``), pu.
+
+    What a per-unit controller is set up at, e.g. the dispatched power command
+    ``P_ref[i]`` (pu of the machine base).
+
+    Parameters
+    ----------
+    plant : Plant
+        A built plant (:class:`vsps_toolbox.models.Plant`).
+    name : str
+        A plant input (``"P_ref[1]"``).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ParameterError
+        If the plant has no input ``name``.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.cases import ieee24
+    >>> from vsps_toolbox.controllers.base import steady_input
+    >>> plant = ieee24("vsps").plant
+    >>> round(steady_input(plant, "P_ref[1]") * plant.units[0].unit.rated_apparent_power_mva, 6)
+    200.0
+    """
+    try:
+        k = plant.model.index("input", name)
+    except (KeyError, ValueError):
+        raise ParameterError(f"input = {name!r}: the plant has no such input",
+                             parameter="input", value=name) from None
+    return float(plant.u0[k])
 
 
 class SampledLTI:

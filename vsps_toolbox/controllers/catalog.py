@@ -1,83 +1,106 @@
-"""Which controllers a plant gets: the one list the simulator's cases and the linear analysis
-share.
+"""Which controllers a plant gets, from the registry (:mod:`vsps_toolbox.controllers.registry`).
 
-``for_plant(plant, "governor" | "vic" | "ampc")`` gives the controller objects of a built plant;
-:func:`~vsps_toolbox.controllers.analysis_controllers` is the factory :func:`vsps_toolbox.linear.sweep` takes.
+``for_plant(plant, NAME)`` gives the controller objects of a built plant for any registered
+controller; :func:`~vsps_toolbox.controllers.analysis_controllers` is the factory
+:func:`vsps_toolbox.linear.sweep` takes.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Literal
 
 from ..errors import ParameterError
 from ..models.plant import Plant
-from ..models.signals import signal
-from .ampc import AMPC, AMPCSettings
+from . import registry
 from .base import Controller
-from .governor import FSPSGovernor, VSPSSpeedGovernor
-from .names import CONTROLLERS
+from .registry import CONTROLLERS, ControllerSpec
 from .settings import Settings
-from .vic import VIC, VICSettings
 
-__all__ = ["CONTROLLERS", "for_plant", "analysis_controllers"]
-
-ControllerName = Literal["governor", "vic", "ampc"]
-_SETTINGS: dict[str, type[Settings]] = {"vic": VICSettings, "ampc": AMPCSettings}
+__all__ = ["CONTROLLERS", "for_plant", "analysis_controllers", "resolve"]
 
 
-def _settings(controller: str, settings) -> Settings | None:
-    cls = _SETTINGS.get(controller)
-    if settings is None:
-        return cls() if cls else None
-    if cls is None:
-        if isinstance(settings, Mapping) and not settings:
-            return None
-        raise ParameterError(f"controller {controller!r} takes no settings, got {settings!r}")
-    if isinstance(settings, Mapping):
-        return cls.from_mapping(settings)
-    if not isinstance(settings, cls):
-        raise ParameterError(f"settings for {controller!r}: expected {cls.__name__} or a "
-                             f"mapping, got {type(settings).__name__}")
-    return settings
+def resolve(plant_kind: str, controller: str | ControllerSpec | None) -> ControllerSpec:
+    """The registry entry a plant of ``plant_kind`` gets for ``controller``.
+
+    A baseline asked for on units of the other kind gives that kind's baseline (``"governor"``
+    on fixed-speed units gives their governors); None gives the kind's baseline.
+
+    Parameters
+    ----------
+    plant_kind : {"vsps", "fsps"}
+        The kind of the plant's units.
+    controller : str, ControllerSpec or None
+        A registered name, an entry, or None.
+
+    Returns
+    -------
+    ControllerSpec
+
+    Raises
+    ------
+    ParameterError
+        If ``controller`` is not registered, or is not a baseline and controls the other kind
+        of unit.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.controllers import resolve
+    >>> resolve("fsps", "governor").name, resolve("vsps", None).name
+    ('fsps', 'governor')
+    """
+    if controller is None:
+        return registry.default_for(plant_kind)
+    spec = controller if isinstance(controller, ControllerSpec) else registry.get(controller)
+    if spec.plant_kind == plant_kind:
+        return spec
+    if spec.baseline:
+        return registry.default_for(plant_kind)
+    what = "variable-speed" if spec.plant_kind == "vsps" else "fixed-speed"
+    raise ParameterError(f"controller = {spec.name!r} acts on {what} units; the plant's units "
+                         f"are {plant_kind.upper()} (its controllers: "
+                         f"{', '.join(registry.names(plant_kind))})",
+                         parameter="controller", value=spec.name)
 
 
-def for_plant(plant: Plant, controller: ControllerName = "governor", *,
+def for_plant(plant: Plant, controller: str | ControllerSpec | None = "governor", *,
               settings: Settings | Mapping | None = None, sample_time: float = 0.01
               ) -> list[Controller]:
     """The controllers of ``plant``.
 
-    FSPS units get one :class:`~vsps_toolbox.controllers.FSPSGovernor` each; VSPS units one
-    :class:`~vsps_toolbox.controllers.VSPSSpeedGovernor` (``"governor"``) or
+    The registered entry (:func:`~vsps_toolbox.controllers.registry.get`) builds them: one per
+    unit, or one for the whole plant. FSPS units get one
+    :class:`~vsps_toolbox.controllers.FSPSGovernor` each for ``"governor"`` or ``"fsps"``;
+    VSPS units one :class:`~vsps_toolbox.controllers.VSPSSpeedGovernor` (``"governor"``) or
     :class:`~vsps_toolbox.controllers.VIC` (``"vic"``) each, at the plant's steady-state power
     command ``P_ref[i]``, or one :class:`~vsps_toolbox.controllers.AMPC` for all units
-    (``"ampc"``).
+    (``"ampc"``), or what a registered controller of your own builds.
 
     Parameters
     ----------
     plant : Plant
         A built plant (:class:`vsps_toolbox.models.Plant`).
-    controller : {"governor", "vic", "ampc"}, optional
-        For VSPS units (see :data:`vsps_toolbox.controllers.names.CONTROLLERS`); FSPS units
-        always have their governors. Default ``"governor"``.
-    settings : VICSettings, AMPCSettings or mapping, optional
+    controller : str or ControllerSpec, optional
+        A registered controller (:data:`vsps_toolbox.controllers.CONTROLLERS`), default
+        ``"governor"`` (the baseline of either kind of unit; None too).
+    settings : Settings or mapping, optional
         The controller's settings, or a mapping of some of their fields (default: the
-        documented defaults). The governors take none (``None`` or an empty mapping).
+        documented defaults). A controller without settings takes none (``None`` or an empty
+        mapping).
     sample_time : float, optional
         Sample time of the governors and the VIC, s (the AMPC's is a setting). Default 0.01.
 
     Returns
     -------
     list of Controller
-        One controller per unit, or the one AMPC.
+        One controller per unit, or the plant's one.
 
     Raises
     ------
     ParameterError
-        If ``controller`` is not a name of ``CONTROLLERS``; if ``settings`` are given to the
-        governors, are of the wrong class or hold an invalid or unknown field; if an FSPS plant
-        is asked for ``"vic"`` or ``"ampc"``; or if the controller refuses the plant or the
-        sample time.
+        If ``controller`` is not registered; if ``settings`` are given to a controller without
+        settings, are of the wrong class or hold an invalid or unknown field; if the
+        controller controls the other kind of unit; or if the controller refuses the plant
+        or the sample time.
 
     Examples
     --------
@@ -90,21 +113,13 @@ def for_plant(plant: Plant, controller: ControllerName = "governor", *,
     >>> [c.name for c in for_plant(plant)]
     ['speed_governor[1]', 'speed_governor[2]']
     """
-    if controller not in CONTROLLERS:
-        raise ParameterError(f"controller = {controller!r}; valid: {', '.join(CONTROLLERS)}")
-    s = _settings(controller, settings)
-    if plant.kind == "fsps":
-        if controller != "governor":
-            raise ParameterError(f"controller = {controller!r} acts on the power command of "
-                                 "variable-speed units; fixed-speed units have their governors")
-        return [FSPSGovernor(u, i + 1, sample_time) for i, u in enumerate(plant.units)]
-    if controller == "ampc":
-        return [AMPC(plant, s)]
-    p_ref = [float(plant.u0[plant.model.index("input", signal("P_ref", i + 1))])
-             for i in range(plant.n_units)]
-    if controller == "vic":
-        return [VIC(u, i + 1, p_ref[i], s, sample_time) for i, u in enumerate(plant.units)]
-    return [VSPSSpeedGovernor(u, i + 1, p_ref[i], sample_time) for i, u in enumerate(plant.units)]
+    asked = controller if isinstance(controller, ControllerSpec) or controller is None \
+        else registry.get(controller)
+    spec = resolve(plant.kind, asked)
+    s = spec.make_settings(settings)
+    if spec.scope == "plant":
+        return [spec.build(plant, s, sample_time, None)]
+    return [spec.build(plant, s, sample_time, i + 1) for i in range(plant.n_units)]
 
 
 def analysis_controllers(plant: Plant, point) -> list[Controller]:
@@ -135,9 +150,7 @@ def analysis_controllers(plant: Plant, point) -> list[Controller]:
     >>> from vsps_toolbox.cases import ieee24
     >>> from vsps_toolbox.controllers import analysis_controllers
     >>> from vsps_toolbox.linear import AnalysisPoint
-    >>> point = AnalysisPoint(power=0.8, gains={"k_vi": 4.0})
-    >>> point.controller_name
-    'vic'
+    >>> point = AnalysisPoint(power=0.8, controller="vic", gains={"k_vi": 4.0})
     >>> vics = analysis_controllers(ieee24("vsps").plant, point)
     >>> [(c.name, c.settings.k_vi) for c in vics]
     [('vic[1]', 4.0), ('vic[2]', 4.0)]

@@ -16,9 +16,10 @@ from ..linear.loops import fsps_governor, vsps_speed_governor
 from ..models.signals import signal
 from ..models.turbine import unit_optimum
 from ..params import UnitParameters
-from .base import Controller, SampledLTI
+from .base import Controller, SampledLTI, steady_input
+from .registry import ControllerSpec, register
 
-__all__ = ["FSPSGovernor", "VSPSSpeedGovernor"]
+__all__ = ["FSPSGovernor", "VSPSSpeedGovernor", "FSPS_SPEC", "GOVERNOR_SPEC"]
 
 
 class FSPSGovernor(Controller):
@@ -320,3 +321,27 @@ class VSPSSpeedGovernor(Controller):
             Input ``omega_r[i]``, output ``G_ref[i]``; in deviations.
         """
         return self.law.sys
+
+
+def _build_fsps(plant, settings, sample_time: float, unit: int) -> FSPSGovernor:
+    """One unit's FSPS governor (the registry's builder)."""
+    return FSPSGovernor(plant.units[unit - 1], unit, sample_time)
+
+
+def _build_speed_governor(plant, settings, sample_time: float, unit: int) -> VSPSSpeedGovernor:
+    """One unit's speed governor at its dispatched power command (the registry's builder)."""
+    return VSPSSpeedGovernor(plant.units[unit - 1], unit,
+                             steady_input(plant, signal("P_ref", unit)), sample_time)
+
+
+#: The fixed-speed units' governors (the baseline of FSPS units).
+FSPS_SPEC = register(ControllerSpec(
+    "fsps", "fixed-speed units with their PI governors with permanent droop (paper Sec. V)",
+    _build_fsps, plant_kind="fsps", baseline=True, label="FSPS", color="C0",
+    title="FSPS with governors", case_study=True))
+
+#: The variable-speed units' speed governors at a constant power command (their baseline).
+GOVERNOR_SPEC = register(ControllerSpec(
+    "governor", "constant power command; speed governor with the optimizer's feedforward",
+    _build_speed_governor, baseline=True, label="VSPS, constant power", color="C7",
+    title="constant power"))

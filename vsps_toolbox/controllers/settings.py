@@ -74,6 +74,16 @@ class Settings:
         """
 
     @classmethod
+    def field_names(cls) -> tuple[str, ...]:
+        """The settings' field names, in declaration order.
+
+        Returns
+        -------
+        tuple of str
+        """
+        return tuple(f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
+
+    @classmethod
     def from_mapping(cls: type[S], data: Mapping[str, Any]) -> S:
         """Settings from a mapping (a TOML table, CLI options), validated.
 
@@ -101,6 +111,52 @@ class Settings:
             raise ParameterError(f"{cls.__name__}: unknown setting {unknown[0]!r}; valid: "
                                  + ", ".join(sorted(names)))
         return cls(**data)
+
+    @classmethod
+    def from_text(cls: type[S], items: Mapping[str, str]) -> S:
+        """Settings from text values (``--set KEY=VALUE`` on the command line), each typed and
+        checked by its field's :class:`~vsps_toolbox.params.Spec`.
+
+        A field with a Spec takes its kind (``int``, ``float``, ``str``); a ``bool`` field
+        ``on``/``off`` (``true``/``false``, ``yes``/``no``, ``1``/``0``); a ``tuple`` field a
+        comma-separated list. A ``dict`` field is set from Python only.
+
+        Parameters
+        ----------
+        items : mapping of str to str
+            Field names and their values as text.
+
+        Returns
+        -------
+        Settings
+            Validated; the fields not given keep their defaults.
+
+        Raises
+        ------
+        ParameterError
+            If a key is not a field, a value is not of the field's kind or outside its
+            range, or the field cannot be set from text (its ``parameter`` is the key).
+
+        Examples
+        --------
+        >>> from vsps_toolbox.controllers import AMPCSettings
+        >>> s = AMPCSettings.from_text({"N": "30", "prediction": "lti", "no_reverse": "off"})
+        >>> s.N, s.prediction, s.no_reverse
+        (30, 'lti', False)
+        >>> AMPCSettings.from_text({"N": "thirty"})
+        Traceback (most recent call last):
+        ...
+        vsps_toolbox.errors.ParameterError: [AMPCSettings] N = 'thirty': expected an integer in [1, 2000]
+        """
+        fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+        values: dict[str, Any] = {}
+        for key, text in items.items():
+            f = fields.get(key)
+            if f is None:
+                raise ParameterError(f"{cls.__name__}: unknown setting {key!r}; valid: "
+                                     + ", ".join(fields), parameter=key, value=text)
+            values[key] = _typed(cls.__name__, f, str(text).strip())
+        return cls.from_mapping(values)
 
     def replace(self: S, **changes: Any) -> S:
         """A copy with some fields changed, validated again.
@@ -136,3 +192,32 @@ class Settings:
             Every field's value, by name, in declaration order.
         """
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}  # type: ignore
+
+
+_TRUE, _FALSE = ("on", "true", "yes", "1"), ("off", "false", "no", "0")
+
+
+def _typed(table: str, f: dataclasses.Field, text: str) -> Any:
+    """One setting's text as its field's kind (see :meth:`Settings.from_text`)."""
+    spec = f.metadata.get("spec")
+    where = f"[{table}] {f.name} = {text!r}"
+    kind = spec.kind if spec is not None else None
+    declared = f.type if isinstance(f.type, str) else getattr(f.type, "__name__", "")
+    if kind is None and declared == "bool":
+        if text.lower() in _TRUE + _FALSE:
+            return text.lower() in _TRUE
+        raise ParameterError(f"{where}: expected on or off", parameter=f.name, value=text)
+    if kind is None and declared == "tuple":
+        return tuple(v.strip() for v in text.split(",") if v.strip())
+    if kind is str:
+        return text
+    if kind in (int, float):
+        try:
+            x = float(text)
+        except ValueError:
+            what = "an integer" if kind is int else "a number"
+            raise ParameterError(f"{where}: expected {what} in {spec.range_text()}",
+                                 parameter=f.name, value=text) from None
+        return x if kind is float else (int(x) if x.is_integer() else x)
+    raise ParameterError(f"{where}: a {declared or 'structured'} setting is set from Python, "
+                         "not as text", parameter=f.name, value=text)

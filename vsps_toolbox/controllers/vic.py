@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from importlib import resources
 
 import control
 import numpy as np
@@ -29,11 +30,13 @@ from ..linear.loops import vsps_speed_governor
 from ..models.signals import signal
 from ..params import UnitParameters
 from ..params.specs import Spec, param
-from .base import Controller, SampledLTI
+from ..search import Dimension
+from .base import Controller, SampledLTI, steady_input
 from .governor import VSPSSpeedGovernor
+from .registry import ControllerSpec, register
 from .settings import Settings
 
-__all__ = ["VIC", "VICSettings"]
+__all__ = ["VIC", "VICSettings", "SPEC"]
 
 
 @dataclass(frozen=True)
@@ -215,3 +218,20 @@ class VIC(Controller):
         return control.interconnect([self.law.sys, gov], inplist=list(self.measurements),
                                     outlist=list(self.outputs), inputs=list(self.measurements),
                                     outputs=list(self.outputs), name=self.name)
+
+
+def _build(plant, settings: VICSettings, sample_time: float, unit: int) -> VIC:
+    """One unit's VIC at its dispatched power command (the registry's builder)."""
+    return VIC(plant.units[unit - 1], unit, steady_input(plant, signal("P_ref", unit)),
+               settings, sample_time)
+
+
+_TUNED = resources.files("vsps_toolbox.controllers") / "tuned"
+
+#: The registry's entry of the virtual inertia control.
+SPEC = register(ControllerSpec(
+    "vic", "virtual inertia control with droop over the speed governor (paper ref. [11])",
+    _build, settings=VICSettings, label="VSPS + VIC", color="C1", title="VIC",
+    tuning_space=(Dimension("k_vi", 0.0, 30.0, step=3.0), Dimension("k_d", 0.0, 20.0, step=1.5)),
+    tuned={"rts": _TUNED / "rts-vic.toml", "calibrated": _TUNED / "calibrated-vic.toml"},
+    paper_pct={"fsps": 35.28}, case_study=True))

@@ -81,14 +81,15 @@ class AnalysisPoint:
         controller (VIC: ``k_vi``, ``k_d``, ``t_f``; AMPC: the fields of
         :class:`vsps_toolbox.controllers.AMPCSettings`), which the controller factory
         validates. Default empty.
-    controller : {"governor", "vic", "ampc"}, optional
-        The controller on every VSPS unit (FSPS units have their governors); default
-        ``"vic"`` if ``gains`` holds ``k_vi`` or ``k_d``, else ``"governor"``.
+    controller : str, optional
+        A registered controller (:data:`vsps_toolbox.controllers.CONTROLLERS`: ``"governor"``,
+        ``"vic"``, ``"ampc"`` or one of your own) on the VSPS units; FSPS units have their
+        governors. Default ``"governor"``.
 
     Examples
     --------
     >>> from vsps_toolbox.linear import AnalysisPoint
-    >>> pt = AnalysisPoint(power=0.8, gains={"k_vi": 6.0})
+    >>> pt = AnalysisPoint(power=0.8, controller="vic", gains={"k_vi": 6.0})
     >>> pt.controller_name, pt.controller_settings
     ('vic', {'k_vi': 6.0})
     >>> pt.describe()
@@ -101,14 +102,12 @@ class AnalysisPoint:
     units_online: int = 2
     kind: str = "vsps"
     gains: dict = field(default_factory=dict)
-    controller: str | None = None
+    controller: str = "governor"
 
     @property
     def controller_name(self) -> str:
-        """The controller, with the default resolved."""
-        if self.controller is not None:
-            return self.controller
-        return "vic" if {"k_vi", "k_d"} & set(self.gains) else "governor"
+        """The controller's registered name (None given: the baseline ``"governor"``)."""
+        return self.controller if self.controller is not None else "governor"
 
     @property
     def unit_gains(self) -> dict:

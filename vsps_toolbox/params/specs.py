@@ -108,21 +108,24 @@ class Spec:
         if self.kind is str:
             if not isinstance(value, str) or not (value.strip() or self.empty_ok) or (
                     self.choices and value not in self.choices):
-                raise ParameterError(f"{where} = {value!r}: expected {self.range_text()}")
+                raise ParameterError(f"{where} = {value!r}: expected {self.range_text()}",
+                                     parameter=key, value=value)
             return value
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ParameterError(
-                f"{where} = {value!r}: expected a number in {self.range_text()}"
-            )
+            raise ParameterError(f"{where} = {value!r}: expected a number in {self.range_text()}",
+                                 parameter=key, value=value)
         if self.kind is int and (not float(value).is_integer()):
-            raise ParameterError(f"{where} = {value!r}: expected an integer in {self.range_text()}")
+            raise ParameterError(f"{where} = {value!r}: expected an integer in "
+                                 f"{self.range_text()}", parameter=key, value=value)
         x = float(value)
         if not math.isfinite(x):
-            raise ParameterError(f"{where} = {value!r}: expected a finite value in {self.range_text()}")
+            raise ParameterError(f"{where} = {value!r}: expected a finite value in "
+                                 f"{self.range_text()}", parameter=key, value=value)
         below = x <= self.low if self.low_open else x < self.low
         above = x >= self.high if self.high_open else x > self.high
         if below or above:
-            raise ParameterError(f"{where} = {value!r} is outside the valid range {self.range_text()}")
+            raise ParameterError(f"{where} = {value!r} is outside the valid range "
+                                 f"{self.range_text()}", parameter=key, value=value)
         return int(x) if self.kind is int else x
 
 

@@ -7,12 +7,22 @@ import textwrap
 import numpy as np
 from matplotlib.figure import Figure
 
+from ..controllers import registry
+from ..errors import ParameterError
 from ..models.signals import signal
 
 __all__ = ["plot_response", "plot_limits"]
 
-LABELS = {"fsps": "FSPS", "vic": "VSPS + VIC", "ampc": "VSPS + AMPC", "bound": "bound"}
-COLORS = {"fsps": "C0", "vic": "C1", "ampc": "C2", "bound": "k"}
+
+
+def _label(key: str) -> str:
+    """A configuration's label on the figures: its registry entry's."""
+    return "bound" if key == "bound" else registry.get(key).label
+
+
+def _color(key: str) -> str:
+    """A configuration's colour on the figures: its registry entry's (the bound black)."""
+    return "k" if key == "bound" else registry.get(key).color
 
 
 def _title(study, what: str) -> str:
@@ -59,16 +69,16 @@ def plot_response(study) -> Figure:
         base = res.meta.get("unit_bases_mva", [1.0])[0]
         dw = res["omega_pcc"] - 1.0
         k = int(np.argmax(np.abs(dw)))
-        ax[0, 0].plot(res.t, f0 * (1 + dw), color=COLORS[key],
-                      label=f"{LABELS[key]}: {f0 * dw[k]:+.3f} Hz at {res.t[k]:.2f} s")
-        ax[0, 0].plot(res.t[k], f0 * (1 + dw[k]), "v", color=COLORS[key], ms=7)
-        ax[0, 1].plot(res.t, res[signal("omega_r", 1)], color=COLORS[key], label=LABELS[key])
-        ax[1, 0].plot(res.t, base * res[signal("P_e", 1)], color=COLORS[key], label=LABELS[key])
-        ax[1, 1].plot(res.t, base * res[signal("P_m", 1)], color=COLORS[key], label=LABELS[key])
+        ax[0, 0].plot(res.t, f0 * (1 + dw), color=_color(key),
+                      label=f"{_label(key)}: {f0 * dw[k]:+.3f} Hz at {res.t[k]:.2f} s")
+        ax[0, 0].plot(res.t[k], f0 * (1 + dw[k]), "v", color=_color(key), ms=7)
+        ax[0, 1].plot(res.t, res[signal("omega_r", 1)], color=_color(key), label=_label(key))
+        ax[1, 0].plot(res.t, base * res[signal("P_e", 1)], color=_color(key), label=_label(key))
+        ax[1, 1].plot(res.t, base * res[signal("P_m", 1)], color=_color(key), label=_label(key))
     b = study.bound
     if b is not None:
         dw = b["omega_pcc"] - 1.0
-        ax[0, 0].plot(b.t, f0 * (1 + dw), "--", color=COLORS["bound"],
+        ax[0, 0].plot(b.t, f0 * (1 + dw), "--", color=_color("bound"),
                       label=f"bound: {-b.max_deviation_hz:+.3f} Hz "
                             f"(over {b.t[-1]:g} s)")
         ax[0, 1].plot(b.t, b[signal("omega_r", 1)], "--", color="k", label="bound")
@@ -88,19 +98,25 @@ def plot_response(study) -> Figure:
 
 
 def plot_limits(study) -> Figure:
-    """Fig. 9 analogue: each unit's DFIM limits and gate under VIC and the AMPC.
+    """Fig. 9 analogue: each unit's DFIM limits and gate under each variable-speed
+    configuration (VIC and the AMPC in the paper's comparison).
 
     Parameters
     ----------
     study : CaseStudy
-        A run of :func:`vsps_toolbox.cases.study.case_study` with at least one of its VIC and
-        AMPC runs (the fixed-speed units have no DFIM limits).
+        A run of :func:`vsps_toolbox.cases.study.case_study` with at least one variable-speed
+        configuration (the fixed-speed units have no DFIM limits).
 
     Returns
     -------
     matplotlib.figure.Figure
         One column per unit, rows ``I_r``, ``I_s``, ``U_r`` (pu of the machine base, each with
         its limit dashed in red) and the gate ``G`` (pu of full opening). Not shown.
+
+    Raises
+    ------
+    ParameterError
+        If the study has no variable-speed configuration.
 
     Examples
     --------
@@ -111,7 +127,10 @@ def plot_limits(study) -> Figure:
     >>> len(fig.axes), fig.axes[0].get_ylabel()  # 4 rows x 2 units
     (8, 'unit 1 I_r (pu)')
     """
-    keys = [k for k in ("vic", "ampc") if k in study.results]
+    keys = [k for k in study.report.get("limits", {}) if k in study.results]
+    if not keys:
+        raise ParameterError("plot_limits: the study has no variable-speed configuration (the "
+                             "fixed-speed units have no DFIM limits)", parameter="study")
     res0 = study.results[keys[0]]
     n = len(res0.meta.get("units", [1]))
     fig = Figure(figsize=(11, 2.2 * 4), layout="constrained")
@@ -120,8 +139,8 @@ def plot_limits(study) -> Figure:
         for key in keys:
             res = study.results[key]
             for i, name in enumerate(("I_r", "I_s", "U_r", "G")):
-                ax[i, j].plot(res.t, res[signal(name, j + 1)], color=COLORS[key],
-                              label=LABELS[key])
+                ax[i, j].plot(res.t, res[signal(name, j + 1)], color=_color(key),
+                              label=_label(key))
         lim = study.report.get("limit_values", {})
         for i, name in enumerate(("I_r", "I_s", "U_r", "G")):
             v = lim.get(name)

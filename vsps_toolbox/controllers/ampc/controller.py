@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
+from importlib import resources
 
 import control
 import numpy as np
@@ -36,15 +37,17 @@ from ...errors import ParameterError, VSPSError
 from ...models.plant import Plant, build_plant
 from ...models.signals import signal, split, unit_signals
 from ...params.bases import SYSTEM_BASE_MVA
+from ...search import Dimension
 from ...symbolic import EquivalentConstraints
 from ..base import Controller
 from ..governor import VSPSSpeedGovernor
+from ..registry import ControllerSpec, register
 from .kalman import KalmanFilter
 from .prediction import Predictor, StageModels
 from .qp import SLACKS, MPCLayout, MPCProblem, UnitLimits
 from .settings import AMPCSettings
 
-__all__ = ["AMPC"]
+__all__ = ["AMPC", "SPEC"]
 
 _STATUS_SOLVED = piqp.PIQP_SOLVED
 #: Speed margin (pu) over which the fallback droop law fades out at a speed limit.
@@ -776,3 +779,25 @@ def _describe(active: list[tuple[str, int, int]]) -> str:
                 start = b
         parts.append(f"{name} unit {unit} {','.join(runs)}")
     return "; ".join(parts)
+
+
+def _build(plant, settings: AMPCSettings, sample_time: float, unit=None) -> AMPC:
+    """The plant's one AMPC (the registry's builder; its sample time is a setting)."""
+    return AMPC(plant, settings)
+
+
+#: The registry's entry of the adaptive MPC: the paper's (N, Nc, p_pcc, p_i) tuned, the
+#: weights in decades.
+SPEC = register(ControllerSpec(
+    "ampc", "adaptive model predictive control of all units (paper section II)",
+    _build, settings=AMPCSettings, scope="plant", discrete=True, label="VSPS + AMPC",
+    color="C2", title="AMPC",
+    tuning_space=(Dimension("N", 10, 80, step=10, integer=True),
+                  Dimension("Nc", 2, 40, step=4, integer=True),
+                  Dimension("p_pcc", 1e2, 1e8, step=1.0, log=True),
+                  Dimension("p_i", 1e-4, 1e2, step=1.0, log=True)),
+    tuned={"rts": resources.files("vsps_toolbox.controllers") / "tuned" / "rts-ampc.toml"},
+    paper_pct={"fsps": 49.07, "vic": 21.30}, case_study=True,
+    # the linear equivalent is the unconstrained QP's first move on the model fixed at the
+    # point, with the quadratic objective and without the proximal term
+    small_signal={"objective": "literal", "plan_weight": 0.0, "prediction": "lti"}))
