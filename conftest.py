@@ -32,6 +32,10 @@ FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 
 
 def _enter_tmp(namespace):
+    from vsps_toolbox.controllers import registry
+
+    # a page may register a controller of its own: the registry is restored after it
+    namespace["_registry"] = (dict(registry._REGISTRY), dict(registry._SEQUENCE))
     namespace.setdefault("__name__", "__main__")  # a page's script runs as a user's script would
     namespace["_cwd"] = os.getcwd()
     namespace["_tmp"] = tempfile.TemporaryDirectory(prefix="vsps-docs-")
@@ -41,6 +45,13 @@ def _enter_tmp(namespace):
 def _leave_tmp(namespace):
     import matplotlib.pyplot as plt
 
+    from vsps_toolbox.controllers import registry
+
+    saved, seq = namespace["_registry"]
+    registry._REGISTRY.clear()
+    registry._REGISTRY.update(saved)
+    registry._SEQUENCE.clear()
+    registry._SEQUENCE.update(seq)
     plt.close("all")
     os.chdir(namespace["_cwd"])
     namespace["_tmp"].cleanup()

@@ -9,9 +9,9 @@ import pytest
 
 from vsps_toolbox.cases import ieee24, ieee24_grid
 from vsps_toolbox.cases.ieee24 import CALIBRATED_BATTERY_DROOP, CALIBRATED_BATTERY_LAG_S, SYSTEMS
-from vsps_toolbox.cases.strength import GRID_CHANGES, GridChange, apply_change, grid_strength
+from vsps_toolbox.cases.strength import GRID_CHANGES, grid_strength
 from vsps_toolbox.errors import ParameterError
-from vsps_toolbox.models.grid import GenerationGroup, GridParameters
+from vsps_toolbox.models.grid import GenerationGroup, GridChange, GridParameters, apply_change
 from vsps_toolbox.simulation import simulate
 from vsps_toolbox.simulation.metrics import frequency_metrics
 

@@ -146,3 +146,31 @@ def test_linear_equivalent_matches_a_small_signal_run(name, droop):
     dw = res["omega_pcc"] - 1.0
     err = np.max(np.abs(y - dw)) / np.max(np.abs(dw))
     assert err < 0.05, err
+
+
+def test_an_installed_package_adds_its_controller_through_the_entry_point(tmp_path, monkeypatch):
+    """A distribution on sys.path whose entry_points.txt names the controller in the group
+    vsps_toolbox.controllers (what ``pip install`` of a package declaring it leaves): the
+    registry finds it on first use; a broken entry point is a warning, not a failure."""
+    dist = tmp_path / "my_droop-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-droop\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text(
+        "[vsps_toolbox.controllers]\ndroop = tests.droop_controller:SPEC\n"
+        "broken = no_such_module_here:SPEC\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    saved = (dict(registry._REGISTRY), dict(registry._SEQUENCE), registry._loaded)
+    registry._REGISTRY.clear()
+    registry._SEQUENCE.clear()
+    registry._loaded = False
+    try:
+        with pytest.warns(RuntimeWarning, match="entry point 'broken'"):
+            names = registry.names()
+        assert names == ["fsps", "governor", "vic", "ampc", "droop"]
+        assert registry.get("droop").description.startswith("proportional frequency droop")
+    finally:
+        registry._REGISTRY.clear()
+        registry._REGISTRY.update(saved[0])
+        registry._SEQUENCE.clear()
+        registry._SEQUENCE.update(saved[1])
+        registry._loaded = saved[2]

@@ -609,6 +609,8 @@ def _range(text: str, name: str) -> list[float]:
 
 
 def _analyze(args: argparse.Namespace) -> int:
+    from .controllers import registry
+
     unit = load_unit(args.unit)
     power = _range(args.power, "--power")
     bad = [p for p in power if not 0.0 < p <= 1.0]
@@ -718,8 +720,8 @@ def _analyze(args: argparse.Namespace) -> int:
     print(f"{unit.name}: {len(points)} operating points ({ok} with a steady state), "
           f"{args.kind}, controller {controller}, head {args.head:g} pu, "
           f"{args.units_online} units online; power in pu of rated active power; margins by "
-          "the channel where each loop is opened" + (" (discrete time)" if controller == "ampc"
-                                                     else ""))
+          "the channel where each loop is opened"
+          + (" (discrete time)" if registry.get(controller).discrete else ""))
     good = table[table["ok"]]
     cols = [c for c in good.columns if c in ("power", "omega_r_used", "speed_limited",
                                              "closed_loop_stable", "min_damping",

@@ -31,14 +31,14 @@ from pypower.case24_ieee_rts import case24_ieee_rts
 from ..controllers import Controller, for_plant, resolve
 from ..controllers.settings import Settings
 from ..errors import ParameterError
-from ..models.grid import DEFAULTS, GenerationGroup, GridParameters
+from ..models.grid import DEFAULTS, GenerationGroup, GridChange, GridParameters, apply_change
 from ..models.plant import InfeasibleDispatchError, Plant, build_plant
 from ..params import UnitParameters, load_unit
 from ..params.bases import SYSTEM_BASE_MVA
 from ..simulation.events import LoadStep, Scenario
 
 __all__ = ["Case", "ieee24", "ieee24_grid", "mix_table", "H_SYS0", "D_SYS0", "PLANT_BUS",
-           "SYSTEMS", "CALIBRATED_BATTERY_LAG_S"]
+           "SYSTEMS", "CALIBRATED_BATTERY_LAG_S", "CALIBRATED"]
 
 #: Generation capacity at bus 13 in the RTS (MW): the pumped-storage units and solar.
 BUS13_MW = 591.0
@@ -57,6 +57,12 @@ SYSTEMS = ("rts", "calibrated")
 CALIBRATED_BATTERY_LAG_S = 3.67
 #: The calibrated battery's droop: the synchronous groups' 5 %.
 CALIBRATED_BATTERY_DROOP = 0.05
+#: The calibrated variant as a change of the RTS variant's grid: its battery in primary
+#: control (what :func:`ieee24_grid` applies for ``system="calibrated"``).
+CALIBRATED = GridChange(
+    "battery_primary", f"battery in primary control: {100 * CALIBRATED_BATTERY_DROOP:g} % "
+    f"droop, {CALIBRATED_BATTERY_LAG_S:g} s lag (the calibrated variant)",
+    {"battery": {"params": {"r": CALIBRATED_BATTERY_DROOP, "t_b": CALIBRATED_BATTERY_LAG_S}}})
 #: RTS-96 inertia constants (s, on the unit's capacity) of the kinds kept synchronous.
 H_RTS96 = {"nuclear": 5.0, "combustion": 2.8, "oil": 2.8}
 
@@ -211,11 +217,10 @@ def ieee24_grid(plant_dispatch_mw: float = 400.0, n_units: int = 2,
         disp = cap[name] if kind in ("wind", "solar") else (0.0 if kind == "battery"
                                                             else share * cap[name])
         h = H_RTS96.get(name, h_hydro if name == "hydro" else 0.0)
-        params = ({"r": CALIBRATED_BATTERY_DROOP, "t_b": CALIBRATED_BATTERY_LAG_S}
-                  if system == "calibrated" and kind == "battery" else {})
         groups.append(GenerationGroup(name, kind, cap[name], disp, h, tuple(sorted(buses[name])),
-                                      params))
-    return GridParameters(tuple(groups), d_sys=D_SYS0)
+                                      {}))
+    grid = GridParameters(tuple(groups), d_sys=D_SYS0)
+    return apply_change(grid, CALIBRATED) if system == "calibrated" else grid
 
 
 def mix_table(grid: GridParameters) -> list[dict]:
@@ -305,8 +310,8 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
         ``load_step_mw`` at t = 0: in one frequency they are one step of ``3 load_step_mw``),
         no bus-13 room check; ``system`` must then be ``"rts"``. Default None.
     grid_change : GridChange, optional
-        One changed assumption of the grid (:class:`~vsps_toolbox.cases.strength.GridChange`,
-        applied by :func:`~vsps_toolbox.cases.strength.apply_change`), for sensitivity studies.
+        One changed assumption of the grid (:class:`~vsps_toolbox.models.grid.GridChange`,
+        applied by :func:`~vsps_toolbox.models.grid.apply_change`), for sensitivity studies.
 
     Returns
     -------
@@ -361,8 +366,6 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
                                  parameter="units_online", value=n)
         grid = ieee24_grid(n * dispatch_mw, n, unit.unit.rated_power_mw, system)
     if grid_change is not None:
-        from .strength import apply_change
-
         grid = apply_change(grid, grid_change)
     model = build_plant(grid, [unit] * n, [dispatch_mw] * n, kind, plant)
     ctrl: list[Controller] = for_plant(model, controller, settings=settings,

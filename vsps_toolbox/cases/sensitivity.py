@@ -12,8 +12,8 @@ from collections.abc import Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 
+from ..models.grid import GridChange
 from ..params import UnitParameters
-from .strength import GridChange
 
 __all__ = ["Variation", "VARIATIONS", "Sensitivity", "sensitivity"]
 

@@ -9,56 +9,13 @@ case on it, so that a table shows which assumptions make the grid stiff.
 
 from __future__ import annotations
 
-import dataclasses
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from concurrent.futures import Executor
-from dataclasses import dataclass, field
 
-from ..errors import ParameterError
-from ..models.grid import GridParameters
-from .ieee24 import CALIBRATED_BATTERY_DROOP as BATTERY_DROOP
-from .ieee24 import CALIBRATED_BATTERY_LAG_S as BATTERY_LAG
+from ..models.grid import GridChange, apply_change
+from .ieee24 import CALIBRATED
 
-__all__ = ["GridChange", "GRID_CHANGES", "apply_change", "grid_strength"]
-
-
-@dataclass(frozen=True)
-class GridChange:
-    """One changed assumption of a grid.
-
-    :func:`apply_change` applies it to a grid; :func:`~vsps_toolbox.cases.ieee24` takes one
-    as ``grid_change``; :data:`GRID_CHANGES` holds the ones :func:`grid_strength` varies.
-
-    Parameters
-    ----------
-    key : str
-        Short name (``"battery_primary"``).
-    label : str
-        What changes, for a table.
-    groups : mapping, optional
-        Per group name, the :class:`~vsps_toolbox.models.GenerationGroup` fields to replace
-        (``{"battery": {"params": {"r": 0.05}}}``; ``params`` are merged into the group's
-        own); default none.
-    d_sys : float, optional
-        Load damping to use instead, pu on the 100 MVA system base (default None: the
-        grid's).
-    inertia_factor : float, optional
-        The grid's inertia constant (without the plant) is multiplied by this (> 0, default
-        1.0: unchanged).
-
-    Examples
-    --------
-    >>> from vsps_toolbox.cases.strength import GridChange
-    >>> change = GridChange("bat5", "battery at 5 % droop", {"battery": {"params": {"r": 0.05}}})
-    >>> change.key, change.d_sys, change.inertia_factor
-    ('bat5', None, 1.0)
-    """
-
-    key: str
-    label: str
-    groups: Mapping[str, Mapping] = field(default_factory=dict)
-    d_sys: float | None = None
-    inertia_factor: float = 1.0
+__all__ = ["GRID_CHANGES", "grid_strength"]
 
 
 #: The assumptions :func:`grid_strength` varies by default (on the RTS variant).
@@ -68,9 +25,7 @@ GRID_CHANGES: tuple[GridChange, ...] = (
                {"battery": {"params": {"r": 0.05}}}),
     GridChange("battery_lag_1s", "battery lag 1 s (2 % droop)",
                {"battery": {"params": {"t_b": 1.0}}}),
-    GridChange("battery_primary", f"battery in primary control: {100 * BATTERY_DROOP:g} % "
-               f"droop, {BATTERY_LAG:g} s lag (the calibrated variant)",
-               {"battery": {"params": {"r": BATTERY_DROOP, "t_b": BATTERY_LAG}}}),
+    CALIBRATED,
     GridChange("battery_off", "battery without frequency response",
                {"battery": {"frequency_response": False}}),
     GridChange("nuclear_blocked", "nuclear governors blocked (base load)",
@@ -81,64 +36,6 @@ GRID_CHANGES: tuple[GridChange, ...] = (
     GridChange("inertia_half", "grid inertia halved", inertia_factor=0.5),
     GridChange("inertia_double", "grid inertia doubled", inertia_factor=2.0),
 )
-
-
-def apply_change(grid: GridParameters, change: GridChange) -> GridParameters:
-    """The grid with ``change`` applied (a new object; ``grid`` is not modified).
-
-    Parameters
-    ----------
-    grid : GridParameters
-        The grid (e.g. :func:`~vsps_toolbox.cases.ieee24_grid`'s).
-    change : GridChange
-        What to change.
-
-    Returns
-    -------
-    GridParameters
-        A copy with the groups' fields replaced (their ``params`` merged), ``d_sys`` replaced
-        if given, and ``h_extra`` shifted so that ``h_sys`` (s on 100 MVA) is
-        ``inertia_factor`` times the original.
-
-    Raises
-    ------
-    ParameterError
-        If ``change`` names a group the grid does not have, ``inertia_factor <= 0``, or a
-        replaced group field is invalid (:class:`~vsps_toolbox.models.GenerationGroup`
-        checks it).
-
-    Examples
-    --------
-    >>> from vsps_toolbox.cases import ieee24_grid
-    >>> from vsps_toolbox.cases.strength import GRID_CHANGES, apply_change
-    >>> grid = ieee24_grid()
-    >>> changes = {c.key: c for c in GRID_CHANGES}
-    >>> round(grid.h_sys, 3), round(apply_change(grid, changes["inertia_half"]).h_sys, 3)
-    (54.39, 27.195)
-    >>> round(grid.droop_sum, 2), round(apply_change(grid, changes["battery_droop_5"]).droop_sum, 2)
-    (410.49, 320.49)
-    """
-    names = {g.name for g in grid.groups}
-    unknown = set(change.groups) - names
-    if unknown:
-        raise ParameterError(f"change {change.key!r}: no group {sorted(unknown)[0]!r} in the "
-                             f"grid; groups: {', '.join(sorted(names))}")
-    if not change.inertia_factor > 0:
-        raise ParameterError(f"change {change.key!r}: inertia_factor = "
-                             f"{change.inertia_factor!r} must be > 0")
-    groups = []
-    for g in grid.groups:
-        kw = dict(change.groups.get(g.name, {}))
-        if "params" in kw:
-            kw["params"] = {**g.params, **kw["params"]}
-        groups.append(dataclasses.replace(g, **kw) if kw else g)
-    new = dataclasses.replace(grid, groups=tuple(groups))
-    if change.d_sys is not None:
-        new = dataclasses.replace(new, d_sys=float(change.d_sys))
-    if change.inertia_factor != 1.0:
-        h = new.h_sys
-        new = dataclasses.replace(new, h_extra=new.h_extra + (change.inertia_factor - 1.0) * h)
-    return new
 
 
 def _one(change: GridChange, system: str, duration: float) -> dict:

@@ -320,7 +320,10 @@ def _load() -> None:
         return
     _loaded = True
     for module in _BUILTIN_MODULES:
-        importlib.import_module(module)
+        # registered on import; registered again (no-op) if the module was imported before
+        for obj in list(vars(importlib.import_module(module)).values()):
+            if isinstance(obj, ControllerSpec) and obj.build.__module__ == module:
+                register(obj)
     for ep in metadata.entry_points(group=ENTRY_POINT_GROUP):
         try:
             obj = ep.load()

@@ -25,9 +25,8 @@ import control
 import numpy as np
 
 from ..errors import ParameterError
-from ..linear.loops import vic as vic_law
 from ..linear.loops import vsps_speed_governor
-from ..models.signals import signal
+from ..models.signals import signal, tag
 from ..params import UnitParameters
 from ..params.specs import Spec, param
 from ..search import Dimension
@@ -36,7 +35,62 @@ from .governor import VSPSSpeedGovernor
 from .registry import ControllerSpec, register
 from .settings import Settings
 
-__all__ = ["VIC", "VICSettings", "SPEC"]
+__all__ = ["VIC", "VICSettings", "SPEC", "vic_law"]
+
+
+def vic_law(index: int, k_vi: float, k_d: float = 0.0, t_f: float = 0.03) -> control.StateSpace:
+    """Virtual inertia control with droop, filtered (paper ref. [11]).
+
+    Block diagram::
+
+        dP* = -(k_vi s + k_d) / (t_f s + 1) d omega_pcc
+
+    The output is the change of the unit's power command, pu of the machine base (the unit's
+    rated apparent power); the input the grid frequency at the PCC, pu. Its static gain is
+    ``-k_d`` (the droop).
+
+    Parameters
+    ----------
+    index : int
+        The unit's number on the penstock (1-based): the ``[i]`` of ``P_ref[i]``.
+    k_vi : float
+        Virtual inertia gain, pu s: power command (pu of the machine base) per pu/s of rate of
+        change of the grid frequency; ``>= 0``.
+    k_d : float, optional
+        Droop gain, pu/pu: power command (pu of the machine base) per pu of frequency
+        deviation; ``>= 0``, default 0.
+    t_f : float, optional
+        Time constant of the filter, s; ``> 0``, default 0.03.
+
+    Returns
+    -------
+    control.StateSpace
+        One state ``vic_f[i]``; input ``omega_pcc``, output ``P_ref[i]``.
+
+    Raises
+    ------
+    ParameterError
+        If ``k_vi`` or ``k_d`` is negative or not finite, or ``t_f`` is not a positive finite
+        number.
+
+    Examples
+    --------
+    >>> import control
+    >>> from vsps_toolbox.controllers.vic import vic_law
+    >>> law = vic_law(1, k_vi=6.0, k_d=3.0)
+    >>> law.input_labels, law.output_labels
+    (['omega_pcc'], ['P_ref[1]'])
+    >>> round(float(control.dcgain(law)), 6)  # -k_d
+    -3.0
+    """
+    if not (0 <= k_vi < np.inf and 0 <= k_d < np.inf and 0 < t_f < np.inf):
+        raise ParameterError(f"vic_law: k_vi = {k_vi:g}, k_d = {k_d:g} must be >= 0, t_f = {t_f:g} "
+                             "> 0")
+    t = tag(index)
+    # -(k_vi s + k_d)/(t_f s + 1) = -k_vi/t_f + (k_vi/t_f - k_d)/(t_f s + 1)
+    return control.ss([[-1.0 / t_f]], [[1.0 / t_f]], [[k_vi / t_f - k_d]], [[-k_vi / t_f]],
+                      inputs=["omega_pcc"], outputs=[f"P_ref{t}"], states=[f"vic_f{t}"],
+                      name=f"vic{t}")
 
 
 @dataclass(frozen=True)
@@ -117,7 +171,7 @@ class VIC(Controller):
     governor : VSPSSpeedGovernor
         The unit's speed governor with the optimizer's feedforward, which the VIC drives.
     law : SampledLTI
-        The sampled VIC law (:func:`vsps_toolbox.linear.vic`).
+        The sampled VIC law (:func:`vsps_toolbox.controllers.vic.vic_law`).
 
     Raises
     ------

@@ -7,7 +7,6 @@ from .loops import (
     fsps_governor,
     loop_margins,
     loop_transfer,
-    vic,
     vsps_speed_governor,
 )
 from .modes import Mode, modes, track_modes
@@ -22,7 +21,7 @@ from .transfer import (
 )
 
 __all__ = ["as_inputs", "linearize", "LoopMargins", "closed_loop", "fsps_governor",
-           "loop_margins", "loop_transfer", "vic", "vsps_speed_governor", "Mode", "modes",
+           "loop_margins", "loop_transfer", "vsps_speed_governor", "Mode", "modes",
            "track_modes", "AnalysisPoint", "SweepResult", "analyze_point", "analyze_points",
            "grid_points", "sweep",
            "describe", "gate_to_power", "load_to_frequency", "power_command_to_power",

@@ -28,7 +28,7 @@ from ..models.signals import tag
 from ..models.turbine import unit_optimum
 from ..params import UnitParameters
 
-__all__ = ["fsps_governor", "vsps_speed_governor", "vic", "LinearEquivalent", "closed_loop",
+__all__ = ["fsps_governor", "vsps_speed_governor", "LinearEquivalent", "closed_loop",
            "LoopMargins", "loop_margins", "loop_transfer", "timebase", "sampled"]
 
 
@@ -245,61 +245,6 @@ def vsps_speed_governor(unit: UnitParameters, index: int, p0: float | None = Non
                       outputs=[f"G_ref{t}"], states=[f"spd_int{t}"], name=f"speed_governor{t}")
 
 
-def vic(index: int, k_vi: float, k_d: float = 0.0, t_f: float = 0.03) -> control.StateSpace:
-    """Virtual inertia control with droop, filtered (paper ref. [11]).
-
-    Block diagram::
-
-        dP* = -(k_vi s + k_d) / (t_f s + 1) d omega_pcc
-
-    The output is the change of the unit's power command, pu of the machine base (the unit's
-    rated apparent power); the input the grid frequency at the PCC, pu. Its static gain is
-    ``-k_d`` (the droop).
-
-    Parameters
-    ----------
-    index : int
-        The unit's number on the penstock (1-based): the ``[i]`` of ``P_ref[i]``.
-    k_vi : float
-        Virtual inertia gain, pu s: power command (pu of the machine base) per pu/s of rate of
-        change of the grid frequency; ``>= 0``.
-    k_d : float, optional
-        Droop gain, pu/pu: power command (pu of the machine base) per pu of frequency
-        deviation; ``>= 0``, default 0.
-    t_f : float, optional
-        Time constant of the filter, s; ``> 0``, default 0.03.
-
-    Returns
-    -------
-    control.StateSpace
-        One state ``vic_f[i]``; input ``omega_pcc``, output ``P_ref[i]``.
-
-    Raises
-    ------
-    ParameterError
-        If ``k_vi`` or ``k_d`` is negative or not finite, or ``t_f`` is not a positive finite
-        number.
-
-    Examples
-    --------
-    >>> import control
-    >>> from vsps_toolbox.linear import vic
-    >>> law = vic(1, k_vi=6.0, k_d=3.0)
-    >>> law.input_labels, law.output_labels
-    (['omega_pcc'], ['P_ref[1]'])
-    >>> round(float(control.dcgain(law)), 6)  # -k_d
-    -3.0
-    """
-    if not (0 <= k_vi < np.inf and 0 <= k_d < np.inf and 0 < t_f < np.inf):
-        raise ParameterError(f"vic: k_vi = {k_vi:g}, k_d = {k_d:g} must be >= 0, t_f = {t_f:g} "
-                             "> 0")
-    t = tag(index)
-    # -(k_vi s + k_d)/(t_f s + 1) = -k_vi/t_f + (k_vi/t_f - k_d)/(t_f s + 1)
-    return control.ss([[-1.0 / t_f]], [[1.0 / t_f]], [[k_vi / t_f - k_d]], [[-k_vi / t_f]],
-                      inputs=["omega_pcc"], outputs=[f"P_ref{t}"], states=[f"vic_f{t}"],
-                      name=f"vic{t}")
-
-
 def timebase(systems) -> float:
     """The common timebase of a set of systems.
 
@@ -325,10 +270,10 @@ def timebase(systems) -> float:
     Examples
     --------
     >>> import control
-    >>> from vsps_toolbox.linear import vic
     >>> from vsps_toolbox.linear.loops import timebase
+    >>> law = control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]])  # a continuous filter
     >>> discrete = control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]], dt=0.05)
-    >>> timebase([vic(1, 6.0)]), timebase([vic(1, 6.0), discrete])
+    >>> timebase([law]), timebase([law, discrete])
     (0.0, 0.05)
     """
     dts = {float(s.dt) for s in systems if s.dt not in (0, None)}
@@ -359,9 +304,10 @@ def sampled(sys: control.StateSpace, dt: float) -> control.StateSpace:
 
     Examples
     --------
-    >>> from vsps_toolbox.linear import vic
+    >>> import control
     >>> from vsps_toolbox.linear.loops import sampled
-    >>> d = sampled(vic(1, 6.0, 3.0), 0.01)
+    >>> law = control.ss([[-1.0]], [[1.0]], [[1.0]], [[0.0]], outputs=["P_ref[1]"])
+    >>> d = sampled(law, 0.01)
     >>> d.dt, d.output_labels
     (0.01, ['P_ref[1]'])
     """
