@@ -34,7 +34,9 @@ FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
 def _enter_tmp(namespace):
     from vsps_toolbox.controllers import registry
 
-    # a page may register a controller of its own: the registry is restored after it
+    # a page may register a controller of its own: the registry is restored after it (loaded
+    # first: the toolbox's own entries are part of what is restored)
+    registry.names()
     namespace["_registry"] = (dict(registry._REGISTRY), dict(registry._SEQUENCE))
     namespace.setdefault("__name__", "__main__")  # a page's script runs as a user's script would
     namespace["_cwd"] = os.getcwd()

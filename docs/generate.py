@@ -101,6 +101,11 @@ def case_study_outputs(out: str) -> None:
         study = case_study(progress=False, executor=ex)
         strength = grid_strength(progress=False, executor=ex)
     _write(os.path.join(out, "case_study.md"), _study_table(study.report))
+    import json
+
+    _write(os.path.join(out, "case_study.json"),
+           json.dumps(study.report, indent=1, default=lambda o: o.tolist() if hasattr(o, "tolist")
+                      else str(o)))
     figs = study.figures()
     for k, fig in figs.items():
         save_figure(fig, os.path.join(out, f"case_study_{k}.png"), overwrite=True, dpi=150)

@@ -37,6 +37,18 @@ def test_sphinx_builds_without_warnings(html):
         assert 'class="problematic"' not in page.read_text(), page
 
 
+def test_the_docs_case_study_equals_the_landed_numbers(html):
+    """The stock case study the build ran (its report, docs/_generated/case_study.json) has
+    every number the landed toolbox printed, to 1e-9 relative (tests/test_landed.py)."""
+    import json
+
+    from tests.landed import differences, load
+
+    report = json.loads((DOCS / "_generated" / "case_study.json").read_text())
+    diff = differences(load("case-study-rts.json"), report, 1e-9)
+    assert not diff, "\n".join(diff)
+
+
 def test_gallery_shows_every_notebook_with_its_figures(html):
     notebooks = sorted(p.stem for p in (ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"))
     assert len(notebooks) >= 5

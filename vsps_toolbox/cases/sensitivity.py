@@ -8,6 +8,7 @@ three improvements of the paper (VIC and AMPC over FSPS, AMPC over VIC) and the 
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
@@ -304,7 +305,8 @@ def sensitivity(variations: Sequence[Variation] = VARIATIONS, *, system: str = "
                 unit: UnitParameters | None = None, duration: float = 30.0,
                 bound: bool = True, bound_horizon: float = 10.0,
                 executor: Executor | None = None, progress: bool | None = None,
-                controllers: Sequence[str] | None = None) -> Sensitivity:
+                controllers: Sequence[str] | None = None,
+                store: str | os.PathLike[str] | None = None) -> Sensitivity:
     """Run the case study once per variation (FSPS, VIC, AMPC and the bound).
 
     Each variation runs the three configurations of
@@ -335,6 +337,10 @@ def sensitivity(variations: Sequence[Variation] = VARIATIONS, *, system: str = "
     controllers : sequence of str, optional
         The compared configurations (registered names; default None: the paper's three, as
         :func:`~vsps_toolbox.cases.study.study_controllers` gives them).
+    store : str or os.PathLike, optional
+        A folder that keeps each variation's row as it comes
+        (:class:`~vsps_toolbox.studies.StudyStore`): run again with the same folder, a killed
+        study computes only the rows it lacks. Default None: nothing written.
 
     Returns
     -------
@@ -366,16 +372,20 @@ def sensitivity(variations: Sequence[Variation] = VARIATIONS, *, system: str = "
     >>> result = sensitivity(mine, bound=False, progress=False)  # doctest: +SKIP
     >>> print(result.table())  # doctest: +SKIP
     """
-    from tqdm.auto import tqdm
+    import dataclasses
 
+    from ..params import load_unit
+    from ..studies.runner import StudyStore, Task, run
     from .study import study_controllers
 
     names = tuple(study_controllers(controllers))
-    args = [(v, system, unit, duration, bound_horizon, bound, names) for v in variations]
-    if executor is None:
-        it = (_one(*a) for a in args)
-    else:  # submit/result: concurrent.futures executors and Dask clients alike
-        futures = [executor.submit(_one, *a) for a in args]
-        it = (f.result() for f in futures)
-    rows = list(tqdm(it, total=len(args), desc="sensitivity", disable=progress is False))
-    return Sensitivity(rows, list(names))
+    tasks = [Task(f"{i:03d} {v.label}", _one, (v, system, unit, duration, bound_horizon, bound,
+                                                names)) for i, v in enumerate(variations)]
+    if store is not None:
+        store = StudyStore(store, {
+            "study": "sensitivity", "system": system,
+            "unit": (unit or load_unit("paper-250MW")).to_dict(), "duration_s": duration,
+            "bound": bound, "bound_horizon_s": bound_horizon, "controllers": list(names),
+            "variations": [dataclasses.asdict(v) for v in variations]})
+    results = run(tasks, executor=executor, progress=progress, desc="sensitivity", store=store)
+    return Sensitivity(list(results.values()), list(names))

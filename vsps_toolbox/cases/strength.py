@@ -9,6 +9,7 @@ case on it, so that a table shows which assumptions make the grid stiff.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from concurrent.futures import Executor
 
@@ -69,7 +70,8 @@ def _one(change: GridChange, system: str, duration: float) -> dict:
 
 def grid_strength(changes: Sequence[GridChange] = GRID_CHANGES, *, system: str = "rts",
                   duration: float = 40.0, executor: Executor | None = None,
-                  progress: bool | None = None) -> list[dict]:
+                  progress: bool | None = None,
+                  store: str | os.PathLike[str] | None = None) -> list[dict]:
     """The fixed-speed case's nadir on the test system with each change (one row each).
 
     Each row is one simulation of ``ieee24("fsps", system=system)`` with its grid changed,
@@ -88,6 +90,9 @@ def grid_strength(changes: Sequence[GridChange] = GRID_CHANGES, *, system: str =
         :mod:`concurrent.futures` executor, a Dask client); default None: one after another.
     progress : bool, optional
         A progress bar on stderr unless False (default None: shown).
+    store : str or os.PathLike, optional
+        A folder that keeps each row as it comes (:class:`~vsps_toolbox.studies.StudyStore`;
+        a killed study resumes from it). Default None: nothing written.
 
     Returns
     -------
@@ -116,12 +121,14 @@ def grid_strength(changes: Sequence[GridChange] = GRID_CHANGES, *, system: str =
     >>> row["key"], round(row["nadir_hz"], 3), row["nadir_time_s"], row["recovers"]
     ('rts', 0.913, 2.48, True)
     """
-    from tqdm.auto import tqdm
+    import dataclasses
 
-    args = [(c, system, duration) for c in changes]
-    if executor is None:
-        it = (_one(*a) for a in args)
-    else:
-        futures = [executor.submit(_one, *a) for a in args]  # Dask clients too
-        it = (f.result() for f in futures)
-    return list(tqdm(it, total=len(args), desc="grid strength", disable=progress is False))
+    from ..studies.runner import StudyStore, Task, run
+
+    tasks = [Task(f"{i:03d} {c.key}", _one, (c, system, duration)) for i, c in enumerate(changes)]
+    if store is not None:
+        store = StudyStore(store, {"study": "grid_strength", "system": system,
+                                   "duration_s": duration,
+                                   "changes": [dataclasses.asdict(c) for c in changes]})
+    return list(run(tasks, executor=executor, progress=progress, desc="grid strength",
+                    store=store).values())

@@ -412,9 +412,8 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
     >>> sorted(study.results)  # doctest: +SKIP
     ['ampc', 'fsps', 'vic']
     """
-    from tqdm.auto import tqdm
-
     from ..simulation.metrics import frequency_metrics, limit_utilization
+    from ..studies.runner import Task, run
     from .ieee24 import SYSTEMS, ieee24
     from .tuning import tuned_settings
 
@@ -450,30 +449,13 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
         cases[key] = kw
         ieee24(specs[key].plant_kind, key, **kw)
     t0 = time.perf_counter()
-    jobs = [("run", key, specs[key], kw) for key, kw in cases.items()]
+    tasks = [Task(key, _run, (key, specs[key], kw, duration)) for key, kw in cases.items()]
     if bound:
-        jobs.insert(0, ("bound",))
-    bar = tqdm(total=len(jobs), desc="case study", unit="run", disable=progress is False)
-    results, titles, bound_res = {}, {}, None
-
-    def take(out):
-        nonlocal bound_res
-        if isinstance(out, tuple):
-            key, res, title = out
-            results[key], titles[key] = res, title
-        else:
-            bound_res = out
-        bar.update(1)
-
-    if executor is None:
-        for j in jobs:
-            take(_bound(base, bound_horizon) if j[0] == "bound" else _run(*j[1:], duration))
-    else:
-        futs = [executor.submit(_bound, base, bound_horizon) if j[0] == "bound"
-                else executor.submit(_run, *j[1:], duration) for j in jobs]
-        for f in futs:
-            take(f.result())
-    bar.close()
+        tasks.insert(0, Task("bound", _bound, (base, bound_horizon)))
+    out = run(tasks, executor=executor, progress=progress, desc="case study")
+    bound_res = out["bound"] if bound else None
+    results = {key: out[key][1] for key in names}
+    titles = {key: out[key][2] for key in names}
 
     from ..params import load_unit
 

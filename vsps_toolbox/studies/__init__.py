@@ -1,0 +1,5 @@
+"""Studies: configurations x variations run on one runner (:mod:`.runner`)."""
+
+from .runner import JSON, Codec, StudyResults, StudyStore, Task, run
+
+__all__ = ["Task", "Codec", "JSON", "StudyStore", "StudyResults", "run"]
