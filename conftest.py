@@ -89,7 +89,7 @@ _markdown = Sybil(
 
 _docstrings = Sybil(
     parsers=[DocTestParser(optionflags=FLAGS), SkipParser()],
-    patterns=["*.py"], excludes=["cli.py"], path="vsps_toolbox", setup=_enter_tmp,
+    patterns=["*.py"], excludes=["cli/*.py"], path="vsps_toolbox", setup=_enter_tmp,
     teardown=_leave_tmp, name="docstrings")
 
 pytest_collect_file = (_markdown + _docstrings).pytest()

@@ -241,6 +241,49 @@ class Sensitivity:
                 + (f" {r[f'bound_vs_{ref}_pct']:8.2f}" if f"bound_vs_{ref}_pct" in r else ""))
         return "\n".join(lines)
 
+    #: The file names :meth:`write` writes.
+    FILES = ("sensitivity.json", "sensitivity.png")
+
+    def write(self, out: str | os.PathLike[str], *, overwrite: bool = False,
+              outputs=None) -> list:
+        """Write the rows (JSON) and the figure into ``out``, all or nothing.
+
+        Parameters
+        ----------
+        out : str or os.PathLike
+            The folder.
+        overwrite : bool, optional
+            Replace existing files (default False).
+        outputs : OutputSet, optional
+            Add the files to this set instead of committing them here.
+
+        Returns
+        -------
+        list of pathlib.Path
+            The destinations (:attr:`FILES` in ``out``).
+        """
+        import json
+        from pathlib import Path
+
+        from ..params import OutputSet
+        from ..plotting import save_figure
+
+        own = outputs is None
+        outputs = outputs or OutputSet(overwrite)
+        dests = [Path(out) / n for n in self.FILES]
+        js, png = (outputs.add(d) for d in dests)
+
+        def _write():
+            js.write_text(json.dumps(self.rows, indent=2, default=float), encoding="utf-8")
+            save_figure(self.plot(), png, overwrite=True)
+
+        if own:
+            with outputs:
+                _write()
+        else:
+            _write()
+        return dests
+
     def plot(self):
         """The improvements per variation, with the paper's as lines.
 

@@ -16,10 +16,13 @@ the best a local NLP solver found, see :mod:`.bound`) that a controller achieves
 
 from __future__ import annotations
 
+import json
+import os
 import time
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from ..controllers import registry
 from ..controllers.settings import Settings
@@ -237,6 +240,79 @@ class CaseStudy:
             figs["fig9"] = plot_limits(self)
         return figs
 
+    @staticmethod
+    def files(variable_speed: bool = True) -> list[str]:
+        """The file names :meth:`write` writes into its folder.
+
+        Parameters
+        ----------
+        variable_speed : bool, optional
+            Whether the study has a variable-speed configuration (then ``fig9.png`` too);
+            default True.
+
+        Returns
+        -------
+        list of str
+            ``case-study.json`` (:attr:`report`), ``fig8.png``, ``table.txt`` and
+            ``fig9.png``.
+        """
+        return ["case-study.json", "fig8.png", "table.txt"] + \
+            (["fig9.png"] if variable_speed else [])
+
+    def write(self, out: str | os.PathLike[str] | None, *,
+              json_file: str | os.PathLike[str] | None = None, overwrite: bool = False,
+              outputs=None) -> list[Path]:
+        """Write the report, the table and the figures, all or nothing.
+
+        Parameters
+        ----------
+        out : str or os.PathLike or None
+            The folder of :meth:`files` (None: none of them).
+        json_file : str or os.PathLike, optional
+            Where to write :attr:`report` as JSON as well (default None).
+        overwrite : bool, optional
+            Replace existing files (default False: refuse them).
+        outputs : OutputSet, optional
+            Add the files to this set instead of committing them here (the command line
+            checks its destinations before the study runs).
+
+        Returns
+        -------
+        list of pathlib.Path
+            The destinations.
+
+        Raises
+        ------
+        ParameterFileError
+            If a destination exists and ``overwrite`` is False, or cannot be written.
+        """
+        from ..params import OutputSet
+        from ..plotting import save_figure
+
+        own = outputs is None
+        outputs = outputs or OutputSet(overwrite)
+        names = self.files(bool(self.report.get("limits"))) if out is not None else []
+        dests = [Path(out) / n for n in names] + ([Path(json_file)] if json_file else [])
+        staged = {d: outputs.add(d) for d in dests}
+        text = json.dumps(self.report, indent=2, default=_jsonable)
+
+        def _write():
+            figs = self.figures() if out is not None else {}
+            for d, path in staged.items():
+                if d.suffix == ".png":
+                    save_figure(figs[d.stem], path, overwrite=True)
+                elif d.name == "table.txt" and out is not None and d.parent == Path(out):
+                    path.write_text(self.table() + "\n", encoding="utf-8")
+                else:
+                    path.write_text(text, encoding="utf-8")
+
+        if own:
+            with outputs:
+                _write()
+        else:
+            _write()
+        return dests
+
     def table(self) -> str:
         """The comparison as a plain-text table (what ``vsps case-study`` prints).
 
@@ -280,6 +356,15 @@ class CaseStudy:
                             f"U_r {lim['u_r']:.3f} of their limits; omega_r min "
                             f"{lim['omega_r_min']:.4f} pu; G max {lim['g_max']:.4f} pu")
         return "\n".join(rows)
+
+
+def _jsonable(v):
+    """numpy scalars and tuples in a report as JSON."""
+    if hasattr(v, "item"):
+        return v.item()
+    if isinstance(v, tuple):
+        return list(v)
+    raise TypeError(f"{type(v).__name__} is not JSON serializable")
 
 
 def _title(name: str) -> str:
