@@ -24,6 +24,7 @@ SECTIONS = {
     "controllers": "Controllers",
     "simulation": "Simulation",
     "cases": "Test systems and the case study",
+    "studies": "The study runner",
     "search": "Derivative-free tuning",
     "plotting": "Figures",
 }
@@ -50,7 +51,8 @@ _MODULE_NAMES = frozenset(_module_names())
 
 
 def _modules():
-    return [importlib.import_module(n) for n in _module_names() if n != "vsps_toolbox.cli"]
+    return [importlib.import_module(n) for n in _module_names()
+            if n != "vsps_toolbox.cli" and not n.startswith("vsps_toolbox.cli.")]
 
 
 def _defines(module, name: str) -> bool:

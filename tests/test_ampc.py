@@ -433,7 +433,7 @@ def test_cli_simulate_ampc(tmp_path):
                           "--controller", "ampc", "--set", "N=zero"], capture_output=True,
                          text=True, timeout=120)
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
-    assert "'zero' is not a valid int" in bad.stderr
+    assert "--set N=zero" in bad.stderr and "expected an integer in [1, 2000]" in bad.stderr
 
 
 def test_the_detailed_plant_under_the_ampc_keeps_every_limit():

@@ -12,7 +12,7 @@ _EXPORTS = {
     "AMPC": ".ampc", "AMPCSettings": ".ampc",
     "Controller": ".base", "SampledLTI": ".base",
     "CONTROLLERS": ".registry", "ControllerSpec": ".registry", "register": ".registry",
-    "unregister": ".registry", "get_controller": ".registry",
+    "unregister": ".registry",
     "analysis_controllers": ".catalog", "for_plant": ".catalog", "resolve": ".catalog",
     "steady_input": ".base",
     "FSPSGovernor": ".governor", "VSPSSpeedGovernor": ".governor",
@@ -26,8 +26,7 @@ __all__ = list(_EXPORTS)
 
 def __getattr__(name: str):
     if name in _EXPORTS:
-        attr = "get" if name == "get_controller" else name
-        value = getattr(importlib.import_module(_EXPORTS[name], __name__), attr)
+        value = getattr(importlib.import_module(_EXPORTS[name], __name__), name)
         globals()[name] = value
         return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -215,10 +215,14 @@ class AMPC(Controller):
 
     @staticmethod
     def _weights(s: AMPCSettings) -> dict:
-        rho = 1.0 if s.objective == "literal" else s.overshoot_weight
-        return {"p_pcc": s.p_pcc, "rho": rho, "p_i": s.p_i, "r_p": s.r_p, "r_g": s.r_g,
-                "w1": s.slack_linear, "w2": s.slack_quadratic, "w_plan": s.plan_weight,
-                "p_share": s.p_share}
+        # the QP's weights under the settings' own names (the literal objective's is the
+        # quadratic one: the overshoot weighs as much as the shortfall)
+        names = ("p_pcc", "overshoot_weight", "p_i", "r_p", "r_g", "slack_linear",
+                 "slack_quadratic", "plan_weight", "p_share")
+        w = {k: getattr(s, k) for k in names}
+        if s.objective == "literal":
+            w["overshoot_weight"] = 1.0
+        return w
 
     # -- the contract --------------------------------------------------------------------
     def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
@@ -713,7 +717,7 @@ class AMPC(Controller):
         """``d u_0 / d [x_hat, d_hat, u_prev]`` of the equality-constrained QP (literal
         objective, no slacks, no inequalities), by a sparse KKT solve per direction."""
         lit = MPCProblem(self.layout, self._out, self._c_pattern,
-                         self._iu_ctrl, self.limits, {**self.weights, "rho": 1.0},
+                         self._iu_ctrl, self.limits, {**self.weights, "overshoot_weight": 1.0},
                          self.has_dynamic)
         L = self.layout
         keep = np.concatenate([L.ix[:, None] + np.arange(self.nx),

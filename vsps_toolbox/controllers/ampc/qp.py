@@ -14,11 +14,11 @@ cheap: its cost grows with the cube of the stage size).
 
 Problem (PIQP: ``min 1/2 z'Pz + c'z`` s.t. ``Az = b``, ``h_l <= Gz <= h_u``, ``x_l <= z <= x_u``)::
 
-    min  sum_{m=1}^{N} [ 1/2 p_pcc (t_m^2 + rho (e_m + t_m)^2)
+    min  sum_{m=1}^{N} [ 1/2 p_pcc (t_m^2 + overshoot_weight (e_m + t_m)^2)
                          + sum_i 1/2 p_i (omega_r,i,m - omega_r,i*)^2
-                         + sum_i (w_1 s_m,i + 1/2 w_2 s_m,i^2) ]
+                         + sum_i (slack_linear s_m,i + 1/2 slack_quadratic s_m,i^2) ]
        + sum_{m=0}^{N-1} sum_i 1/2 [ r_p dP_ref,i,m^2 + r_g dG_ref,i,m^2 ]
-       + sum_{m=0}^{N-1} [ 1/2 w_plan |u_m - u_m^prev|^2
+       + sum_{m=0}^{N-1} [ 1/2 plan_weight |u_m - u_m^prev|^2
                            + sum_i 1/2 p_share (P_ref,i,m - P_ref,i*)^2 ]
     s.t. x_{m+1} = A_d,m x_m + B_d,m u_m + c_m                     (dynamics)
          u_m = u_{m-1}, m >= Nc                                     (move blocking)
@@ -36,11 +36,12 @@ Problem (PIQP: ``min 1/2 z'Pz + c'z`` s.t. ``Az = b``, ``h_l <= Gz <= h_u``, ``x
 
 with ``d`` the move from the previous step (the first move from the applied command),
 ``u^prev`` the previous plan shifted one step (absent at the first step), ``P_ref,i*`` unit
-``i``'s share of the imbalance by eq. (1), ``rho = 1`` for the
-literal eq. (2) (the cost is then ``1/2 p_pcc e_m^2``) and
-``rho = overshoot_weight`` for the one-sided form, and ``dy_m`` the deviations of
+``i``'s share of the imbalance by eq. (1), ``overshoot_weight = 1`` for the
+literal eq. (2) (the cost is then ``1/2 p_pcc e_m^2``) and the setting ``overshoot_weight``
+for the one-sided form, and ``dy_m`` the deviations of
 ``(P_e,i, omega_pcc, omega_r,i)`` from the point where the rows were evaluated. The soft rows'
-slacks carry the exact penalty ``w_1 s + w_2 s^2 / 2``: with ``w_1`` above the hard problem's
+slacks carry the exact penalty ``slack_linear s + slack_quadratic s^2 / 2``: with
+``slack_linear`` above the hard problem's
 multipliers the solution is the hard one whenever that is feasible, and the QP is always
 feasible. ``P`` is kept as its upper triangle (what PIQP reads).
 """
@@ -52,26 +53,83 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from ...symbolic.constraints import ROW_NAMES
 from .pattern import FixedPattern
 from .prediction import StageModels
 
-__all__ = ["MPCLayout", "MPCProblem", "SOFT_ROWS", "HARD_ROWS", "SLACKS", "SLACK_OF"]
+__all__ = ["MPCLayout", "MPCProblem", "SoftRow", "HardRow", "SOFT", "HARD", "SOFT_ROWS",
+           "HARD_ROWS", "SLACKS", "SLACK_OF"]
 
-#: Softened rows per unit and step, in order: (constraint, side).
-SOFT_ROWS = (("rotor_current", "upper"), ("stator_current", "upper"),
-             ("rotor_voltage_steady", "upper"), ("rotor_voltage_steady", "lower"),
-             ("rotor_speed", "upper"), ("rotor_speed", "lower"),
-             ("gate_position", "upper"), ("gate_position", "lower"))
+@dataclass(frozen=True)
+class SoftRow:
+    """One softened inequality row of the QP, per unit and state step.
+
+    Parameters
+    ----------
+    name : str
+        The constraint (an equivalent-constraint row's name of
+        :data:`vsps_toolbox.symbolic.constraints.ROW_NAMES`, or a range's).
+    side : {"upper", "lower"}
+        Which side it bounds (the slack relaxes that side).
+    slack : str
+        The slack it shares (one of :data:`SLACKS`).
+    bounds : str
+        What it bounds: ``"dfim"`` (the equivalent-constraint row ``name`` over
+        ``(P_e, omega_pcc, omega_r)``), ``"omega_r"`` or ``"G"`` (the unit's output, between
+        the :class:`UnitLimits` fields ``limit``).
+    limit : str, optional
+        The :class:`UnitLimits` field of a range row's bound (``"speed_max"``).
+    """
+
+    name: str
+    side: str
+    slack: str
+    bounds: str
+    limit: str = ""
+
+
+@dataclass(frozen=True)
+class HardRow:
+    """One hard inequality row of the QP, per unit and input step.
+
+    Parameters
+    ----------
+    name : str
+        The constraint (``"gate_rate"``, ``"rotor_voltage_dynamic"``).
+    """
+
+    name: str
+
+
 #: The slacks per unit and step: one for its DFIM limits, one for its speed and gate ranges.
 SLACKS = ("electrical", "mechanical")
+#: The softened rows per unit and step, in the order of the QP's rows: the one declaration
+#: every index of the soft rows, their slacks and their sides is derived from.
+SOFT = (SoftRow("rotor_current", "upper", "electrical", "dfim"),
+        SoftRow("stator_current", "upper", "electrical", "dfim"),
+        SoftRow("rotor_voltage_steady", "upper", "electrical", "dfim"),
+        SoftRow("rotor_voltage_steady", "lower", "electrical", "dfim"),
+        SoftRow("rotor_speed", "upper", "mechanical", "omega_r", "speed_max"),
+        SoftRow("rotor_speed", "lower", "mechanical", "omega_r", "speed_min"),
+        SoftRow("gate_position", "upper", "mechanical", "G", "g_max"),
+        SoftRow("gate_position", "lower", "mechanical", "G", "g_min"))
+#: The hard rows per unit and input step, in the order of the QP's rows (kind by kind, each
+#: over the units).
+HARD = (HardRow("gate_rate"), HardRow("rotor_voltage_dynamic"))
+#: Softened rows per unit and step, in order: (constraint, side).
+SOFT_ROWS = tuple((r.name, r.side) for r in SOFT)
 #: Which slack each softened constraint uses.
-SLACK_OF = {"rotor_current": "electrical", "stator_current": "electrical",
-            "rotor_voltage_steady": "electrical", "rotor_speed": "mechanical",
-            "gate_position": "mechanical"}
+SLACK_OF = {r.name: r.slack for r in SOFT}
 #: Hard rows per unit and input step.
-HARD_ROWS = ("gate_rate", "rotor_voltage_dynamic")
-_SLACK_OF = [SLACKS.index(SLACK_OF[name]) for name, _ in SOFT_ROWS]
-_SIGN = np.array([-1.0 if side == "upper" else 1.0 for _, side in SOFT_ROWS])
+HARD_ROWS = tuple(r.name for r in HARD)
+#: Soft rows per unit and step.
+N_SOFT = len(SOFT)
+#: The position of each (constraint, side) among a unit's soft rows.
+SOFT_POS = {(r.name, r.side): k for k, r in enumerate(SOFT)}
+#: The position of each hard row's block among a step's hard rows (times the units).
+HARD_POS = {r.name: k for k, r in enumerate(HARD)}
+_SLACK_OF = np.array([SLACKS.index(r.slack) for r in SOFT])
+_SIGN = np.array([-1.0 if r.side == "upper" else 1.0 for r in SOFT])
 
 
 @dataclass(frozen=True)
@@ -155,7 +213,7 @@ class MPCLayout:
         self.iu = np.concatenate([[0], self.isl[:-1] + self.ns])
         self.nz = self.nu + (N - 1) * self.stage + nx + 1 + self.ns
         self.n_eq = N * nx + (N - self.Nc) * self.nu
-        self.rx = 8 * n + 1  # soft rows and the tracking row, per state step
+        self.rx = N_SOFT * n + 1  # soft rows and the tracking row, per state step
         self.ru = len(HARD_ROWS) * n  # hard rows per input step
         self.n_in = N * self.rx + N * self.ru
 
@@ -228,9 +286,10 @@ class MPCProblem:
         ``g_max``), the servo's linear band ``band = rate_max / k_a`` and the converter's
         power range (``p_min``, ``p_max``).
     weights : dict
-        ``p_pcc, rho, p_i, r_p, r_g, w1, w2`` (``w1``, ``w2`` the slacks' linear and quadratic
-        weights, ``rho`` the weight above the frequency target as a fraction of ``p_pcc``),
-        optionally ``w_plan`` and ``p_share`` (absent: 0); see
+        By the settings' names: ``p_pcc``, ``overshoot_weight`` (the weight above the
+        frequency target as a fraction of ``p_pcc``; 1 for the literal objective), ``p_i``,
+        ``r_p``, ``r_g``, ``slack_linear``, ``slack_quadratic``, optionally ``plan_weight``
+        and ``p_share`` (absent: 0); see
         :class:`~vsps_toolbox.controllers.AMPCSettings`.
     has_dynamic : bool
         Whether the rotor-voltage dynamic row (14) exists.
@@ -278,9 +337,7 @@ class MPCProblem:
         # the columns of x each soft/tracking row touches (fixed, from C's structure)
         row_out = []  # outputs combined by each row of a stage, in row order
         for i in range(n):
-            steady = [self.i_pe[i], self.i_pcc, self.i_wr[i]]
-            row_out += [steady, steady, steady, steady, [self.i_wr[i]], [self.i_wr[i]],
-                        [self.i_g[i]], [self.i_g[i]]]
+            row_out += [self._row_outputs(row, i) for row in SOFT]
         row_out.append([self.i_pcc])
         self._xcols = [np.nonzero(cpat[o].any(axis=0))[0] for o in row_out]
         rr = np.concatenate([np.full(len(c), r) for r, c in enumerate(self._xcols)])
@@ -296,6 +353,12 @@ class MPCProblem:
         self._meta()
 
     # -- set-up ------------------------------------------------------------------------
+    def _row_outputs(self, row: SoftRow, i: int) -> list[int]:
+        """The selected outputs soft row ``row`` of unit ``i`` combines."""
+        if row.bounds == "dfim":
+            return [self.i_pe[i], self.i_pcc, self.i_wr[i]]
+        return [self.i_wr[i] if row.bounds == "omega_r" else self.i_g[i]]
+
     def _build_patterns(self) -> None:
         L = self.L
         N, nx, nu, n = L.N, L.nx, L.nu, L.n
@@ -315,20 +378,21 @@ class MPCProblem:
         G = FixedPattern((L.n_in, L.nz))
         rx0 = np.arange(N)[:, None] * L.rx
         G.add("x", rx0 + self._gx_r, L.ix[:, None] + self._gx_c)
-        soft = np.arange(8 * n)
-        slack = np.array([_SLACK_OF[k % 8] * n + k // 8 for k in soft])
-        G.add("s", rx0 + soft, L.isl[:, None] + slack, _SIGN[soft % 8])
-        G.add("t", rx0[:, 0] + 8 * n, L.it, 1.0)
+        soft = np.arange(N_SOFT * n)  # unit by unit, each unit's rows in SOFT's order
+        slack = _SLACK_OF[soft % N_SOFT] * n + soft // N_SOFT
+        G.add("s", rx0 + soft, L.isl[:, None] + slack, _SIGN[soft % N_SOFT])
+        G.add("t", rx0[:, 0] + N_SOFT * n, L.it, 1.0)
         ru0 = N * L.rx + np.arange(N)[:, None] * L.ru
         units = np.arange(n)
-        G.add("rate_u", ru0 + units, L.iu[:, None] + 2 * units + 1, 1.0)
+        rate, dyn = HARD_POS["gate_rate"] * n, HARD_POS["rotor_voltage_dynamic"] * n
+        G.add("rate_u", ru0 + rate + units, L.iu[:, None] + 2 * units + 1, 1.0)
         gcols = [np.nonzero(self._gate_pattern()[i])[0] for i in range(n)]
         gr = np.concatenate([np.full(len(c), i) for i, c in enumerate(gcols)])
         gc = np.concatenate(gcols)
-        G.add("rate_x", ru0[1:] + gr, L.ix[:-1, None] + gc)
+        G.add("rate_x", ru0[1:] + rate + gr, L.ix[:-1, None] + gc)
         if self.has_dynamic:
-            G.add("dyn_u", ru0 + n + units, L.iu[:, None] + 2 * units)
-            G.add("dyn_prev", ru0[1:] + n + units, L.iu[:-1, None] + 2 * units)
+            G.add("dyn_u", ru0 + dyn + units, L.iu[:, None] + 2 * units)
+            G.add("dyn_prev", ru0[1:] + dyn + units, L.iu[:-1, None] + 2 * units)
         G.freeze()
         self.G = G
         self._gate_cols = (gr, gc)
@@ -337,10 +401,10 @@ class MPCProblem:
         P.add("xx", L.ix[:, None] + self._pxx[0], L.ix[:, None] + self._pxx[1])
         w = self.w
         r = np.tile([w["r_p"], w["r_g"]], n)
-        P.add("tt", L.it, L.it, w["p_pcc"] * (1.0 + w["rho"]))
+        P.add("tt", L.it, L.it, w["p_pcc"] * (1.0 + w["overshoot_weight"]))
         P.add("tx", L.ix[:, None] + self._pcc_cols, L.it[:, None])
         P.add("ss", L.isl[:, None] + np.arange(L.ns), L.isl[:, None] + np.arange(L.ns),
-              w["w2"])
+              w["slack_quadratic"])
         P.add("uu", L.iu[:, None] + ju, L.iu[:, None] + ju)
         P.add("uu-", L.iu[:-1, None] + ju, L.iu[1:, None] + ju, -r)
         P.freeze()
@@ -349,7 +413,7 @@ class MPCProblem:
     def _gate_pattern(self) -> np.ndarray:
         cols = np.zeros((self.L.n, self.L.nx), bool)
         for i in range(self.L.n):
-            cols[i, self._xcols[8 * i + 6]] = True
+            cols[i, self._xcols[N_SOFT * i + SOFT_POS["gate_position", "upper"]]] = True
         return cols
 
     def _meta(self) -> None:
@@ -407,7 +471,7 @@ class MPCProblem:
             (the no-reverse constraint); default the converter's range.
         u_plan : ndarray, optional
             ``(N, nu)``: the previous plan's commands, shifted one step; with the weight
-            ``w_plan`` the plan is kept close to it (a proximal term).
+            ``plan_weight`` the plan is kept close to it (a proximal term).
         p_target : ndarray, optional
             Each unit's steady-state power command (its share of eq. (1)); with the weight
             ``p_share`` the power commands are drawn towards it.
@@ -438,31 +502,34 @@ class MPCProblem:
         ybase = stages.h[:, self.sel] + np.einsum("sij,sj->si", Cs, dx)
         rA = rows_A[..., :3]  # steady coefficients over (dP_e, domega_pcc, domega_r)
         # soft rows: coefficients over the selected outputs, and bounds
-        coef = np.zeros((S, 8 * n + 1, len(self.sel)))
-        lo = np.full((S, 8 * n + 1), -np.inf)
-        hi = np.full((S, 8 * n + 1), np.inf)
+        track = N_SOFT * n  # the tracking row, after every unit's soft rows
+        coef = np.zeros((S, track + 1, len(self.sel)))
+        lo = np.full((S, track + 1), -np.inf)
+        hi = np.full((S, track + 1), np.inf)
         off = ybase - stages.h[:, self.sel]  # deviation of the origin from each row's point
         for i, lim in enumerate(self.limits):
-            k = 8 * i
-            cols = [self.i_pe[i], self.i_pcc, self.i_wr[i]]
-            for r in range(3):
-                a = rA[:, i, r]  # (S, 3)
-                shift = np.einsum("sj,sj->s", a, off[:, cols])
-                rows = [k + r] if r < 2 else [k + 2, k + 3]
-                for rr in rows:
+            for k, row in enumerate(SOFT):
+                rr = N_SOFT * i + k
+                cols = self._row_outputs(row, i)
+                if row.bounds == "dfim":
+                    r = ROW_NAMES.index(row.name)
+                    a = rA[:, i, r]  # (S, 3)
                     coef[:, rr, cols] = a
-                hi[:, rows[0]] = rows_up[:, i, r] - shift
-                if r == 2:
-                    lo[:, k + 3] = rows_lo[:, i, r] - shift
-            coef[:, k + 4, self.i_wr[i]] = coef[:, k + 5, self.i_wr[i]] = 1.0
-            hi[:, k + 4] = lim.speed_max - ybase[:, self.i_wr[i]]
-            lo[:, k + 5] = lim.speed_min - ybase[:, self.i_wr[i]]
-            coef[:, k + 6, self.i_g[i]] = coef[:, k + 7, self.i_g[i]] = 1.0
-            hi[:, k + 6] = lim.g_max - ybase[:, self.i_g[i]]
-            lo[:, k + 7] = lim.g_min - ybase[:, self.i_g[i]]
-        coef[:, 8 * n, self.i_pcc] = 1.0
+                    shift = np.einsum("sj,sj->s", a, off[:, cols])
+                    if row.side == "upper":
+                        hi[:, rr] = rows_up[:, i, r] - shift
+                    else:
+                        lo[:, rr] = rows_lo[:, i, r] - shift
+                else:
+                    coef[:, rr, cols[0]] = 1.0
+                    bound = getattr(lim, row.limit) - ybase[:, cols[0]]
+                    if row.side == "upper":
+                        hi[:, rr] = bound
+                    else:
+                        lo[:, rr] = bound
+        coef[:, track, self.i_pcc] = 1.0
         e0 = ybase[:, self.i_pcc] - 1.0 - dw_target  # frequency error at the origin
-        lo[:, 8 * n] = -e0
+        lo[:, track] = -e0
         Wx = np.einsum("srk,skj->srj", coef, Cs)  # (S, rows, nx)
         gx = Wx[:, self._gx_r, self._gx_c][out_pt]
         # hard rows
@@ -475,20 +542,24 @@ class MPCProblem:
         ru_lo = np.zeros((N, L.ru))
         ru_hi = np.zeros((N, L.ru))
         g_lin = ulc[1::2]
-        ru_lo[:, :n] = -band - g_lin + g_at
-        ru_hi[:, :n] = band - g_lin + g_at
+        rate = slice(HARD_POS["gate_rate"] * n, (HARD_POS["gate_rate"] + 1) * n)
+        dyn = slice(HARD_POS["rotor_voltage_dynamic"] * n,
+                    (HARD_POS["rotor_voltage_dynamic"] + 1) * n)
+        ru_lo[:, rate] = -band - g_lin + g_at
+        ru_hi[:, rate] = band - g_lin + g_at
         vals = {"x": gx, "rate_x": rate_x}
         if self.has_dynamic:
-            K = rows_A[:, :, 3, 3][dyn_pt]  # (N, n)
+            r = ROW_NAMES.index("rotor_voltage_dynamic")
+            K = rows_A[:, :, r, 3][dyn_pt]  # (N, n): its coefficient of the power command
             vals["dyn_u"] = K
             vals["dyn_prev"] = -K[1:]
             first = K[0] * (ulc[0::2] - u_prev[0::2])
             # (14) limits the step a move adds to |u_rd|; holding the command is always
             # allowed (beyond the limit the steady rows bring the voltage back)
-            ru_lo[:, n:] = np.minimum(rows_lo[:, :, 3][dyn_pt], 0.0)
-            ru_hi[:, n:] = np.maximum(rows_up[:, :, 3][dyn_pt], 0.0)
-            ru_lo[0, n:] -= first
-            ru_hi[0, n:] -= first
+            ru_lo[:, dyn] = np.minimum(rows_lo[:, :, r][dyn_pt], 0.0)
+            ru_hi[:, dyn] = np.maximum(rows_up[:, :, r][dyn_pt], 0.0)
+            ru_lo[0, dyn] -= first
+            ru_hi[0, dyn] -= first
         G = self.G.matrix(vals)
         h_l = np.concatenate([lo[out_pt].ravel(), ru_lo.ravel()])
         h_u = np.concatenate([hi[out_pt].ravel(), ru_hi.ravel()])
@@ -505,7 +576,7 @@ class MPCProblem:
         x_l[L.iu[:, None] + 2 * np.arange(n)] = pmin - ulc[0::2]
         x_u[L.iu[:, None] + 2 * np.arange(n)] = pmax - ulc[0::2]
         # cost
-        p, rho = w["p_pcc"], w["rho"]
+        p, rho = w["p_pcc"], w["overshoot_weight"]  # rho: the overshoot weight
         cp = Cs[:, self.i_pcc, :]  # (S, nx)
         cw = Cs[:, self.i_wr, :]  # (S, n, nx)
         Hxx = p * rho * np.einsum("si,sj->sij", cp, cp) + w["p_i"] * np.einsum(
@@ -518,7 +589,7 @@ class MPCProblem:
         c = np.zeros(L.nz)
         c[L.ix[:, None] + np.arange(nx)] = gxv[out_pt]
         c[L.it] = p * rho * e0[out_pt]
-        c[L.isl[:, None] + np.arange(L.ns)] = w["w1"]
+        c[L.isl[:, None] + np.arange(L.ns)] = w["slack_linear"]
         c[L.iu[0] + np.arange(L.nu)] += r * (ulc - u_prev)
         const = float(0.5 * np.sum(p * rho * e0[out_pt] ** 2)
                       + 0.5 * w["p_i"] * np.sum(bw[out_pt] ** 2)
@@ -528,11 +599,11 @@ class MPCProblem:
             uu[:, 0::2] += w["p_share"]
             c[L.iu[:, None] + 2 * np.arange(n)] += w["p_share"] * bp
             const += float(0.5 * w["p_share"] * N * np.sum(bp ** 2))
-        if u_plan is not None and w.get("w_plan", 0.0) > 0.0:
+        if u_plan is not None and w.get("plan_weight", 0.0) > 0.0:
             dev = u_plan - ulc[None]  # the previous plan in the command variables
-            uu = uu + w["w_plan"]
-            c[L.iu[:, None] + np.arange(L.nu)] -= w["w_plan"] * dev
-            const += float(0.5 * w["w_plan"] * np.sum(dev ** 2))
+            uu = uu + w["plan_weight"]
+            c[L.iu[:, None] + np.arange(L.nu)] -= w["plan_weight"] * dev
+            const += float(0.5 * w["plan_weight"] * np.sum(dev ** 2))
         P = self.P.matrix({"xx": Hxx[:, self._pxx[0], self._pxx[1]][out_pt],
                            "tx": (p * rho * cp[:, self._pcc_cols])[out_pt], "uu": uu})
 
