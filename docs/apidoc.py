@@ -23,8 +23,10 @@ SECTIONS = {
     "linear": "Linear analysis",
     "controllers": "Controllers",
     "simulation": "Simulation",
-    "cases": "Test systems and the case study",
-    "studies": "The study runner",
+    "cases": "The test system",
+    "network": "Your own grid: import and network reference",
+    "optimal": "Optimal control: the performance bound",
+    "studies": "Studies: the runner, the case study, tuning, sensitivity",
     "search": "Derivative-free tuning",
     "plotting": "Figures",
 }
@@ -112,8 +114,14 @@ INTROS = {
     "controllers": "The controller contract and the controllers: the baseline governors, virtual "
                    "inertia control and the adaptive MPC.",
     "simulation": "The sampled-data simulator, scenarios, results and metrics.",
-    "cases": "The modified IEEE 24-bus system, the paper's case study, the performance bound, "
-             "tuning and sensitivity.",
+    "cases": "The modified IEEE 24-bus system (its two variants), the :class:`Case` type and one "
+             "closed-loop run with its report.",
+    "network": "A grid from a network case (ANDES: PSS/E, MATPOWER, ...) and the network "
+               "reference its single-bus equivalent is checked against.",
+    "optimal": "The performance bound: the best frequency nadir any controller of the units "
+               "could reach, a nonlinear optimal-control problem solved by IPOPT.",
+    "studies": "The study runner (tasks on any executor, a resumable store) and the studies on "
+               "it: the paper's case study, tuning, the sensitivity and grid-strength studies.",
     "search": "Pattern search (derivative-free, on any ``concurrent.futures``-style executor).",
     "plotting": "Figures: each function returns a :class:`matplotlib.figure.Figure`.",
 }
@@ -131,7 +139,8 @@ def write_index(path: str) -> None:
     lines = ["API reference", "=============", "",
              "Every public class, function and constant, one page each, by layer (the layers "
              "import one way: parameters, symbolic, models, linear, controllers, simulation, "
-             "cases). The names most used are also importable from ``vsps_toolbox`` itself.", ""]
+             "cases and network, optimal, studies). The names most used are also importable "
+             "from ``vsps_toolbox`` itself.", ""]
     for key, title in SECTIONS.items():
         members = [p for p in objects if p.section == key]
         if not members:
@@ -219,7 +228,12 @@ def problems(prefix: str = "vsps_toolbox") -> list[str]:
         module = p.obj.__module__
         if not module.startswith(prefix):
             continue
-        targets = [(p.name, CHECKS)]
+        own = CHECKS
+        if p.kind == "class" and "__init__" not in vars(p.obj) and any(
+                "__init__" in vars(b) and b.__module__.startswith("vsps_toolbox")
+                for b in p.obj.__mro__[1:]):
+            own = CHECKS - {"PR01"}  # the constructor is a documented base's (VSPSError's)
+        targets = [(p.name, own)]
         if p.kind == "class":
             targets += [(f"{module}.{p.obj.__qualname__}.{m}", METHOD_CHECKS) for m in _methods(p.obj)]
         for name, checks in targets:

@@ -92,8 +92,8 @@ def case_study_outputs(out: str) -> None:
     table, from runs of the code."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from vsps_toolbox.cases.strength import grid_strength
-    from vsps_toolbox.cases.study import case_study
+    from vsps_toolbox.studies.case_study import case_study
+    from vsps_toolbox.studies.strength import grid_strength
 
     # the runs side by side on two processes (the same results as serially: tested in the
     # case study's own tests); the build is the suite's longest test
@@ -127,8 +127,8 @@ def static_outputs(out: str) -> None:
     import json
     from concurrent.futures import ProcessPoolExecutor
 
-    from vsps_toolbox.cases.sensitivity import sensitivity
-    from vsps_toolbox.cases.study import case_study
+    from vsps_toolbox.studies.case_study import case_study
+    from vsps_toolbox.studies.sensitivity import sensitivity
 
     os.makedirs(out, exist_ok=True)
     with ProcessPoolExecutor(2) as ex:

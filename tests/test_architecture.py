@@ -9,7 +9,8 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "vsps_toolbox"
 #: The layers, lowest first (docs/architecture.md); ``errors`` and ``search`` import none.
 LAYERS = {"errors": -1, "search": -1, "params": 0, "symbolic": 1, "models": 2, "linear": 3,
-          "controllers": 4, "simulation": 5, "plotting": 5, "cases": 6, "cli": 7}
+          "controllers": 4, "simulation": 5, "plotting": 5, "cases": 6, "network": 6,
+          "optimal": 7, "studies": 8, "cli": 9}
 
 
 def _modules() -> dict[str, Path]:

@@ -9,11 +9,11 @@ import pytest
 
 from vsps_toolbox.cases import ieee24, ieee24_grid
 from vsps_toolbox.cases.ieee24 import CALIBRATED_BATTERY_DROOP, CALIBRATED_BATTERY_LAG_S, SYSTEMS
-from vsps_toolbox.cases.strength import GRID_CHANGES, grid_strength
 from vsps_toolbox.errors import ParameterError
 from vsps_toolbox.models.grid import GenerationGroup, GridChange, GridParameters, apply_change
 from vsps_toolbox.simulation import simulate
 from vsps_toolbox.simulation.metrics import frequency_metrics
+from vsps_toolbox.studies.strength import GRID_CHANGES, grid_strength
 
 
 def _nadir(case, duration=30.0):
@@ -115,7 +115,7 @@ def test_grid_strength_names_the_battery_as_what_makes_the_rts_grid_stiff():
 
 @pytest.fixture(scope="module")
 def bound_case():
-    from vsps_toolbox.cases.bound import BoundSettings, performance_bound
+    from vsps_toolbox.optimal.bound import BoundSettings, performance_bound
 
     case = ieee24("vsps", "governor")
     b = performance_bound(case, BoundSettings(horizon_s=10.0, interval_s=0.1), progress=False)
@@ -164,7 +164,7 @@ def test_the_bound_beats_the_constant_power_units_and_the_fixed_speed_units(boun
 
 
 def test_bound_settings_and_inputs_are_checked():
-    from vsps_toolbox.cases.bound import BoundSettings, performance_bound
+    from vsps_toolbox.optimal.bound import BoundSettings, performance_bound
 
     with pytest.raises(ParameterError, match="whole number of intervals"):
         BoundSettings(horizon_s=1.05, interval_s=0.1)
@@ -176,7 +176,7 @@ def test_bound_settings_and_inputs_are_checked():
 
 @pytest.fixture(scope="module")
 def study():
-    from vsps_toolbox.cases.study import case_study
+    from vsps_toolbox.studies.case_study import case_study
 
     return case_study(progress=False)
 
@@ -234,7 +234,7 @@ def test_case_study_report_has_the_published_shape_and_recomputable_numbers(stud
 
 
 def test_improvements_and_shares_of_bound_by_hand():
-    from vsps_toolbox.cases.study import improvements, shares_of_bound
+    from vsps_toolbox.studies.case_study import improvements, shares_of_bound
 
     dev = {"fsps": 2.0, "vic": 1.5, "ampc": 1.0, "bound": 0.5}
     assert improvements(dev) == {"vic_vs_fsps": 25.0, "ampc_vs_fsps": 50.0,
@@ -282,8 +282,8 @@ def test_cli_case_study_settings_file_errors(tmp_path):
 
 
 def test_tuned_settings_round_trip_through_toml():
-    from vsps_toolbox.cases.tuning import read_settings, settings_toml, tuned_settings
     from vsps_toolbox.controllers import AMPCSettings, VICSettings
+    from vsps_toolbox.studies.tuning import read_settings, settings_toml, tuned_settings
 
     for k, cls in (("ampc", AMPCSettings), ("vic", VICSettings)):
         s = tuned_settings(k, "rts")
@@ -298,7 +298,7 @@ def test_tuned_settings_round_trip_through_toml():
 def test_case_study_on_the_detailed_plant_keeps_the_dfim_limits():
     """The AMPC, designed on the reduced model, keeps I_r, I_s and U_r of the detailed dq
     DFIM within their limits, and the ordering holds there too."""
-    from vsps_toolbox.cases.study import case_study
+    from vsps_toolbox.studies.case_study import case_study
 
     s = case_study(plant="detailed", bound=False, duration=10.0, progress=False)
     assert s.report["plant"] == "detailed" and "bound" not in s.report["controllers"]
@@ -312,8 +312,8 @@ def test_case_study_on_the_detailed_plant_keeps_the_dfim_limits():
 
 
 def test_sensitivity_variations_change_what_they_name_and_report_the_improvements():
-    from vsps_toolbox.cases.sensitivity import VARIATIONS, Variation, _unit_for, sensitivity
     from vsps_toolbox.params import load_unit
+    from vsps_toolbox.studies.sensitivity import VARIATIONS, Variation, _unit_for, sensitivity
 
     stock = load_unit("paper-250MW")
     by = {v.label: v for v in VARIATIONS}
@@ -337,8 +337,8 @@ def test_sensitivity_variations_change_what_they_name_and_report_the_improvement
 
 @pytest.mark.cli
 def test_cli_tune_writes_settings_that_case_study_reads(tmp_path):
-    from vsps_toolbox.cases.tuning import read_settings
     from vsps_toolbox.cli import main
+    from vsps_toolbox.studies.tuning import read_settings
 
     out, hist = tmp_path / "vic.toml", tmp_path / "h.jsonl"
     assert main(["tune", "ieee24", "--controller", "vic", "--out", str(out), "--history",

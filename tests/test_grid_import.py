@@ -1,5 +1,5 @@
-"""The network import (vsps_toolbox.models.grid_import) and the full-network reference
-(vsps_toolbox.cases.network), against ANDES's own figures for its shipped cases.
+"""The network import (vsps_toolbox.network.importer) and the full-network reference
+(vsps_toolbox.network.reference), against ANDES's own figures for its shipped cases.
 
 The totals are computed here independently from the ANDES system (after its power flow) and
 match the figures of ANDES's cases: IEEE 14-bus 223.70 MW of load, 226.43 MW of generation,
@@ -22,15 +22,15 @@ import pytest
 
 andes = pytest.importorskip("andes")
 
-from vsps_toolbox.cases.network import (  # noqa: E402
+from vsps_toolbox.errors import ParameterError, ParameterFileError  # noqa: E402
+from vsps_toolbox.models import GenerationGroup, GridParameters  # noqa: E402
+from vsps_toolbox.network.importer import import_grid  # noqa: E402
+from vsps_toolbox.network.reference import (  # noqa: E402
     NetworkResponse,
     andes_load_step,
     compare,
     single_bus_load_step,
 )
-from vsps_toolbox.errors import ParameterError, ParameterFileError  # noqa: E402
-from vsps_toolbox.models import GenerationGroup, GridParameters  # noqa: E402
-from vsps_toolbox.models.grid_import import import_grid  # noqa: E402
 
 IEEE14 = (andes.get_case("ieee14/ieee14.raw"), andes.get_case("ieee14/ieee14.dyr"))
 KUNDUR = (andes.get_case("kundur/kundur.raw"), andes.get_case("kundur/kundur_full.dyr"))

@@ -12,8 +12,8 @@ from concurrent.futures import ProcessPoolExecutor
 import pytest
 
 from tests.landed import differences, jsonable, load
-from vsps_toolbox.cases.sensitivity import VARIATIONS, sensitivity
-from vsps_toolbox.cases.study import case_study
+from vsps_toolbox.studies.case_study import case_study
+from vsps_toolbox.studies.sensitivity import VARIATIONS, sensitivity
 
 #: The runs are deterministic (CVODES, IPOPT and PIQP on fixed inputs, no noise): what moves
 #: is rounding, far below this.

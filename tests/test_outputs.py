@@ -307,9 +307,9 @@ def test_the_figure_reads_in_hz_with_the_nadir_marked():
 
 
 def test_unknown_kind_and_system_are_errors_not_silent_defaults():
-    from vsps_toolbox.cases.tuning import tuned_settings
     from vsps_toolbox.errors import ParameterError
     from vsps_toolbox.simulation.metrics import limit_utilization
+    from vsps_toolbox.studies.tuning import tuned_settings
 
     with pytest.raises(ParameterError, match="kind = 'vssp'"):
         limit_utilization(None, [], "vssp")

@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 
 from vsps_toolbox.cases import ieee24, ieee24_grid
-from vsps_toolbox.cases.study import case_study
-from vsps_toolbox.cases.tuning import tune
 from vsps_toolbox.cli import main
 from vsps_toolbox.controllers import analysis_controllers, registry
 from vsps_toolbox.linear import AnalysisPoint, analyze_point, load_to_frequency
 from vsps_toolbox.simulation import simulate
 from vsps_toolbox.simulation.metrics import frequency_metrics
+from vsps_toolbox.studies.case_study import case_study
+from vsps_toolbox.studies.tuning import tune
 
 
 @pytest.fixture(scope="module")

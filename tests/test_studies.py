@@ -99,7 +99,7 @@ def test_keys_are_unique_and_a_failing_task_raises_with_the_finished_ones_kept(t
 
 
 def test_grid_strength_rows_through_the_store_equal_the_direct_ones(tmp_path):
-    from vsps_toolbox.cases.strength import GRID_CHANGES, grid_strength
+    from vsps_toolbox.studies.strength import GRID_CHANGES, grid_strength
 
     changes = GRID_CHANGES[:2]
     direct = grid_strength(changes, duration=3.0, progress=False)

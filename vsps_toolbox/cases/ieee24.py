@@ -295,7 +295,7 @@ def ieee24(kind: str = "vsps", controller: str = "governor", *,
         (default ``"reduced"``; ``"detailed"`` needs ``kind="vsps"``).
     settings : VICSettings, AMPCSettings or dict, optional
         The controller's settings (default: the controller's defaults; the tuned ones are
-        :func:`~vsps_toolbox.cases.tuning.tuned_settings`).
+        :func:`~vsps_toolbox.studies.tuning.tuned_settings`).
     units_online : int, optional
         Identical units at bus 13, 0 to 8 (default 2; 0: the grid alone, no controllers).
     system : {"rts", "calibrated"}, optional

@@ -49,6 +49,14 @@ class CaseRun:
     info : dict, optional
         What the case was built from, as the report names it (``case``, ``system``, ``kind``,
         ``unit``, ``plant``, ``controller``, ``dispatch_mw``, ``settings``); default empty.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.cases import ieee24
+    >>> from vsps_toolbox.cases.run import run_case
+    >>> run = run_case(ieee24("fsps"), 2.0, progress=False)
+    >>> run.duration, run.report()["kind"], run.files("x")
+    (2.0, 'fsps', ['x.npz', 'x.json', 'x.png'])
     """
 
     case: Case
@@ -102,6 +110,8 @@ class CaseRun:
         Returns
         -------
         str
+            The summary lines, newline-separated: the run's time, the frequency's nadir,
+            per unit its peak use of each exact limit, per controller its solver counts.
         """
         rep, res = self.report(), self.result
         fm = rep["metrics"]
@@ -226,6 +236,7 @@ def run_case(case: Case, duration: float = 20.0, *, record_dt: float | None = No
     Returns
     -------
     CaseRun
+        The result with its report, summary table and files.
 
     Raises
     ------
@@ -240,7 +251,7 @@ def run_case(case: Case, duration: float = 20.0, *, record_dt: float | None = No
     >>> rep = run.report()
     >>> rep["schema"], rep["case_name"], round(rep["metrics"]["max_deviation_hz"], 3)
     ('vsps-simulate-report/1', 'ieee24-fsps-reduced', 0.913)
-    >>> print(run.table().splitlines()[1][:45])
+    >>> print(run.table().splitlines()[1][:46])
     max frequency deviation 0.9132 Hz (0.01522 pu)
     """
     from ..simulation import simulate

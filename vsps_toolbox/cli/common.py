@@ -235,7 +235,7 @@ def _settings_file(path: str, allowed: list[str]) -> dict:
     """``--settings FILE``: one settings table per compared controller."""
     import tomllib
 
-    from ..cases.tuning import read_settings
+    from ..studies.tuning import read_settings
 
     try:
         text = Path(path).read_text(encoding="utf-8")

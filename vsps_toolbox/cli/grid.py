@@ -64,7 +64,7 @@ def _grid(args: argparse.Namespace) -> int:
     outputs = OutputSet(args.force, FORCE_HINT)
     if args.grid_command == "import":
         out = outputs.add(args.out)
-        from ..models.grid_import import import_grid
+        from ..network.importer import import_grid
 
         with outputs:  # a failed import leaves nothing behind
             imported = import_grid(args.case, args.dyr, aggregate=args.aggregate,
@@ -78,7 +78,7 @@ def _grid(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.duration) and 2.0 < args.duration <= 600.0):
         raise VSPSError(f"--duration {args.duration:g}: valid range (2, 600] s")
     png = outputs.add(args.plot) if args.plot else None
-    from ..cases.network import compare
+    from ..network.reference import compare
 
     with outputs:
         result = compare(args.case, args.dyr, step_mw=args.step, bus=args.bus,

@@ -118,8 +118,8 @@ def _case_study(args: argparse.Namespace) -> int:
     if grid is not None and args.sensitivity:
         raise VSPSError("--sensitivity varies the IEEE 24-bus system's assumptions: leave it "
                         "out with --grid")
-    from ..cases.study import case_study, study_controllers
     from ..controllers import registry
+    from ..studies.case_study import case_study, study_controllers
 
     try:
         names = study_controllers(None if args.controllers is None else
@@ -131,8 +131,8 @@ def _case_study(args: argparse.Namespace) -> int:
         if args.settings else {}
     if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
         raise VSPSError(f"--out {args.out}: not a directory")
-    from ..cases.sensitivity import Sensitivity
-    from ..cases.study import CaseStudy
+    from ..studies.case_study import CaseStudy
+    from ..studies.sensitivity import Sensitivity
 
     outputs = OutputSet(args.force, FORCE_HINT)  # every destination checked before the runs
     files = CaseStudy.files(any(s.plant_kind == "vsps" for s in specs.values()))
@@ -146,7 +146,7 @@ def _case_study(args: argparse.Namespace) -> int:
         ex = _executor(args.workers)
         try:
             if args.tune:
-                from ..cases.tuning import tune
+                from ..studies.tuning import tune
 
                 for k in names:
                     if k in settings or not specs[k].tuning_space:
@@ -171,7 +171,7 @@ def _case_study(args: argparse.Namespace) -> int:
                 raise _as_option(exc, args) from None
             sens = None
             if args.sensitivity:
-                from ..cases.sensitivity import sensitivity
+                from ..studies.sensitivity import sensitivity
 
                 sens = sensitivity(system=args.system, unit=unit, executor=ex,
                                    progress=not quiet, controllers=names)
@@ -200,7 +200,7 @@ def _tune(args: argparse.Namespace) -> int:
         raise VSPSError(f"--epsilon {args.epsilon:g}: valid range (0, 1)")
     unit = load_unit(args.unit)
     grid = _grid_of(args)
-    from ..cases.tuning import settings_toml, tune, tuning_space
+    from ..studies.tuning import settings_toml, tune, tuning_space
 
     _controller(args.controller)
     try:

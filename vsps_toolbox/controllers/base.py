@@ -185,6 +185,7 @@ def steady_input(plant, name: str) -> float:
     Returns
     -------
     float
+        The input's steady value, in the input's own per-unit base.
 
     Raises
     ------

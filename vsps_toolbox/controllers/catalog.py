@@ -35,6 +35,7 @@ def resolve(plant_kind: str, controller: str | ControllerSpec | None) -> Control
     Returns
     -------
     ControllerSpec
+        The registry's entry of ``controller``, or the kind's default entry when it is None.
 
     Raises
     ------

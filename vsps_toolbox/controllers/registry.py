@@ -304,6 +304,17 @@ def unregister(name: str) -> None:
     ------
     ParameterError
         If ``name`` is not registered.
+
+    Examples
+    --------
+    >>> from dataclasses import replace
+    >>> from vsps_toolbox.controllers import register, registry, unregister
+    >>> spec = register(replace(registry.get("governor"), name="governor_copy"))
+    >>> "governor_copy" in registry.names()
+    True
+    >>> unregister("governor_copy")
+    >>> "governor_copy" in registry.names()
+    False
     """
     _load()
     if name not in _REGISTRY:
@@ -354,6 +365,7 @@ def get(name: str) -> ControllerSpec:
     Returns
     -------
     ControllerSpec
+        Its entry: the settings class, the builder, the tuned settings, the plot style.
 
     Raises
     ------
@@ -391,6 +403,8 @@ def names(plant_kind: str | None = None) -> list[str]:
     Returns
     -------
     list of str
+        The names, the toolbox's own first, then the others in the order they were
+        registered.
 
     Examples
     --------
@@ -409,6 +423,13 @@ def specs() -> list[ControllerSpec]:
     Returns
     -------
     list of ControllerSpec
+        One entry per registered controller, in the order of :func:`names`.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.controllers import registry
+    >>> [(s.name, s.plant_kind, s.scope) for s in registry.specs()][:2]
+    [('fsps', 'fsps', 'unit'), ('governor', 'vsps', 'unit')]
     """
     return [_REGISTRY[n] for n in _ordered()]
 

@@ -503,8 +503,8 @@ class GridChange:
     :func:`apply_change` applies it to a grid; :func:`~vsps_toolbox.cases.ieee24` takes one
     as ``grid_change``; the test system's calibrated variant is one
     (:data:`vsps_toolbox.cases.ieee24.CALIBRATED`), and
-    :data:`vsps_toolbox.cases.strength.GRID_CHANGES` holds the ones
-    :func:`~vsps_toolbox.cases.strength.grid_strength` varies.
+    :data:`vsps_toolbox.studies.strength.GRID_CHANGES` holds the ones
+    :func:`~vsps_toolbox.studies.strength.grid_strength` varies.
 
     Parameters
     ----------
@@ -565,7 +565,7 @@ def apply_change(grid: GridParameters, change: GridChange) -> GridParameters:
     Examples
     --------
     >>> from vsps_toolbox.cases import ieee24_grid
-    >>> from vsps_toolbox.cases.strength import GRID_CHANGES
+    >>> from vsps_toolbox.studies.strength import GRID_CHANGES
     >>> from vsps_toolbox.models.grid import apply_change
     >>> grid = ieee24_grid()
     >>> changes = {c.key: c for c in GRID_CHANGES}

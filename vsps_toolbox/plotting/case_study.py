@@ -40,7 +40,7 @@ def plot_response(study) -> Figure:
     Parameters
     ----------
     study : CaseStudy
-        A run of :func:`vsps_toolbox.cases.study.case_study` (its ``results``, ``bound`` and
+        A run of :func:`vsps_toolbox.studies.case_study.case_study` (its ``results``, ``bound`` and
         ``report``).
 
     Returns
@@ -53,7 +53,7 @@ def plot_response(study) -> Figure:
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.study import case_study
+    >>> from vsps_toolbox.studies.case_study import case_study
     >>> from vsps_toolbox.plotting.case_study import plot_response
     >>> study = case_study(bound=False, duration=3.0, bound_horizon=1.0, progress=False)
     >>> fig = plot_response(study)
@@ -104,7 +104,7 @@ def plot_limits(study) -> Figure:
     Parameters
     ----------
     study : CaseStudy
-        A run of :func:`vsps_toolbox.cases.study.case_study` with at least one variable-speed
+        A run of :func:`vsps_toolbox.studies.case_study.case_study` with at least one variable-speed
         configuration (the fixed-speed units have no DFIM limits).
 
     Returns
@@ -120,7 +120,7 @@ def plot_limits(study) -> Figure:
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.study import case_study
+    >>> from vsps_toolbox.studies.case_study import case_study
     >>> from vsps_toolbox.plotting.case_study import plot_limits
     >>> study = case_study(bound=False, duration=3.0, bound_horizon=1.0, progress=False)
     >>> fig = plot_limits(study)

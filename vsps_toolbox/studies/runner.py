@@ -80,6 +80,20 @@ class Codec:
         numbers exactly: a resumed study equals an uninterrupted one).
     suffix : str
         The suffix of the file whose presence marks a finished task (``".json"``).
+
+    Examples
+    --------
+    A codec of numpy arrays (the default one, :data:`JSON`, keeps JSON data):
+
+    >>> import numpy as np, tempfile
+    >>> from pathlib import Path
+    >>> from vsps_toolbox.studies import Codec
+    >>> npy = Codec(dump=lambda a, base: np.save(base.with_suffix(".npy"), a),
+    ...             load=lambda base: np.load(base.with_suffix(".npy")), suffix=".npy")
+    >>> base = Path(tempfile.mkdtemp()) / "0"
+    >>> npy.dump(np.arange(3.0), base)
+    >>> npy.load(base).tolist()
+    [0.0, 1.0, 2.0]
     """
 
     dump: Callable[[Any, Path], None]
@@ -164,6 +178,8 @@ class StudyStore:
         Returns
         -------
         dict of int to object
+            The finished tasks' results (read by the store's codec), keyed by the task's
+            position in the study.
         """
         out = {}
         for f in sorted((self.path / "results").glob(f"*{self.codec.suffix}")):
@@ -232,16 +248,34 @@ class StudyResults(Mapping):
 
     def rows(self) -> list[dict]:
         """One row per task: ``key`` and the result's fields (a result that is not a mapping
-        as ``result``)."""
+        as ``result``).
+
+        Returns
+        -------
+        list of dict
+            In the tasks' order.
+        """
         return [{"key": k, **(v if isinstance(v, Mapping) else {"result": v})}
                 for k, v in zip(self.names, self.outcomes, strict=True)]
 
     def to_json(self) -> str:
-        """The rows as a JSON array (floats exactly, NaN as JSON's token)."""
+        """The rows as a JSON array (floats exactly, NaN as JSON's token).
+
+        Returns
+        -------
+        str
+            The JSON text of :meth:`rows` (numpy numbers and arrays as JSON numbers and lists).
+        """
         return json.dumps(_plain(self.rows()), indent=1)
 
     def table(self) -> str:
-        """The rows as a plain-text table (numbers to 4 significant digits)."""
+        """The rows as a plain-text table (numbers to 4 significant digits).
+
+        Returns
+        -------
+        str
+            A header line of the columns (every field of any row) and one line per row.
+        """
         rows = self.rows()
         cols: list[str] = []
         for r in rows:

@@ -79,6 +79,12 @@ class SoftRow:
         the :class:`UnitLimits` fields ``limit``).
     limit : str, optional
         The :class:`UnitLimits` field of a range row's bound (``"speed_max"``).
+
+    Examples
+    --------
+    >>> from vsps_toolbox.controllers.ampc.qp import SOFT, SOFT_POS
+    >>> SOFT_POS[("rotor_speed", "lower")], SOFT[SOFT_POS[("rotor_speed", "lower")]].limit
+    (5, 'speed_min')
     """
 
     name: str
@@ -96,6 +102,12 @@ class HardRow:
     ----------
     name : str
         The constraint (``"gate_rate"``, ``"rotor_voltage_dynamic"``).
+
+    Examples
+    --------
+    >>> from vsps_toolbox.controllers.ampc.qp import HARD, HARD_POS
+    >>> [r.name for r in HARD], HARD_POS["rotor_voltage_dynamic"]
+    (['gate_rate', 'rotor_voltage_dynamic'], 1)
     """
 
     name: str

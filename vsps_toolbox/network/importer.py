@@ -36,15 +36,16 @@ from pathlib import Path
 from typing import Any, Literal
 
 from ..errors import ParameterError, ParameterFileError
+from ..models.grid import MODELS, GenerationGroup, GridParameters
 from ..params.bases import SYSTEM_BASE_MVA
-from .grid import MODELS, GenerationGroup, GridParameters
 
-__all__ = ["GridImport", "import_grid"]
+__all__ = ["GridImport", "import_grid", "load_case", "captured_log", "MACHINE_MODELS",
+           "SUPPORTED_GOVERNORS"]
 
 #: ANDES governor models imported as the toolbox's kind of the same name.
 SUPPORTED_GOVERNORS = ("TGOV1", "IEEEG1", "HYGOV", "GAST")
 #: ANDES synchronous-machine models with an inertia the importer reads.
-_MACHINES = ("GENROU", "GENCLS", "GENSAL")
+MACHINE_MODELS = ("GENROU", "GENCLS", "GENSAL")
 #: ANDES groups of converter-interfaced sources (reported as fixed output, no inertia).
 _CONVERTER_GROUPS = ("RenGen", "DG")
 
@@ -61,9 +62,25 @@ def _andes():
 
 
 @contextmanager
-def _captured_log() -> Iterator[list[str]]:
+def captured_log() -> Iterator[list[str]]:
     """Collect ANDES's warning and error messages while the block runs, and silence the
-    numerical warnings of its generated code (``invalid value encountered in sqrt``)."""
+    numerical warnings of its generated code (``invalid value encountered in sqrt``).
+
+    Yields
+    ------
+    list of str
+        The messages of level WARNING and above logged by ``andes`` inside the block (filled
+        as they are logged).
+
+    Examples
+    --------
+    >>> import logging
+    >>> from vsps_toolbox.network.importer import captured_log
+    >>> with captured_log() as log:
+    ...     logging.getLogger("andes").warning("GGOV1 read as TGOV1")
+    >>> log
+    ['GGOV1 read as TGOV1']
+    """
     messages: list[str] = []
 
     class _Keep(logging.Handler):
@@ -117,6 +134,14 @@ def load_case(case, dyr=None, *, setup: bool = True):
     ParameterFileError
         If a file does not exist, its format is unknown, or ANDES cannot read it (for a
         ``.dyr``: not one machine record in it is read).
+
+    Examples
+    --------
+    >>> import andes
+    >>> from vsps_toolbox.network.importer import load_case
+    >>> ss, notes = load_case(andes.get_case("ieee14/ieee14.raw"), andes.get_case("ieee14/ieee14.dyr"))
+    >>> ss.Bus.n, ss.GENROU.n
+    (14, 5)
     """
     andes = _andes()
     path = Path(case)
@@ -136,7 +161,7 @@ def load_case(case, dyr=None, *, setup: bool = True):
     if "GGOV1" in records:
         notes.append("ANDES reads a .dyr GGOV1 as TGOV1 with only R copied (the other "
                      "parameters take ANDES's defaults)")
-    with _captured_log() as log:
+    with captured_log() as log:
         try:
             ss = andes.load(str(path), addfile=str(dyr) if dyr is not None else None,
                             setup=setup, no_output=True, default_config=True)
@@ -262,7 +287,7 @@ class GridImport:
     .. skip: start if(__import__("importlib.util").util.find_spec("andes") is None, reason="needs ANDES")
 
     >>> import andes
-    >>> from vsps_toolbox.models.grid_import import import_grid
+    >>> from vsps_toolbox.network.importer import import_grid
     >>> imp = import_grid(andes.get_case("ieee14/ieee14.raw"), andes.get_case("ieee14/ieee14.dyr"))
     >>> [g.name for g in imp.grid.groups], imp.grid.h_sys  # H_sys in s on 100 MVA
     (['TGOV1_1', 'IEEEG1_1'], 25.5)
@@ -377,7 +402,7 @@ def import_grid(case, dyr=None, *, aggregate: Literal["model", "machine"] = "mod
     .. skip: start if(__import__("importlib.util").util.find_spec("andes") is None, reason="needs ANDES")
 
     >>> import andes
-    >>> from vsps_toolbox.models.grid_import import import_grid
+    >>> from vsps_toolbox.network.importer import import_grid
     >>> imp = import_grid(andes.get_case("kundur/kundur.raw"),
     ...                   andes.get_case("kundur/kundur_full.dyr"), aggregate="machine")
     >>> [(g.name, g.kind, g.capacity_mw, round(g.dispatch_mw, 1)) for g in imp.grid.groups][:2]
@@ -396,7 +421,7 @@ def import_grid(case, dyr=None, *, aggregate: Literal["model", "machine"] = "mod
                              "100 MVA")
     ss, notes = load_case(case, dyr)
     source = tuple(Path(p).name for p in (case, dyr) if p is not None)
-    with _captured_log():
+    with captured_log():
         converged = ss.PFlow.run()
     if not (converged and ss.PFlow.converged):
         raise ParameterFileError(f"{' + '.join(source)}: the power flow does not converge "
@@ -449,7 +474,7 @@ def _machines(ss, sb: float) -> tuple[list[dict], list[dict]]:
             if not mdl.u.v[i]:
                 continue
             p_mw = float(ss.StaticGen.get(src="p", idx=gen, attr="v")) * share * sb
-            if name not in _MACHINES:  # e.g. PLBVFU1, a playback source
+            if name not in MACHINE_MODELS:  # e.g. PLBVFU1, a playback source
                 others.append(dict(idx=_py(mdl.idx.v[i]), model=name, bus=_py(mdl.bus.v[i]),
                                    mva=float(mdl.Sn.v[i]), dispatch_mw=p_mw))
                 continue

@@ -61,7 +61,7 @@ def study_controllers(controllers: Sequence[str] | None = None) -> list[str]:
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.study import study_controllers
+    >>> from vsps_toolbox.studies.case_study import study_controllers
     >>> study_controllers(), study_controllers(["ampc", "governor"])
     (['fsps', 'vic', 'ampc'], ['fsps', 'ampc', 'governor'])
     """
@@ -97,7 +97,7 @@ def paper_pct(controllers: Sequence[str]) -> dict[str, float]:
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.study import paper_pct
+    >>> from vsps_toolbox.studies.case_study import paper_pct
     >>> paper_pct(["fsps", "vic", "ampc"])
     {'vic_vs_fsps': 35.28, 'ampc_vs_fsps': 49.07, 'ampc_vs_vic': 21.3}
     """
@@ -131,7 +131,7 @@ def improvements(dev: Mapping[str, float]) -> dict[str, float]:
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.study import improvements, paper_pct
+    >>> from vsps_toolbox.studies.case_study import improvements, paper_pct
     >>> pct = improvements({"fsps": 3.0, "vic": 1.9416, "ampc": 1.5279})
     >>> {k: round(v, 2) for k, v in pct.items()}
     {'vic_vs_fsps': 35.28, 'ampc_vs_fsps': 49.07, 'ampc_vs_vic': 21.31}
@@ -170,7 +170,7 @@ def shares_of_bound(dev: Mapping[str, float]) -> dict[str, float]:
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.study import shares_of_bound
+    >>> from vsps_toolbox.studies.case_study import shares_of_bound
     >>> shares = shares_of_bound({"fsps": 1.0, "vic": 0.9, "ampc": 0.8, "bound": 0.7})
     >>> {k: round(v, 4) for k, v in shares.items()}
     {'vic': 0.3333, 'ampc': 0.6667}
@@ -202,7 +202,7 @@ class CaseStudy:
     --------
     A hand-made report (:func:`case_study` computes one in minutes):
 
-    >>> from vsps_toolbox.cases.study import CaseStudy, improvements, paper_pct
+    >>> from vsps_toolbox.studies.case_study import CaseStudy, improvements, paper_pct
     >>> dev = {"fsps": 0.913, "vic": 0.818, "ampc": 0.700}  # Hz
     >>> ctrl = {k: {"max_deviation_hz": d, "max_deviation_pu": d / 60, "time_s": 2.5,
     ...             "rocof_hz_s": 0.9} for k, d in dev.items()}
@@ -376,9 +376,9 @@ def _title(name: str) -> str:
 
 
 def _run(key: str, spec, kw: dict, duration: float):
+    from ..cases.ieee24 import ieee24
     from ..simulation import simulate
     from ..simulation.engine import SimulationError
-    from .ieee24 import ieee24
 
     registry.register(spec)  # a worker process of a fresh interpreter learns the entry
     case = ieee24(spec.plant_kind, spec.name, **kw)
@@ -393,8 +393,8 @@ def _run(key: str, spec, kw: dict, duration: float):
 
 
 def _bound(kw: dict, horizon: float):
-    from .bound import BoundSettings, performance_bound
-    from .ieee24 import ieee24
+    from ..cases.ieee24 import ieee24
+    from ..optimal.bound import BoundSettings, performance_bound
 
     kw = {**kw, "plant": "reduced", "settings": None}
     case = ieee24("vsps", **kw)  # the baseline controllers: the bound replaces them
@@ -440,7 +440,7 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
     settings : mapping, optional
         Settings by controller name (``{"vic": VICSettings, "ampc": AMPCSettings}``, any of
         the compared controllers that have settings); default the settings shipped for
-        ``system`` (:func:`~vsps_toolbox.cases.tuning.tuned_settings`).
+        ``system`` (:func:`~vsps_toolbox.studies.tuning.tuned_settings`).
     executor : Executor, optional
         Runs the configurations (and the bound) in parallel (anything with ``submit``);
         default None: one after another.
@@ -459,7 +459,7 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
     CaseStudy
         ``report`` holds ``controllers`` (per configuration the keys of
         :func:`~vsps_toolbox.simulation.metrics.frequency_metrics`; for ``bound`` those of
-        :meth:`~vsps_toolbox.cases.bound.BoundResult.metrics` with ``rocof_hz_s`` None,
+        :meth:`~vsps_toolbox.optimal.bound.BoundResult.metrics` with ``rocof_hz_s`` None,
         ``horizon_s`` and ``plant``), ``improvement_pct`` (%, every configuration against
         FSPS and every pair, :func:`improvements`), ``paper_pct`` (the paper's, where it
         has them), ``share_of_bound`` (fractions, empty without the bound), ``limits`` (per
@@ -490,16 +490,16 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
     The study runs three 30 s simulations and the bound (minutes), so it is not run here;
     it returns a :class:`CaseStudy` (its ``table()`` is what ``vsps case-study`` prints):
 
-    >>> from vsps_toolbox.cases.study import case_study, study_controllers
+    >>> from vsps_toolbox.studies.case_study import case_study, study_controllers
     >>> study_controllers()
     ['fsps', 'vic', 'ampc']
     >>> study = case_study(bound=False, progress=False)  # doctest: +SKIP
     >>> sorted(study.results)  # doctest: +SKIP
     ['ampc', 'fsps', 'vic']
     """
+    from ..cases.ieee24 import SYSTEMS, ieee24
     from ..simulation.metrics import frequency_metrics, limit_utilization
-    from ..studies.runner import Task, run
-    from .ieee24 import SYSTEMS, ieee24
+    from .runner import Task, run
     from .tuning import tuned_settings
 
     if system not in SYSTEMS:

@@ -31,11 +31,11 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..cases.ieee24 import Case
 from ..controllers.settings import Settings
 from ..errors import ParameterError, VSPSError
 from ..models.signals import signal
 from ..params.specs import Spec, param
-from .ieee24 import Case
 
 __all__ = ["BoundSettings", "BoundResult", "performance_bound", "BoundError"]
 
@@ -49,7 +49,7 @@ class BoundError(VSPSError):
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.bound import BoundError
+    >>> from vsps_toolbox.optimal.bound import BoundError
     >>> from vsps_toolbox.errors import VSPSError
     >>> issubclass(BoundError, VSPSError), issubclass(BoundError, ValueError)
     (True, True)
@@ -93,7 +93,7 @@ class BoundSettings(Settings):
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.bound import BoundSettings
+    >>> from vsps_toolbox.optimal.bound import BoundSettings
     >>> s = BoundSettings(horizon_s=10.0)
     >>> s.interval_s, s.degree, round(s.horizon_s / s.interval_s)
     (0.1, 3, 100)
@@ -169,7 +169,7 @@ class BoundResult:
     A hand-made result (:func:`performance_bound` returns one after a solve of many seconds):
 
     >>> import numpy as np
-    >>> from vsps_toolbox.cases.bound import BoundResult
+    >>> from vsps_toolbox.optimal.bound import BoundResult
     >>> b = BoundResult(np.array([0.0, 0.1, 0.2]), np.array([[1.0], [0.999], [0.998]]),
     ...                 ["omega_pcc"], {"P_ref[1]": np.array([0.72, 0.75])}, 0.1,
     ...                 0.002, 0.12, 0.2, "Solve_Succeeded", 12, 3.5)
@@ -287,7 +287,7 @@ def performance_bound(case: Case, settings: BoundSettings | None = None, *,
     bound on any controller's over that horizon:
 
     >>> from vsps_toolbox.cases import ieee24
-    >>> from vsps_toolbox.cases.bound import BoundSettings, performance_bound
+    >>> from vsps_toolbox.optimal.bound import BoundSettings, performance_bound
     >>> case = ieee24("vsps")
     >>> settings = BoundSettings(horizon_s=10.0)
     >>> round(settings.horizon_s / settings.interval_s), case.plant.level

@@ -3,7 +3,7 @@
 :func:`andes_load_step` runs ANDES's own simulation of a network case (every machine, exciter,
 line and governor) for a load step; :func:`single_bus_load_step` runs the toolbox's
 single-bus equivalent of a grid (no pumped-storage unit) for the same step; :func:`compare`
-imports the case (:func:`vsps_toolbox.models.grid_import.import_grid`), runs both and
+imports the case (:func:`vsps_toolbox.network.importer.import_grid`), runs both and
 tabulates the nadir, its time and the deviation at the end. Frequencies are in Hz, times in
 s, steps in MW. ANDES is an optional dependency (``pip install "vsps-toolbox[grid]"``).
 
@@ -28,8 +28,8 @@ from matplotlib.figure import Figure
 from ..errors import ParameterError, ParameterFileError
 from ..models import build_plant
 from ..models.grid import GridParameters
-from ..models.grid_import import _MACHINES, GridImport, _captured_log, import_grid, load_case
 from ..simulation import LoadStep, Scenario, SimulationError, simulate
+from .importer import MACHINE_MODELS, GridImport, captured_log, import_grid, load_case
 
 __all__ = ["NetworkResponse", "Comparison", "andes_load_step", "single_bus_load_step",
            "compare"]
@@ -64,7 +64,7 @@ class NetworkResponse:
     Examples
     --------
     >>> import numpy as np
-    >>> from vsps_toolbox.cases.network import NetworkResponse
+    >>> from vsps_toolbox.network.reference import NetworkResponse
     >>> t = np.linspace(0.0, 10.0, 101)
     >>> r = NetworkResponse(t, 60.0 - 0.1 * t * np.exp(1.0 - t), 60.0)
     >>> round(r.nadir_hz, 4), round(r.t_nadir, 1), round(r.deviation_at(2.0), 4)
@@ -195,7 +195,7 @@ def andes_load_step(case, dyr=None, *, step_mw: float, bus=None, t_step: float =
     .. skip: start if(__import__("importlib.util").util.find_spec("andes") is None, reason="needs ANDES")
 
     >>> import andes
-    >>> from vsps_toolbox.cases.network import andes_load_step
+    >>> from vsps_toolbox.network.reference import andes_load_step
     >>> r = andes_load_step(andes.get_case("ieee14/ieee14.raw"), andes.get_case("ieee14/ieee14.dyr"),
     ...                     step_mw=11.185, bus=3)
     >>> round(r.nadir_hz, 4), round(r.t_nadir, 2), sorted(r.machine_f_hz)[:2]
@@ -206,13 +206,13 @@ def andes_load_step(case, dyr=None, *, step_mw: float, bus=None, t_step: float =
     _check_step(step_mw, t_step, t_end)
     ss, _ = load_case(case, dyr, setup=False)
     name = Path(case).name
-    if not any(ss.models[m].n for m in _MACHINES if m in ss.models):
+    if not any(ss.models[m].n for m in MACHINE_MODELS if m in ss.models):
         raise ParameterError(f"{name}: no synchronous machine (GENROU, GENCLS) to simulate"
                              + ("; a PSS/E .raw needs its .dyr" if dyr is None else ""))
     for k, (pq, dp) in enumerate(_step_targets(ss, float(step_mw), bus)):
         ss.add("Alter", dict(idx=f"{_STEP_IDX}{k}", t=float(t_step), model="PQ", dev=pq,
                              src="Ppf", attr="v", method="+", amount=dp))
-    with _captured_log() as log:
+    with captured_log() as log:
         ok = ss.setup()
     if not ok:
         raise ParameterFileError(f"{name}: ANDES cannot set the case up ({'; '.join(log)})")
@@ -223,13 +223,13 @@ def andes_load_step(case, dyr=None, *, step_mw: float, bus=None, t_step: float =
                 mdl.u.v[i] = 0
     cfg = ss.PQ.config
     cfg.p2p, cfg.p2i, cfg.p2z, cfg.q2q, cfg.q2i, cfg.q2z = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
-    with _captured_log():
+    with captured_log():
         converged = ss.PFlow.run()
     if not (converged and ss.PFlow.converged):
         raise ParameterFileError(f"{name}: the power flow does not converge (ANDES)")
     ss.TDS.config.tf = float(t_end)
     ss.TDS.config.no_tqdm = 1
-    with _captured_log() as log:
+    with captured_log() as log:
         ss.TDS.run()
     t_reached = float(ss.dae.t)
     # ANDES's exit code can flag a run that did reach tf (a last time of tf - 1 ulp), and a
@@ -304,7 +304,7 @@ def single_bus_load_step(grid: GridParameters, *, step_mw: float, t_step: float 
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.network import single_bus_load_step
+    >>> from vsps_toolbox.network.reference import single_bus_load_step
     >>> from vsps_toolbox.models import GenerationGroup, GridParameters
     >>> grid = GridParameters((GenerationGroup("steam", "TGOV1", 1000.0, 800.0, h_s=5.0),),
     ...                       d_sys=0.0)
@@ -353,7 +353,7 @@ class Comparison:
     .. skip: start if(__import__("importlib.util").util.find_spec("andes") is None, reason="needs ANDES")
 
     >>> import andes
-    >>> from vsps_toolbox.cases.network import compare
+    >>> from vsps_toolbox.network.reference import compare
     >>> c = compare(andes.get_case("kundur/kundur.raw"), andes.get_case("kundur/kundur_full.dyr"),
     ...             step_mw=136.7, bus=8)
     >>> c.table.round(3)  # Hz, s, Hz; the equivalent's relative error
@@ -459,7 +459,7 @@ def compare(case, dyr=None, *, step_mw: float, bus=None,
             t_end: float = 20.0, load_damping: float = 0.0) -> Comparison:
     """Compare ANDES's full network with the toolbox's single-bus equivalent for a load step.
 
-    Imports the case (:func:`vsps_toolbox.models.grid_import.import_grid`), simulates it in
+    Imports the case (:func:`vsps_toolbox.network.importer.import_grid`), simulates it in
     ANDES (:func:`andes_load_step`) and its equivalent (:func:`single_bus_load_step`, at the
     case's nominal frequency).
 
@@ -475,9 +475,9 @@ def compare(case, dyr=None, *, step_mw: float, bus=None,
         The bus of the load(s) stepped in ANDES (default None: every load). The equivalent
         has one bus.
     aggregate : {"model", "machine"}, optional
-        Passed to :func:`~vsps_toolbox.models.grid_import.import_grid` (default ``"model"``).
+        Passed to :func:`~vsps_toolbox.network.importer.import_grid` (default ``"model"``).
     unsupported : {"fixed", "error"}, optional
-        Passed to :func:`~vsps_toolbox.models.grid_import.import_grid` (default ``"fixed"``:
+        Passed to :func:`~vsps_toolbox.network.importer.import_grid` (default ``"fixed"``:
         ANDES simulates those governors, the equivalent holds their machines' output).
     t_step : float, optional
         When the step happens, s (default 1).
@@ -496,7 +496,7 @@ def compare(case, dyr=None, *, step_mw: float, bus=None,
     Raises
     ------
     ParameterError, ParameterFileError, SimulationError
-        As :func:`~vsps_toolbox.models.grid_import.import_grid`, :func:`andes_load_step` and
+        As :func:`~vsps_toolbox.network.importer.import_grid`, :func:`andes_load_step` and
         :func:`single_bus_load_step` raise them.
 
     Examples
@@ -504,7 +504,7 @@ def compare(case, dyr=None, *, step_mw: float, bus=None,
     .. skip: start if(__import__("importlib.util").util.find_spec("andes") is None, reason="needs ANDES")
 
     >>> import andes
-    >>> from vsps_toolbox.cases.network import compare
+    >>> from vsps_toolbox.network.reference import compare
     >>> c = compare(andes.get_case("ieee14/ieee14.raw"), andes.get_case("ieee14/ieee14.dyr"),
     ...             step_mw=11.185, bus=3)
     >>> print(c.summary())  # doctest: +ELLIPSIS

@@ -44,7 +44,7 @@ class Variation:
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.sensitivity import VARIATIONS, Variation
+    >>> from vsps_toolbox.studies.sensitivity import VARIATIONS, Variation
     >>> v = Variation("T_w", "T_w x 2", unit={"t_w": 2.0})
     >>> v in VARIATIONS, v.dispatch_mw, len(VARIATIONS)
     (True, None, 15)
@@ -111,13 +111,13 @@ def _settings_for(spec, system: str, v: Variation):
 
 def _one(v: Variation, system: str, unit: UnitParameters | None, duration: float,
          bound_horizon: float, bound: bool, controllers: tuple = ()) -> dict:
+    from ..cases.ieee24 import ieee24
     from ..controllers import registry
+    from ..optimal.bound import BoundSettings, performance_bound
     from ..params import load_unit
     from ..simulation import simulate
     from ..simulation.metrics import frequency_metrics
-    from .bound import BoundSettings, performance_bound
-    from .ieee24 import ieee24
-    from .study import improvements, shares_of_bound, study_controllers
+    from .case_study import improvements, shares_of_bound, study_controllers
 
     u = _unit_for(unit or load_unit("paper-250MW"), v)
     disp = v.dispatch_mw or 200.0
@@ -169,7 +169,7 @@ class Sensitivity:
     --------
     Hand-made rows (:func:`sensitivity` computes them, in minutes):
 
-    >>> from vsps_toolbox.cases.sensitivity import Sensitivity
+    >>> from vsps_toolbox.studies.sensitivity import Sensitivity
     >>> sens = Sensitivity([
     ...     {"group": "stock", "variation": "the stock case", "fsps_hz": 0.913,
     ...      "vic_hz": 0.62, "ampc_hz": 0.5, "vic_vs_fsps_pct": 32.1,
@@ -201,7 +201,7 @@ class Sensitivity:
     def _pairs(self) -> list[tuple[str, str]]:
         """The improvements shown: every configuration against the first, then every other
         pair, as (key, label)."""
-        from .study import _title
+        from .case_study import _title
 
         names = self._names()
         ref = names[0] if names else ""
@@ -220,7 +220,7 @@ class Sensitivity:
             of every configuration over FSPS, of every other pair (AMPC over VIC) and, when
             solved, the bound's over FSPS (%); a failed variation shows its ``error``.
         """
-        from .study import paper_pct
+        from .case_study import paper_pct
 
         names = self._names()
         ref = names[0] if names else ""
@@ -296,7 +296,7 @@ class Sensitivity:
         import numpy as np
         from matplotlib.figure import Figure
 
-        from .study import _title, paper_pct
+        from .case_study import _title, paper_pct
 
         names = self._names()
         ref = names[0] if names else ""
@@ -353,8 +353,8 @@ def sensitivity(variations: Sequence[Variation] = VARIATIONS, *, system: str = "
     """Run the case study once per variation (FSPS, VIC, AMPC and the bound).
 
     Each variation runs the three configurations of
-    :func:`~vsps_toolbox.cases.study.case_study` on the reduced plant with the settings
-    shipped for ``system`` (:func:`~vsps_toolbox.cases.tuning.tuned_settings`), and, with
+    :func:`~vsps_toolbox.studies.case_study.case_study` on the reduced plant with the settings
+    shipped for ``system`` (:func:`~vsps_toolbox.studies.tuning.tuned_settings`), and, with
     ``bound``, the performance bound. A configuration that fails (an infeasible dispatch, a
     stalled rotor) is reported in the row's ``error``; the others still run.
 
@@ -379,7 +379,7 @@ def sensitivity(variations: Sequence[Variation] = VARIATIONS, *, system: str = "
         A progress bar on stderr unless False (default None: shown).
     controllers : sequence of str, optional
         The compared configurations (registered names; default None: the paper's three, as
-        :func:`~vsps_toolbox.cases.study.study_controllers` gives them).
+        :func:`~vsps_toolbox.studies.case_study.study_controllers` gives them).
     store : str or os.PathLike, optional
         A folder that keeps each variation's row as it comes
         (:class:`~vsps_toolbox.studies.StudyStore`): run again with the same folder, a killed
@@ -407,7 +407,7 @@ def sensitivity(variations: Sequence[Variation] = VARIATIONS, *, system: str = "
     A study takes minutes (four configurations per variation, 30 s each), so it is not run
     here; it returns a :class:`Sensitivity` whose ``table()`` prints the rows:
 
-    >>> from vsps_toolbox.cases.sensitivity import Variation, sensitivity
+    >>> from vsps_toolbox.studies.sensitivity import Variation, sensitivity
     >>> mine = [Variation("stock", "the stock case"),
     ...         Variation("dispatch", "150 MW per unit", dispatch_mw=150.0)]
     >>> [v.label for v in mine]
@@ -418,8 +418,8 @@ def sensitivity(variations: Sequence[Variation] = VARIATIONS, *, system: str = "
     import dataclasses
 
     from ..params import load_unit
-    from ..studies.runner import StudyStore, Task, run
-    from .study import study_controllers
+    from .case_study import study_controllers
+    from .runner import StudyStore, Task, run
 
     names = tuple(study_controllers(controllers))
     tasks = [Task(f"{i:03d} {v.label}", _one, (v, system, unit, duration, bound_horizon, bound,

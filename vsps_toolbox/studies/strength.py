@@ -13,8 +13,8 @@ import os
 from collections.abc import Sequence
 from concurrent.futures import Executor
 
+from ..cases.ieee24 import CALIBRATED
 from ..models.grid import GridChange, apply_change
-from .ieee24 import CALIBRATED
 
 __all__ = ["GRID_CHANGES", "grid_strength"]
 
@@ -40,12 +40,12 @@ GRID_CHANGES: tuple[GridChange, ...] = (
 
 
 def _one(change: GridChange, system: str, duration: float) -> dict:
+    from ..cases.ieee24 import ieee24
     from ..controllers import for_plant
     from ..models.plant import build_plant
     from ..simulation import simulate
     from ..simulation.engine import SimulationError
     from ..simulation.metrics import frequency_metrics
-    from .ieee24 import ieee24
 
     base = ieee24("fsps", system=system)
     grid = apply_change(base.plant.grid, change)
@@ -116,14 +116,14 @@ def grid_strength(changes: Sequence[GridChange] = GRID_CHANGES, *, system: str =
     --------
     One change over 5 s (the default is every change over 40 s):
 
-    >>> from vsps_toolbox.cases.strength import GRID_CHANGES, grid_strength
+    >>> from vsps_toolbox.studies.strength import GRID_CHANGES, grid_strength
     >>> [row] = grid_strength(GRID_CHANGES[:1], duration=5.0, progress=False)
     >>> row["key"], round(row["nadir_hz"], 3), row["nadir_time_s"], row["recovers"]
     ('rts', 0.913, 2.48, True)
     """
     import dataclasses
 
-    from ..studies.runner import StudyStore, Task, run
+    from .runner import StudyStore, Task, run
 
     tasks = [Task(f"{i:03d} {c.key}", _one, (c, system, duration)) for i, c in enumerate(changes)]
     if store is not None:

@@ -58,6 +58,7 @@ def tuning_space(controller: str) -> tuple[Dimension, ...]:
     Returns
     -------
     tuple of Dimension
+        One per tuned setting: its name, its range and its search resolution.
 
     Raises
     ------
@@ -66,7 +67,7 @@ def tuning_space(controller: str) -> tuple[Dimension, ...]:
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.tuning import tuning_space
+    >>> from vsps_toolbox.studies.tuning import tuning_space
     >>> [(d.name, d.low, d.high) for d in tuning_space("vic")]
     [('k_vi', 0.0, 30.0), ('k_d', 0.0, 20.0)]
     """
@@ -109,7 +110,7 @@ class TuningObjective:
     --------
     One evaluation at the shipped VIC gains, over 3 s (a tuning run uses 30 s):
 
-    >>> from vsps_toolbox.cases.tuning import TuningObjective
+    >>> from vsps_toolbox.studies.tuning import TuningObjective
     >>> objective = TuningObjective("vic", duration=3.0)
     >>> value, info = objective({"k_vi": 7.5, "k_d": 3.0})
     >>> round(value, 3), info["overrun"], round(info["omega_r_min"], 3)
@@ -128,9 +129,9 @@ class TuningObjective:
 
     def __call__(self, x: dict) -> tuple[float, dict]:
         """The objective at ``x`` (see the class docstring): ``(value in Hz, info)``."""
+        from ..cases.ieee24 import ieee24
         from ..simulation import simulate
         from ..simulation.metrics import frequency_metrics, limit_utilization
-        from .ieee24 import ieee24
 
         spec = _spec(self.controller)
         cls = spec.settings
@@ -226,7 +227,7 @@ def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = 
     A tuning takes tens of runs of 30 s (many minutes), so it is not run here; it returns the
     best settings and the :class:`~vsps_toolbox.search.SearchResult`:
 
-    >>> from vsps_toolbox.cases.tuning import tune, tuning_space
+    >>> from vsps_toolbox.studies.tuning import tune, tuning_space
     >>> [d.name for d in tuning_space("vic")]
     ['k_vi', 'k_d']
     >>> best, search = tune("vic", max_evaluations=20, progress=False)  # doctest: +SKIP
@@ -277,7 +278,7 @@ def settings_toml(controller: str, settings, search: SearchResult | None = None,
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.tuning import settings_toml, tuned_settings
+    >>> from vsps_toolbox.studies.tuning import settings_toml, tuned_settings
     >>> print(settings_toml("vic", tuned_settings("vic"), note="hand-checked"))
     # vic settings tuned by pattern search (vsps tune)
     # hand-checked
@@ -302,11 +303,40 @@ def settings_toml(controller: str, settings, search: SearchResult | None = None,
 
 
 def read_settings(controller: str, text: str):
-    """Settings from a TOML document written by :func:`settings_toml`."""
+    """Settings from a TOML document written by :func:`settings_toml`.
+
+    Parameters
+    ----------
+    controller : str
+        A registered controller with settings; the document's table of that name is read.
+    text : str
+        The TOML document.
+
+    Returns
+    -------
+    Settings
+        The controller's settings class, with the table's values (checked by their specs)
+        and the class's defaults for the rest.
+
+    Raises
+    ------
+    ParameterError
+        If the document has no table ``[controller]``, the controller takes no settings or
+        a value is invalid.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.studies.tuning import read_settings, settings_toml, tuned_settings
+    >>> read_settings("vic", settings_toml("vic", tuned_settings("vic"))) == tuned_settings("vic")
+    True
+    >>> read_settings("vic", "[vic]\\nk_vi = 4.0\\n").k_vi
+    4.0
+    """
     doc = tomllib.loads(text)
     if controller not in doc:
         raise ParameterError(f"no [{controller}] table in the settings file; tables: "
-                             + ", ".join(doc))
+                             + (", ".join(doc) or "none"), parameter="controller",
+                             value=controller)
     from ..controllers import registry
 
     cls = registry.get(controller).settings
@@ -343,15 +373,15 @@ def tuned_settings(controller: str, system: str = "rts"):
 
     Examples
     --------
-    >>> from vsps_toolbox.cases.tuning import tuned_settings
+    >>> from vsps_toolbox.studies.tuning import tuned_settings
     >>> tuned_settings("vic")
     VICSettings(k_vi=7.5, k_d=3.0, t_f=0.03)
     >>> s = tuned_settings("ampc")
     >>> s.N, s.Nc, s.sample_time
     (40, 2, 0.1)
     """
+    from ..cases.ieee24 import SYSTEMS
     from ..controllers import registry
-    from .ieee24 import SYSTEMS
 
     spec = registry.get(controller)
     if system not in SYSTEMS:
