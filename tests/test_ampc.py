@@ -168,8 +168,8 @@ def test_the_kalman_filters_steady_gain_equals_dlqe():
     np.testing.assert_allclose(kf.P, P, rtol=1e-5, atol=tol_P)
     # ... and so does the AMPC's own filter in the loop (400 samples, the model moving with
     # the estimate)
-    np.testing.assert_allclose(Aa @ ampc.kf.gain, L, rtol=2e-3, atol=10 * tol_L)
-    K, P2 = ampc.kf.stationary(Aa, C, ampc.process_cov, ampc.measurement_cov)
+    np.testing.assert_allclose(Aa @ ampc.estimator.gain, L, rtol=2e-3, atol=10 * tol_L)
+    K, P2 = ampc.estimator.stationary(Aa, C, ampc.process_cov, ampc.measurement_cov)
     np.testing.assert_allclose(P2, P, rtol=1e-6, atol=tol_P)
     np.testing.assert_allclose(Aa @ K, L, rtol=1e-6, atol=tol_L)
 

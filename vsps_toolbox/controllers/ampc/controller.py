@@ -3,8 +3,10 @@
 One controller for every VSPS unit of a plant. The speed governors are removed: it writes each
 unit's power command ``P_ref[i]`` and gate command ``G_ref[i]``. At every sample:
 
-1. **estimate**: a Kalman filter on the linearized, ZOH-discretized model with an integrating
-   disturbance state for the unknown imbalance ``dP_imb`` (offset-free), from the measurements;
+1. **estimate**: the estimator (by default a Kalman filter; any
+   :class:`~vsps_toolbox.controllers.ampc.Estimator`) on the linearized, ZOH-discretized model
+   with an integrating disturbance state for the unknown imbalance ``dP_imb`` (offset-free),
+   from the measurements;
 2. **linearize** the plant's own CasADi model at the estimate (exact Jacobians) and
    **discretize** it (one ``expm``), at one point (``"lti"``) or along the previous plan
    (``"ltv"``);
@@ -22,6 +24,7 @@ unit's power command ``P_ref[i]`` and gate command ``G_ref[i]``. At every sample
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections.abc import Mapping
@@ -42,7 +45,7 @@ from ...symbolic import EquivalentConstraints
 from ..base import Controller
 from ..governor import VSPSSpeedGovernor
 from ..registry import ControllerSpec, register
-from .kalman import KalmanFilter
+from .estimator import Estimator, KalmanFilter
 from .prediction import Predictor, StageModels
 from .qp import SLACKS, MPCLayout, MPCProblem, UnitLimits
 from .settings import AMPCSettings
@@ -69,11 +72,17 @@ class AMPC(Controller):
         units and dispatch.
     settings : AMPCSettings, optional
         Documented defaults if omitted.
+    estimator : Estimator, optional
+        The state estimator of ``[x; d]`` (default a :class:`KalmanFilter`, the paper's); the
+        AMPC keeps a copy, started at each :meth:`reset` with the settings' noise
+        covariances.
 
     Attributes
     ----------
     settings : AMPCSettings
         The settings in use.
+    estimator : Estimator
+        Its state estimator (``estimator.z`` is the current ``[x_hat; d_hat]``).
     model_plant : Plant
         The reduced plant whose model is the prediction model.
     predictor : Predictor
@@ -96,7 +105,8 @@ class AMPC(Controller):
     Raises
     ------
     ParameterError
-        If ``settings`` is not an :class:`~vsps_toolbox.controllers.AMPCSettings`, the plant's
+        If ``settings`` is not an :class:`~vsps_toolbox.controllers.AMPCSettings`, ``estimator``
+        not an :class:`~vsps_toolbox.controllers.ampc.Estimator`, the plant's
         units are not variable-speed, a ``measured`` signal is not a base name of the plant's
         outputs, or the tracked outputs feed through from the commands.
 
@@ -124,10 +134,19 @@ class AMPC(Controller):
     ((1240, 1240), (1000, 1240), (840, 1240))
     """
 
-    def __init__(self, plant: Plant, settings: AMPCSettings | None = None) -> None:
+    def __init__(self, plant: Plant, settings: AMPCSettings | None = None,
+                 estimator: Estimator | None = None) -> None:
         s = settings if settings is not None else AMPCSettings()
         if not isinstance(s, AMPCSettings):
             raise ParameterError(f"settings = {s!r}: expected AMPCSettings")
+        if estimator is None:
+            estimator = KalmanFilter()
+        elif not isinstance(estimator, Estimator):
+            raise ParameterError(f"estimator = {estimator!r}: expected an instance of "
+                                 "vsps_toolbox.controllers.ampc.Estimator (KalmanFilter, "
+                                 "StationaryKalmanFilter or your subclass)")
+        #: the state estimator of ``[x; d]`` (a copy of the one given: started at each reset)
+        self.estimator = copy.deepcopy(estimator)
         super().__init__(s.sample_time, s.delay)
         self.settings = s
         if plant.kind != "vsps":
@@ -228,7 +247,7 @@ class AMPC(Controller):
     def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
         """Start at the prediction model's steady state.
 
-        The Kalman filter starts at ``model_plant.x0`` and its imbalance ``P_load``, the
+        The estimator starts at ``model_plant.x0`` and its imbalance ``P_load``, the
         applied commands at ``u0``; the plan, the failure count and the solver are cleared.
 
         Parameters
@@ -243,7 +262,8 @@ class AMPC(Controller):
         s, mp = self.settings, self.model_plant
         z0 = np.concatenate([mp.x0, [mp.u0[self._iu_load]]])
         P0 = np.diag([s.initial_std ** 2] * self.nx + [s.disturbance_std ** 2])
-        self.kf = KalmanFilter(z0, P0, self.process_cov, self.measurement_cov)
+        self.estimator.start(z0, P0, self.process_cov, self.measurement_cov)
+        self._started = True
         self.u_full = mp.u0.copy()
         for name, k in zip(self.outputs, self._iu_ctrl, strict=True):
             if name in u0:  # its own outputs' steady values (a simulator may pass more)
@@ -298,7 +318,7 @@ class AMPC(Controller):
             self._estimate(np.array([y[k] for k in self.measurements]))
         except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
             rec["estimate_error"] = f"{type(exc).__name__}: {exc}"
-        x_hat, d_hat = self.kf.z[:self.nx].copy(), float(self.kf.z[self.nx])
+        x_hat, d_hat = self.estimator.z[:self.nx].copy(), float(self.estimator.z[self.nx])
         t1 = time.perf_counter()
         rec["t_estimate_s"] = t1 - tic
         # 2-6. linearize, discretize, constraints, build, solve
@@ -331,7 +351,7 @@ class AMPC(Controller):
     def plan_for(self, x_hat: np.ndarray, d_hat: float = 0.0, u_prev: np.ndarray | None = None,
                  t: float = 0.0, iterations: int = 1) -> dict:
         """The plan from an estimate: steps 2-6 of :meth:`step` (linearize, discretize,
-        constraints, build, solve) without the Kalman filter and without a fallback.
+        constraints, build, solve) without the estimator and without a fallback.
 
         Parameters
         ----------
@@ -362,7 +382,7 @@ class AMPC(Controller):
             Errors of the linearization or of the equivalent constraints propagate (no
             fallback here); so do NumPy's ``LinAlgError`` and ``ValueError``.
         """
-        if not hasattr(self, "kf"):
+        if not getattr(self, "_started", False):
             mp = self.model_plant
             self.reset({}, {o: float(mp.u0[k]) for o, k in zip(self.outputs, self._iu_ctrl,
                                                                strict=True)})
@@ -384,12 +404,12 @@ class AMPC(Controller):
 
     # -- stages --------------------------------------------------------------------------
     def _estimate(self, y: np.ndarray) -> None:
-        z = self.kf.z
+        z = self.estimator.z
         u = self.u_full.copy()
         u[self._iu_load] = z[self.nx]
         _, h, _, _, C, D = self.model_plant.model.linearization(z[:self.nx], u)
         Ca = np.hstack([C[self._iy_meas], D[self._iy_meas, self._iu_load][:, None]])
-        self.kf.correct(y, h[self._iy_meas], Ca)
+        self.estimator.correct(y, h[self._iy_meas], Ca)
 
     def _power_bounds(self, d_hat: float) -> tuple[np.ndarray, np.ndarray]:
         """The converter's range, narrowed by the no-reverse bound when it applies."""
@@ -592,7 +612,7 @@ class AMPC(Controller):
     def _predict(self, x_hat: np.ndarray, d_hat: float, u_cmd: np.ndarray) -> None:
         st = self._lin
         if st is None:  # no linearization this step: hold the estimate
-            self.kf.predict(self.kf.z, np.eye(self.nx + 1))
+            self.estimator.predict(self.estimator.z, np.eye(self.nx + 1))
             return
         Bc = st.Bd[0][:, self._iu_ctrl]
         x_next = x_hat + Bc @ (u_cmd - st.ubar[0][self._iu_ctrl]) + st.g[0]
@@ -600,7 +620,7 @@ class AMPC(Controller):
         Aa[:self.nx, :self.nx] = st.Ad[0]
         Aa[:self.nx, self.nx] = st.Bd[0][:, self._iu_load]
         Aa[self.nx, self.nx] = 1.0
-        self.kf.predict(np.concatenate([x_next, [d_hat]]), Aa)
+        self.estimator.predict(np.concatenate([x_next, [d_hat]]), Aa)
         self._lin = None
 
     # -- inspection ----------------------------------------------------------------------
@@ -649,11 +669,12 @@ class AMPC(Controller):
         """The unconstrained controller, linearized at an operating point, as a discrete
         ``StateSpace`` (``dt = sample_time``) from the measurements to the commands.
 
-        It joins the stationary Kalman filter of the prediction model at the point (its
-        discrete Riccati equation) with the first move of the QP without its inequality
-        constraints and slack variables, on the model fixed at the point, with the literal
-        quadratic objective (the one-sided form's branch below the target, the one a
-        frequency drop meets). States: the filter's prior estimate ``[x; d]`` and the
+        It joins the estimator's gain on the model fixed at the point
+        (:meth:`~vsps_toolbox.controllers.ampc.Estimator.stationary_gain`; for the Kalman
+        filters, the stationary filter: the discrete Riccati equation) with the first move of
+        the QP without its inequality constraints and slack variables, on the model fixed at
+        the point, with the literal quadratic objective (the one-sided form's branch below the
+        target, the one a frequency drop meets). States: the filter's prior estimate ``[x; d]`` and the
         commands of the last step. The computation delay is not modelled.
 
         Parameters
@@ -698,7 +719,7 @@ class AMPC(Controller):
         _, _, _, _, C, D = m.linearization(x_op, u_lin)
         Ca = np.hstack([C[self._iy_meas], D[self._iy_meas, self._iu_load][:, None]])
         Du = D[np.ix_(self._iy_meas, self._iu_ctrl)]
-        K, _ = KalmanFilter.stationary(Aa, Ca, self.process_cov, self.measurement_cov)
+        K = self.estimator.stationary_gain(Aa, Ca, self.process_cov, self.measurement_cov)
         F = self._unconstrained_law(st, x_op, u_lin)  # (nu, nz + nu)
         Fz, Fu = F[:, :nz], F[:, nz:]
         M1 = np.eye(nz) - K @ Ca
@@ -715,56 +736,86 @@ class AMPC(Controller):
     def _unconstrained_law(self, st: StageModels, x_op: np.ndarray, u_lin: np.ndarray
                            ) -> np.ndarray:
         """``d u_0 / d [x_hat, d_hat, u_prev]`` of the equality-constrained QP (literal
-        objective, no slacks, no inequalities), by a sparse KKT solve per direction."""
+        objective, no slacks, no inequalities) on the model fixed at one point.
+
+        The QP's data are affine in the estimate and the last commands: with the state and
+        command variables ``v`` its KKT system is ``[[H, A^T], [A, 0]] [v; lam] = [-c; b]``,
+        ``H`` and ``A`` fixed, so ``dv = KKT^-1 [-dc; db]`` exactly, with (per prediction step)
+
+        - ``b = (A_d - I) dx + B_d du + g`` (the dynamics' offset): ``db/dx_hat = A_d - I``,
+          ``db/dd_hat = B_d,load``;
+        - ``c_x = p_pcc e0 c_pcc + p_i sum_i (omega_r,i - omega_r,i*) c_r,i`` (frequency and
+          speed tracking; ``e0`` the frequency error at the origin):
+          ``dc_x/dx_hat = p_pcc c_pcc c_pcc^T + p_i sum_i c_r,i c_r,i^T``,
+          ``dc_x/dd_hat = -p_pcc c_pcc domega*/dd - p_i sum_i c_r,i domega_r,i*/dd``;
+        - ``c_u0 = r (u_lin - u_prev)``: ``dc_u0/du_prev = -diag(r)``;
+        - ``c_p = p_share (u_lin,p - P*_i)`` on every power command:
+          ``dc_p/dd_hat = -p_share dP*_i/dd``.
+
+        The targets' slopes: ``domega*/dd = -1 / droop_sum`` (eq. 1),
+        ``dP*_i/dd = rated_i / (droop droop_sum)`` where the converter's range does not clip
+        it (else 0), and ``domega_r,i*/dd`` through the hill chart's optimum speed, the one
+        scalar function not in closed form (a central difference of it, 0 where the speed is
+        at its floor).
+        """
+        s, L, w = self.settings, self.layout, self.weights
+        nx, nu, N = self.nx, L.nu, L.N
+        nz = nx + 1
         lit = MPCProblem(self.layout, self._out, self._c_pattern,
-                         self._iu_ctrl, self.limits, {**self.weights, "overshoot_weight": 1.0},
+                         self._iu_ctrl, self.limits, {**w, "overshoot_weight": 1.0},
                          self.has_dynamic)
-        L = self.layout
-        keep = np.concatenate([L.ix[:, None] + np.arange(self.nx),
-                               L.iu[:, None] + np.arange(L.nu)], axis=None)
+        keep = np.concatenate([L.ix[:, None] + np.arange(nx),
+                               L.iu[:, None] + np.arange(nu)], axis=None)
         keep.sort()
         rows = self._rows(st)
         u_ctrl = u_lin[self._iu_ctrl]
-
-        def first_move(x_hat, d_hat, u_prev):
-            ul = u_lin.copy()
-            ul[self._iu_load] = d_hat
-            dw, w_opt, p_star = self._targets(d_hat)
-            qp = lit.assemble(st, x_hat, ul, u_prev, dw, w_opt, *rows, p_target=p_star)
-            return qp
-
         d0 = float(u_lin[self._iu_load])
-        base = first_move(x_op, d0, u_ctrl)
-        Pk = self.full_P(base["P"])[keep][:, keep]
-        Ak = base["A"][:, keep]
+        dw, w_opt, p_star = self._targets(d0)
+        qp = lit.assemble(st, x_op, u_lin, u_ctrl, dw, w_opt, *rows, p_target=p_star)
+        Pk = self.full_P(qp["P"])[keep][:, keep]
+        Ak = qp["A"][:, keep]
         kkt = sp.bmat([[Pk, Ak.T], [Ak, None]], format="csc")
         try:
             lu = spla.splu(kkt)
         except RuntimeError as exc:
             raise ParameterError(f"the unconstrained AMPC has no unique solution ({exc}): the "
                                  "move weights r_p and r_g must be > 0") from None
-        iu0 = np.searchsorted(keep, L.iu[0] + np.arange(L.nu))
-
-        def solve(qp):
-            rhs = np.concatenate([-qp["c"][keep], qp["b"]])
-            return lu.solve(rhs)[iu0]
-
-        nz = self.nx + 1
-        F = np.empty((L.nu, nz + L.nu))
+        # the targets' slopes with respect to d_hat
+        ddw = -1.0 / self.droop_sum
+        dp = np.zeros(self.n)
+        dwr = np.zeros(self.n)
         h = 1e-6
-        for j in range(nz + L.nu):
-            args = []
-            for sgn in (1.0, -1.0):
-                xh, dh, up = x_op.copy(), d0, u_ctrl.copy()
-                if j < self.nx:
-                    xh[j] += sgn * h
-                elif j == self.nx:
-                    dh += sgn * h
-                else:
-                    up[j - nz] += sgn * h
-                args.append(solve(first_move(xh, dh, up)))
-            F[:, j] = (args[0] - args[1]) / (2 * h)
-        return F
+        for i, (u, gov) in enumerate(zip(self.model_plant.units, self.governors, strict=True)):
+            c = u.converter
+            if c.p_min < p_star[i] < c.p_max:
+                dp[i] = u.rated_power_pu / (s.droop * self.droop_sum)
+                if dp[i]:
+                    dwr[i] = (gov.optimum(p_star[i] + h)[0]
+                              - gov.optimum(p_star[i] - h)[0]) / (2 * h) * dp[i]
+        # the data's Jacobians over theta = [x_hat, d_hat, u_prev]
+        pos = np.full(L.nz, -1)
+        pos[keep] = np.arange(len(keep))
+        dc = np.zeros((len(keep), nz + nu))
+        Cs = st.C[0][lit.sel]
+        cp, cw = Cs[lit.i_pcc], Cs[lit.i_wr]  # (nx,), (n, nx)
+        p, p_i = w["p_pcc"], w["p_i"]
+        Hxx = p * np.outer(cp, cp) + p_i * cw.T @ cw
+        cx_d = -p * cp * ddw - p_i * cw.T @ dwr
+        for m in range(N):
+            r_x = pos[L.ix[m] + np.arange(nx)]
+            dc[r_x, :nx] = Hxx
+            dc[r_x, nx] = cx_d
+            if w.get("p_share", 0.0) > 0.0:
+                dc[pos[L.iu[m] + 2 * np.arange(self.n)], nx] = -w["p_share"] * dp
+        r = np.tile([w["r_p"], w["r_g"]], self.n)
+        dc[pos[L.iu[0] + np.arange(nu)], nz + np.arange(nu)] = -r
+        db = np.zeros((len(qp["b"]), nz + nu))
+        step = np.hstack([st.Ad[0] - np.eye(nx), st.Bd[0][:, [self._iu_load]]])
+        for m in range(N):
+            db[m * nx:(m + 1) * nx, :nz] = step
+        sol = lu.solve(np.vstack([-dc, db]))
+        iu0 = pos[L.iu[0] + np.arange(nu)]
+        return sol[iu0]
 
 
 def _describe(active: list[tuple[str, int, int]]) -> str:
