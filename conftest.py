@@ -21,6 +21,7 @@ import shlex
 import tempfile
 
 import matplotlib
+import pytest
 
 matplotlib.use("Agg")
 
@@ -93,3 +94,40 @@ _docstrings = Sybil(
     teardown=_leave_tmp, name="docstrings")
 
 pytest_collect_file = (_markdown + _docstrings).pytest()
+
+#: A page whose blocks run for minutes (the main job on a unit of the reader's) says so with
+#: this comment line; its blocks are then marked slow (run by ``pytest -m slow``, in CI).
+SLOW_PAGE = "% test: slow"
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m selects on the markers
+def pytest_collection_modifyitems(config, items):
+    pages: dict[str, bool] = {}
+    for item in items:
+        path = str(getattr(item, "path", ""))
+        if path.endswith(".md"):
+            if path not in pages:
+                with open(path, encoding="utf-8") as fh:
+                    pages[path] = any(line.startswith(SLOW_PAGE) for line in fh)
+            if pages[path]:
+                item.add_marker(pytest.mark.slow)
+
+
+def pytest_configure(config):
+    """One study-result cache for the session (``VSPS_STUDY_CACHE``, inherited by the xdist
+    workers and the subprocesses): the stock case study that the docs build, the docs pages,
+    the CLI tests and the case study's tests all run is computed once. Not under mutmut (its
+    mutants share the sources' hash) and not when the variable is already set (then yours)."""
+    if (hasattr(config, "workerinput") or "VSPS_STUDY_CACHE" in os.environ
+            or "MUTANT_UNDER_TEST" in os.environ):
+        return
+    config._vsps_cache = tempfile.TemporaryDirectory(prefix="vsps-study-cache-",
+                                                    ignore_cleanup_errors=True)
+    os.environ["VSPS_STUDY_CACHE"] = config._vsps_cache.name
+
+
+def pytest_unconfigure(config):
+    tmp = getattr(config, "_vsps_cache", None)
+    if tmp is not None:
+        os.environ.pop("VSPS_STUDY_CACHE", None)
+        tmp.cleanup()

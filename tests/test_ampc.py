@@ -3,8 +3,6 @@ discretization, the closed loop on the stock case and on 1-8 units, fallbacks, t
 treatments and the unconstrained linear equivalent."""
 
 import json
-import subprocess
-import sys
 
 import control
 import numpy as np
@@ -12,6 +10,7 @@ import pytest
 import scipy.sparse as sp
 from scipy.integrate import solve_ivp
 
+from tests.cli_run import run as run_in_process
 from vsps_toolbox.cases import ieee24, ieee24_grid
 from vsps_toolbox.controllers import AMPC, AMPCSettings, Controller
 from vsps_toolbox.controllers.ampc import KalmanFilter
@@ -304,6 +303,7 @@ def test_literal_eq2_cuts_power_first_the_default_does_not():
     assert chatter_d < 0.2 * chatter
 
 
+@pytest.mark.slow
 def test_ltv_prediction_improves_on_lti(stock_runs):
     _, ltv = stock_runs["ampc"]  # the default is "ltv"
     case = ieee24("vsps", "ampc", settings=AMPCSettings(prediction="lti"))
@@ -417,10 +417,8 @@ def test_settings_are_validated():
 @pytest.mark.cli
 def test_cli_simulate_ampc(tmp_path):
     f = tmp_path / "m.json"
-    p = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "ieee24",
-                        "--units", "vsps", "--controller", "ampc", "--set", "N=20",
-                        "--duration", "3", "--json", str(f), "--quiet"],
-                       capture_output=True, text=True, timeout=300)
+    p = run_in_process("simulate", "ieee24", "--units", "vsps", "--controller", "ampc",
+                       "--set", "N=20", "--duration", "3", "--json", str(f), "--quiet")
     assert p.returncode == 0, p.stderr
     doc = json.loads(f.read_text())
     assert doc["controller"] == "ampc" and doc["settings"]["N"] == 20
@@ -429,13 +427,12 @@ def test_cli_simulate_ampc(tmp_path):
     assert 0 < d["solve_time_median_ms"] <= d["solve_time_p99_ms"]
     assert d["most_active"][0]["constraint"].startswith(("gate_rate", "rotor_speed"))
     assert "solve time median" in p.stdout
-    bad = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "ieee24",
-                          "--controller", "ampc", "--set", "N=zero"], capture_output=True,
-                         text=True, timeout=120)
+    bad = run_in_process("simulate", "ieee24", "--controller", "ampc", "--set", "N=zero")
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
     assert "--set N=zero" in bad.stderr and "expected an integer in [1, 2000]" in bad.stderr
 
 
+@pytest.mark.slow
 def test_the_detailed_plant_under_the_ampc_keeps_every_limit():
     """The verification plant (dq DFIM with vector control) under the AMPC, whose prediction
     model is the reduced plant of the same grid, units and dispatch: every limit holds (the
@@ -455,6 +452,7 @@ def test_the_detailed_plant_under_the_ampc_keeps_every_limit():
     assert a == pytest.approx(b, rel=0.02)  # measured 0.764 Hz against 0.756 Hz
 
 
+@pytest.mark.slow
 def test_discrete_loop_margins_of_the_ampc(stock):
     """vsps analyze's path for the AMPC: the loop is discrete (the plant sampled by a ZOH),
     and its margins equal python-control's stability_margins of the same loop's response on
@@ -539,6 +537,7 @@ def test_no_reverse_keeps_the_power_command_from_going_against_the_imbalance():
     assert out[False][1] < out[False][0] - 0.1
 
 
+@pytest.mark.slow
 def test_the_proximal_term_stops_the_chatter():
     """Two units on one penstock take turns between mirror-image plans without the proximal
     term: the power commands chatter sample to sample; with it they do not."""

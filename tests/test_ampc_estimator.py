@@ -9,8 +9,7 @@ import scipy.sparse.linalg as spla
 
 from vsps_toolbox.cases import ieee24
 from vsps_toolbox.controllers import AMPC, AMPCSettings
-from vsps_toolbox.controllers.ampc import (Estimator, KalmanFilter, MPCProblem,
-                                           StationaryKalmanFilter)
+from vsps_toolbox.controllers.ampc import Estimator, KalmanFilter, MPCProblem, StationaryKalmanFilter
 from vsps_toolbox.errors import ParameterError
 from vsps_toolbox.simulation import simulate
 

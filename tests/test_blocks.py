@@ -346,6 +346,7 @@ def test_grid_balance_after_a_step_with_saturating_groups():
     assert res["P_plant"][-1] == pytest.approx(0.0, abs=1e-9)
 
 
+@pytest.mark.slow
 def test_a_small_step_shares_by_droop_and_the_initial_rocof_is_the_inertias():
     """A 20 MW step, nothing saturates: dw = -dP / (D + sum S_j/delta_j + the HYGOV damping
     term), and the frequency starts falling at dP / (2 H_sys)."""

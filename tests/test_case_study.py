@@ -114,12 +114,23 @@ def test_grid_strength_names_the_battery_as_what_makes_the_rts_grid_stiff():
 
 
 @pytest.fixture(scope="module")
-def bound_case():
-    from vsps_toolbox.optimal.bound import BoundSettings, performance_bound
+def study():
+    """The stock case study (computed once per session: the docs pages and the build read the
+    same runs from the session's result cache)."""
+    from concurrent.futures import ProcessPoolExecutor
 
-    case = ieee24("vsps", "governor")
-    b = performance_bound(case, BoundSettings(horizon_s=10.0, interval_s=0.1), progress=False)
-    return case, b
+    from vsps_toolbox.studies.case_study import case_study
+
+    with ProcessPoolExecutor(2) as ex:  # the bound's solve beside the three closed loops
+        return case_study(progress=False, executor=ex)
+
+
+@pytest.fixture(scope="module")
+def bound_case(study):
+    """The stock case study's bound (10 s horizon, inputs held over 0.1 s), on its case."""
+    b = study.bound
+    assert (b.settings.horizon_s, b.settings.interval_s) == (10.0, 0.1)
+    return ieee24("vsps", "governor"), b
 
 
 def test_the_bound_replayed_open_loop_reproduces_its_trajectory_within_every_limit(bound_case):
@@ -174,11 +185,14 @@ def test_bound_settings_and_inputs_are_checked():
         performance_bound(ieee24("fsps"), progress=False)
 
 
-@pytest.fixture(scope="module")
-def study():
-    from vsps_toolbox.studies.case_study import case_study
+def test_the_stock_case_study_equals_the_landed_numbers(study):
+    """Every number of the stock case study's report equals what the toolbox printed before
+    the registry and the study runner (tests/data/landed, 1e-9 relative; the wall times
+    excepted; the runs are deterministic: CVODES, IPOPT and PIQP on fixed inputs)."""
+    from tests.landed import differences, jsonable, load
 
-    return case_study(progress=False)
+    diff = differences(load("case-study-rts.json"), jsonable(study.report), 1e-9)
+    assert not diff, "\n".join(diff)
 
 
 def test_case_study_orders_fsps_vic_ampc_bound_and_keeps_every_limit(study):
@@ -295,6 +309,7 @@ def test_tuned_settings_round_trip_through_toml():
         read_settings("vic", "[ampc]\nN = 3\n")
 
 
+@pytest.mark.slow
 def test_case_study_on_the_detailed_plant_keeps_the_dfim_limits():
     """The AMPC, designed on the reduced model, keeps I_r, I_s and U_r of the detailed dq
     DFIM within their limits, and the ordering holds there too."""

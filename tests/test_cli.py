@@ -6,19 +6,20 @@ import sys
 
 import pytest
 
+from tests.cli_run import run
 from vsps_toolbox.cli import main
 
 pytestmark = pytest.mark.cli
 
 
-def run(*args):
+def run_installed(*args):
     """Run the installed entry point in a subprocess, as a user would."""
     return subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", *args],
                           capture_output=True, text=True, timeout=120)
 
 
 def test_json_has_the_documented_shape():
-    p = run("derive", "paper-250MW", "--at", "P_e=0.8,omega_r=0.9,omega_pcc=1.0", "--json")
+    p = run_installed("derive", "paper-250MW", "--at", "P_e=0.8,omega_r=0.9,omega_pcc=1.0", "--json")
     assert p.returncode == 0, p.stderr
     out = json.loads(p.stdout)
     assert out["unit"] == "paper-250MW"

@@ -3,7 +3,9 @@ notebooks and the API index generated from the code), every public object has a 
 and the pages speak to users.
 
 (Every code block of the pages and every docstring example runs as its own test item: Sybil,
-configured in the repository's ``conftest.py``.)
+configured in the repository's ``conftest.py``.) The build executes the notebooks and runs
+the stock case study (about 6 minutes on two cores): its tests are marked slow, run by CI
+after the default suite (``pytest -m slow``).
 """
 
 import re
@@ -29,6 +31,7 @@ def html(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_sphinx_builds_without_warnings(html):
     text = (html / "discrepancies.html").read_text()
     assert "K_{P2Ur}" in text
@@ -37,6 +40,7 @@ def test_sphinx_builds_without_warnings(html):
         assert 'class="problematic"' not in page.read_text(), page
 
 
+@pytest.mark.slow
 def test_the_docs_case_study_equals_the_landed_numbers(html):
     """The stock case study the build ran (its report, docs/_generated/case_study.json) has
     every number the landed toolbox printed, to 1e-9 relative (tests/test_landed.py)."""
@@ -49,6 +53,7 @@ def test_the_docs_case_study_equals_the_landed_numbers(html):
     assert not diff, "\n".join(diff)
 
 
+@pytest.mark.slow
 def test_gallery_shows_every_notebook_with_its_figures(html):
     notebooks = sorted(p.stem for p in (ROOT / "notebooks").glob("[0-9][0-9]_*.ipynb"))
     assert len(notebooks) >= 5
@@ -62,6 +67,7 @@ def test_gallery_shows_every_notebook_with_its_figures(html):
     assert (html / "_downloads").exists() and any((html / "_downloads").rglob("paper-250MW.toml"))
 
 
+@pytest.mark.slow
 def test_every_public_object_has_its_own_page(html):
     objects = apidoc.public_objects()
     assert len(objects) > 150
@@ -78,6 +84,7 @@ def test_every_public_object_has_its_own_page(html):
     assert "UnitParameters" in page and "Parameters" in page and "Returns" in page
 
 
+@pytest.mark.slow
 def test_prose_pages_link_to_the_api_pages(html):
     page = (html / "getting_started.html").read_text()
     target = "vsps_toolbox.EquivalentConstraints"

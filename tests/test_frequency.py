@@ -93,13 +93,26 @@ def plant_loops():
     return loops
 
 
+def _check_grid(L, m):
+    """python-control's grid for a loop: 4,000 points log-spaced over the whole range (any
+    other minimum or crossing shows there) and 4,001 points within 1 % of each frequency our
+    margins name (their resolution: a 40,000-point global grid's, ten times finer)."""
+    top = np.log10(np.pi / L.dt) if L.dt else 3.0
+    parts = [np.logspace(-4, top, 4000)]
+    for wk in (m.wc, m.wpc, m.wsm, m.wdisk):
+        if np.isfinite(wk) and wk > 0:
+            parts.append(np.linspace(0.99 * wk, min(1.01 * wk, 10 ** top), 4001))
+    return np.unique(np.concatenate(parts))
+
+
+@pytest.mark.slow
 def test_plant_loop_margins_hold_on_python_controls_own_evaluation(plant_loops):
     """On the test system's loops (24 to 49 states, continuous and discrete): at each refined
     frequency, python-control's evaluation of the same loop confirms the margin (|L| = 1 at
     the gain crossover, L real and negative at the phase crossover, the gain margin its
     inverse magnitude, the stability margin |1 + L|); the stability and disk margins are not
-    above python-control's on a 40000-point grid (ours are refined minima) and within that
-    grid's resolution of them."""
+    above python-control's on a dense grid (ours are refined minima) and within that grid's
+    resolution of them."""
     assert len(plant_loops) == 5
     for name, L in plant_loops.items():
         m = loop_margins(L)
@@ -111,8 +124,7 @@ def test_plant_loop_margins_hold_on_python_controls_own_evaluation(plant_loops):
             assert m.gm_db == pytest.approx(-20 * np.log10(abs(v)), abs=1e-9), name
         v = _evaluate(L, np.array([m.wsm]))[0, 0, 0]
         assert m.sm == pytest.approx(abs(1 + v), rel=1e-9), name
-        top = np.log10(np.pi / L.dt) if L.dt else 3.0
-        w = np.logspace(-4, top, 40000)
+        w = _check_grid(L, m)
         resp = np.asarray(control.frequency_response(L, w).complex).ravel()
         sm_grid = np.min(np.abs(1 + resp))
         assert m.sm <= sm_grid * (1 + 1e-12) and m.sm == pytest.approx(sm_grid, rel=1e-4), name
@@ -120,14 +132,14 @@ def test_plant_loop_margins_hold_on_python_controls_own_evaluation(plant_loops):
         assert m.disk <= dm_grid * (1 + 1e-12) and m.disk == pytest.approx(dm_grid, rel=1e-4), name
 
 
+@pytest.mark.slow
 def test_plant_loop_margins_agree_with_python_controls_stability_margins(plant_loops):
     """python-control's own stability_margins on the same loops' dense frequency data (its
     interpolating FRD; the polynomial method is not accurate for forty states): the gain and
     phase margins agree within 1e-4 relative, the size of the interpolation's error."""
     for name, L in plant_loops.items():
         m = loop_margins(L)
-        top = np.log10(np.pi / L.dt) if L.dt else 3.0
-        w = np.logspace(-4, top, 40000)
+        w = _check_grid(L, m)
         frd = control.frd(np.asarray(control.frequency_response(L, w).complex).ravel(), w)
         gm, pm, *_ = control.stability_margins(frd)
         if np.isfinite(gm):
@@ -193,6 +205,7 @@ def test_store_refuses_another_sweeps_folder(tmp_path, stock):
               store=tmp_path / "s")
 
 
+@pytest.mark.slow
 @pytest.mark.parallel
 def test_sweep_is_the_same_serial_on_two_processes_and_on_dask(tmp_path, stock):
     from concurrent.futures import ProcessPoolExecutor
@@ -218,6 +231,7 @@ def test_sweep_is_the_same_serial_on_two_processes_and_on_dask(tmp_path, stock):
     assert dask == serial
 
 
+@pytest.mark.slow
 @pytest.mark.parallel
 def test_a_killed_sweep_resumes(tmp_path):
     """A sweep killed (SIGKILL) mid-way by its own process resumes from its store; the result
@@ -413,6 +427,7 @@ def test_the_sweeps_mode_rows_equal_the_modes_one_by_one(kind, controller):
     assert len({tuple(r["dominant_states"]) for r in rows}) > 3
 
 
+@pytest.mark.slow
 @pytest.mark.parallel
 def test_vsps_analyze_workers_run_on_a_local_dask_cluster_with_the_serial_results(tmp_path):
     """``--workers N`` starts a Dask LocalCluster when Dask is installed (the test extras have

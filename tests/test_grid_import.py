@@ -217,6 +217,7 @@ def test_network_response():
         r.deviation_at(5.0)
 
 
+@pytest.mark.slow
 def test_ieee14_equivalent_nadir_within_5_percent():
     """A 5 % load step (11.185 MW) at bus 3: the single-bus equivalent against ANDES."""
     c = compare(*IEEE14, step_mw=0.05 * 223.7, bus=3)
@@ -241,6 +242,7 @@ def test_ieee14_equivalent_nadir_within_5_percent():
     assert "losses changed by +0.12 MW" in c.summary()
 
 
+@pytest.mark.slow
 def test_kundur_comparison_runs():
     """A 5 % load step (136.7 MW) at bus 8 of Kundur's system: recorded, not held to 5 %
     (about 14 % of the step goes to more losses on the tie lines; see the module's doc)."""

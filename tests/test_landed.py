@@ -2,9 +2,10 @@
 the case study's report (stock and calibrated), the sensitivity study's rows, to 1e-9
 relative (tests/data/landed/, written by the landed commit; the wall times excepted).
 
-The stock case study is checked on the docs build's own run (tests/test_docs.py); the
-calibrated one and two of the sensitivity's variations here; the whole sensitivity study
-(15 variations, about 10 minutes on two cores) under ``pytest -m slow``.
+The stock case study is checked in the default suite (tests/test_case_study.py) and on the
+docs build's own run (tests/test_docs.py); the calibrated one, two of the sensitivity's
+variations and the whole sensitivity study (15 variations, about 10 minutes on two cores)
+here, marked slow: CI runs them after the default suite (``pytest -m slow``).
 """
 
 from concurrent.futures import ProcessPoolExecutor
@@ -20,6 +21,7 @@ from vsps_toolbox.studies.sensitivity import VARIATIONS, sensitivity
 RTOL = 1e-9
 
 
+@pytest.mark.slow
 def test_the_calibrated_case_study_is_unchanged():
     with ProcessPoolExecutor(2) as ex:
         report = case_study(system="calibrated", executor=ex, progress=False).report
@@ -32,6 +34,7 @@ def _rows(indices):
         return sensitivity([VARIATIONS[i] for i in indices], executor=ex, progress=False).rows
 
 
+@pytest.mark.slow
 def test_sensitivity_rows_are_unchanged():
     """The stock case and a grid change (the nuclear governors blocked), with the bound."""
     landed = load("sensitivity.json")

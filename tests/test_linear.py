@@ -10,6 +10,7 @@ import control
 import numpy as np
 import pytest
 
+from tests.cli_run import run as run_in_process
 from vsps_toolbox.cases import ieee24, ieee24_grid
 from vsps_toolbox.controllers import FSPSGovernor, analysis_controllers
 from vsps_toolbox.linear import (
@@ -218,6 +219,7 @@ def test_vic_object_droop_and_inertia_terms(stock):
     assert lin.dt == 0 and list(lin.output_labels) == ["P_ref[1]", "G_ref[1]"]
 
 
+@pytest.mark.slow
 @pytest.mark.parallel
 def test_sweep_serial_process_pool_and_dask_agree(stock):
     pts = grid_points([0.8, 0.9], [0.95, 1.1])
@@ -261,8 +263,7 @@ def test_cli_analyze(tmp_path):
     assert {"gm_db", "pm_deg", "sm", "disk"} <= set(pt["margins"]["G_ref[1]"])
     for name in ("points.csv", "poles.png", "bode.png", "margins_G_ref1_pm_deg.png"):
         assert (tmp_path / "rep" / name).exists(), name
-    bad = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "analyze", "paper-250MW",
-                          "--power", "0.8:x:2"], capture_output=True, text=True, timeout=120)
+    bad = run_in_process("analyze", "paper-250MW", "--power", "0.8:x:2")
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
 
 

@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 
+from tests.cli_run import run
 from vsps_toolbox.cli import main
 from vsps_toolbox.params import OutputSet, load_unit, write_atomic
 from vsps_toolbox.simulation import SimulationResult
@@ -17,9 +18,6 @@ from vsps_toolbox.simulation.metrics import frequency_metrics
 pytestmark = pytest.mark.cli
 
 
-def run(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", *args],
-                          capture_output=True, text=True, timeout=300, **kw)
 
 
 def tree(folder):

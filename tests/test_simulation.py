@@ -9,6 +9,7 @@ import control
 import numpy as np
 import pytest
 
+from tests.cli_run import run as run_in_process
 from vsps_toolbox.cases import ieee24, ieee24_grid
 from vsps_toolbox.cases.ieee24 import D_SYS0, H_SYS0
 from vsps_toolbox.models import GenerationGroup, GridParameters, InfeasibleDispatchError, build_plant
@@ -120,6 +121,7 @@ def test_events_fire_at_their_times(stock):
     assert res["P_load"][-1] == pytest.approx(0.2)
 
 
+@pytest.mark.slow
 def test_quasi_steady_sharing_equals_droop_sharing():
     """After a small load step (no limit reached), eq. (1): domega = -dP/(sum S_j/delta_j + D),
     and each group carries S_j/delta_j of it."""
@@ -192,8 +194,7 @@ def test_cli_simulate_json_and_errors(tmp_path):
     assert {"i_r", "i_s", "u_r", "omega_r_min", "omega_r_max", "G_position", "G_rate"} <= set(lim)
     assert lim["i_r"] is None and 0.0 < lim["G_position"] < 1.0  # FSPS: no DFIM limits
     assert (tmp_path / "o" / "ieee24-fsps-reduced.png").exists()
-    bad = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "ieee24",
-                          "--units", "xyz"], capture_output=True, text=True, timeout=120)
+    bad = run_in_process("simulate", "ieee24", "--units", "xyz")
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
 
 
@@ -330,6 +331,7 @@ def test_grid_round_trips_through_toml(tmp_path):
         GridParameters.from_toml(path)
 
 
+@pytest.mark.slow
 def test_long_runs_keep_the_sample_grid_and_bad_events_fail_early(stock):
     from vsps_toolbox.controllers import Controller
     from vsps_toolbox.errors import ParameterError

@@ -18,6 +18,13 @@ from vsps_toolbox.studies import StudyStore, Task, run
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.fixture(autouse=True)
+def _no_session_cache(monkeypatch):
+    """The runner's own tests count computations: without the session's result cache (the
+    tests of the cache give theirs explicitly)."""
+    monkeypatch.delenv("VSPS_STUDY_CACHE", raising=False)
+
+
 def _tasks(n=6, log=None, pause=0.0):
     return [Task(f"x={x}", square, (float(x), log, pause)) for x in range(n)]
 
@@ -107,3 +114,62 @@ def test_grid_strength_rows_through_the_store_equal_the_direct_ones(tmp_path):
     resumed = grid_strength(changes, duration=3.0, progress=False, store=tmp_path / "g")
     assert not differences(direct, stored, rtol=0.0)
     assert not differences(direct, resumed, rtol=0.0)
+
+
+def test_a_result_cache_computes_identical_work_once(tmp_path):
+    from vsps_toolbox.studies import ResultCache
+
+    log, cache = tmp_path / "calls", ResultCache(tmp_path / "cache")
+    first = run(_tasks(log=str(log)), progress=False, cache=cache)
+    assert len(list(log.iterdir())) == 6 and first.cached == 0
+    # the same work under other labels: all six from the cache, the numbers exactly
+    relabelled = [Task(f"again {t.key}", t.fn, t.args) for t in _tasks(log=str(log))]
+    again = run(relabelled, progress=False, cache=cache)
+    assert len(list(log.iterdir())) == 6 and again.cached == 6
+    assert list(again.values()) == list(first.values())
+    assert again["again x=1"]["half"] == 1.0 / 3.0
+    # other arguments are other work; cache=False uses none
+    run(_tasks(7, log=str(log)), progress=False, cache=cache)
+    assert len(list(log.iterdir())) == 7
+    run(_tasks(log=str(log)), progress=False, cache=False)
+    assert len(list(log.iterdir())) == 13
+
+
+def test_the_cache_key_holds_the_toolbox_code_and_the_environment_names_the_folder(
+        tmp_path, monkeypatch):
+    from vsps_toolbox.studies import ResultCache
+    from vsps_toolbox.studies import cache as cache_module
+
+    c = ResultCache(tmp_path / "c")
+    task = _tasks(1)[0]
+    key = c.key(task)
+    monkeypatch.setattr(cache_module, "source_hash", lambda: "another version of the code")
+    assert c.key(task) != key  # edited code: a miss, never a stale hit
+    monkeypatch.undo()
+    assert c.key(Task("lambda", lambda: 1)) is None  # not picklable: never cached
+    log = tmp_path / "calls"
+    monkeypatch.setenv("VSPS_STUDY_CACHE", str(tmp_path / "env"))
+    run(_tasks(3, log=str(log)), progress=False)
+    assert run(_tasks(3, log=str(log)), progress=False).cached == 3
+    assert len(list(log.iterdir())) == 3 and len(list((tmp_path / "env").glob("*.pkl"))) == 3
+
+
+@pytest.mark.parallel
+def test_two_processes_running_the_same_study_compute_it_once(tmp_path):
+    """Two processes start the same study on one cache: the second waits on the lock and
+    takes the first's results (what the suite's workers and the docs build do)."""
+    log, folder = tmp_path / "calls", tmp_path / "cache"
+    script = textwrap.dedent(f"""
+        import sys
+        sys.path.insert(0, {str(ROOT)!r})
+        from tests.test_studies import _tasks
+        from vsps_toolbox.studies import ResultCache, run
+        r = run(_tasks(4, {str(log)!r}, 0.3), progress=False, cache=ResultCache({str(folder)!r}))
+        print(r.cached, r["x=3"]["y"])
+    """)
+    procs = [subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE, text=True)
+             for _ in range(2)]
+    outs = sorted(p.communicate(timeout=120)[0].split() for p in procs)
+    assert all(p.returncode == 0 for p in procs)
+    assert outs == [["0", "9.0"], ["4", "9.0"]]
+    assert len(list(log.iterdir())) == 4

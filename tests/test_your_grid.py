@@ -46,6 +46,7 @@ def test_alias_parameters_translate_to_the_standard_names():
     assert not battery.synchronous and battery.power_droop == pytest.approx(0.04)
 
 
+@pytest.mark.slow
 def test_power_droop_of_each_model_is_its_steady_state_gain():
     """The droop each model reports equals its simulated steady state after a small step
     (an independent computation: the nonlinear model integrated to rest)."""
@@ -173,6 +174,7 @@ def _vsps(tmp_path, *args):
                           capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_grid_import_then_simulate_in_two_commands(tmp_path):
     andes = pytest.importorskip("andes")
     raw, dyr = andes.get_case("ieee14/ieee14.raw"), andes.get_case("ieee14/ieee14.dyr")
@@ -195,6 +197,7 @@ def test_grid_import_then_simulate_in_two_commands(tmp_path):
     assert (tmp_path / "ieee14.toml").read_bytes() == before
 
 
+@pytest.mark.slow
 def test_grid_check_prints_the_comparison_and_writes_the_figure(tmp_path):
     andes = pytest.importorskip("andes")
     p = _vsps(tmp_path, "grid", "check", andes.get_case("ieee14/ieee14.raw"),

@@ -219,8 +219,14 @@ class VSPSSpeedGovernor(Controller):
             opening that delivers the power at it (pu), from
             :func:`vsps_toolbox.models.turbine.unit_optimum`.
         """
-        o = unit_optimum(self.unit, p_cmd, self.h_s)
-        return o.omega_r, o.gate
+        # a pure function of the command, the (frozen) unit and the head: the last one is
+        # kept (in steady operation every sample asks for the same command)
+        key = (p_cmd, self.h_s, id(self.unit))
+        last = getattr(self, "_last_optimum", None)
+        if last is None or last[0] != key or last[1] is not self.unit:
+            o = unit_optimum(self.unit, p_cmd, self.h_s)
+            last = self._last_optimum = (key, self.unit, (o.omega_r, o.gate))
+        return last[2]
 
     def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
         """Start bumplessly at the steady-state gate command and the dispatch ``P_set``.

@@ -19,6 +19,8 @@ Layout of a store folder::
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import json
 import math
 import os
@@ -30,6 +32,7 @@ from typing import Any
 
 from ..errors import ParameterError
 from ..params.io import write_atomic
+from .cache import ResultCache, from_environment
 
 __all__ = ["Task", "Codec", "JSON", "StudyStore", "StudyResults", "run"]
 
@@ -215,6 +218,8 @@ class StudyResults(Mapping):
         Wall-clock time of the run (the tasks computed, not those read from a store), s.
     resumed : int, optional
         How many results came from the store.
+    cached : int, optional
+        How many came from a result cache (:mod:`vsps_toolbox.studies.cache`).
 
     Examples
     --------
@@ -232,6 +237,7 @@ class StudyResults(Mapping):
     outcomes: list[Any]
     wall_time_s: float = 0.0
     resumed: int = 0
+    cached: int = 0
     _index: dict = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -296,7 +302,8 @@ class StudyResults(Mapping):
 
 def run(tasks: Sequence[Task], *, executor: Executor | None = None,
         progress: bool | None = None, desc: str = "study",
-        store: StudyStore | None = None) -> StudyResults:
+        store: StudyStore | None = None, cache: ResultCache | bool | None = None
+        ) -> StudyResults:
     """Run a study's tasks; returns their results in the tasks' order.
 
     Parameters
@@ -313,6 +320,11 @@ def run(tasks: Sequence[Task], *, executor: Executor | None = None,
     store : StudyStore, optional
         Keep each result as it comes and take the finished ones from it (default None:
         nothing written).
+    cache : ResultCache or bool, optional
+        Take results of identical tasks (the same function, arguments and toolbox code)
+        from a :class:`~vsps_toolbox.studies.cache.ResultCache` and keep new ones there;
+        default None: the folder the environment variable ``VSPS_STUDY_CACHE`` names, if
+        set; False: none.
 
     Returns
     -------
@@ -336,11 +348,6 @@ def run(tasks: Sequence[Task], *, executor: Executor | None = None,
     >>> list(results.values())
     [0, 1, 4, 9]
     """
-    import time
-    from concurrent.futures import as_completed
-
-    from tqdm.auto import tqdm
-
     keys = [t.key for t in tasks]
     if len(set(keys)) != len(keys):
         dup = next(k for k in keys if keys.count(k) > 1)
@@ -350,17 +357,45 @@ def run(tasks: Sequence[Task], *, executor: Executor | None = None,
     done = {i: v for i, v in done.items() if i < len(tasks)}
     values: list[Any] = [done.get(i) for i in range(len(tasks))]
     todo = [i for i in range(len(tasks)) if i not in done]
+    rc = from_environment() if cache is None else (cache or None)
+    ckeys = {i: rc.key(tasks[i]) for i in todo} if rc is not None else {}
+    with (rc.lock(_study_key(ckeys.values())) if rc is not None and todo
+          else contextlib.nullcontext()):
+        return _run(tasks, keys, executor, progress, desc, store, rc, ckeys, done, values,
+                    todo)
+
+
+def _study_key(keys) -> str:
+    return hashlib.sha256("".join(k or "-" for k in keys).encode()).hexdigest()[:32]
+
+
+def _run(tasks, keys, executor, progress, desc, store, rc, ckeys, done, values, todo):
+    import time
+    from concurrent.futures import as_completed
+
+    from tqdm.auto import tqdm
+
     bar = tqdm(total=len(tasks), initial=len(done), desc=desc, unit="run",
                disable=progress is False)
     t0 = time.perf_counter()
+    cached = 0
 
-    def take(i: int, result: Any) -> None:
+    def take(i: int, result: Any, computed: bool = True) -> None:
+        if rc is not None and computed:
+            rc.put(ckeys[i], result)
         if store is not None:
             store.put(i, result)
             result = store.codec.load(store._base(i))  # as a resumed study would see it
         values[i] = result
         bar.update(1)
 
+    if rc is not None:  # identical work done before (or by another process, while we waited)
+        for i in list(todo):
+            hit, result = rc.get(ckeys[i])
+            if hit:
+                take(i, result, computed=False)
+                todo.remove(i)
+                cached += 1
     try:
         if executor is None:
             for i in todo:
@@ -376,7 +411,7 @@ def run(tasks: Sequence[Task], *, executor: Executor | None = None,
                 raise
     finally:
         bar.close()
-    return StudyResults(keys, values, time.perf_counter() - t0, len(done))
+    return StudyResults(keys, values, time.perf_counter() - t0, len(done), cached)
 
 
 def _completed(futures, as_completed):

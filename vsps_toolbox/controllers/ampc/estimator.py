@@ -53,6 +53,27 @@ class Estimator(abc.ABC):
     z : ndarray
         The current estimate: after :meth:`correct` the posterior, after :meth:`predict` the
         prior of the next sample.
+
+    Examples
+    --------
+    The smallest estimator: the model's prediction, never corrected (an open-loop observer;
+    ``AMPC(plant, estimator=OpenLoop())`` would run with it):
+
+    >>> import numpy as np
+    >>> from vsps_toolbox.controllers.ampc import Estimator
+    >>> class OpenLoop(Estimator):
+    ...     def start(self, z0, P0, Q, R):
+    ...         self.z = np.asarray(z0, float).copy()
+    ...     def correct(self, y, y_pred, C):
+    ...         return np.asarray(y, float) - y_pred
+    ...     def predict(self, z_next, Aa):
+    ...         self.z = np.asarray(z_next, float).copy()
+    >>> est = OpenLoop()
+    >>> est.start(np.zeros(2), np.eye(2), np.eye(2), np.eye(1))
+    >>> est.correct(np.array([0.5]), np.array([0.0]), np.array([[1.0, 0.0]]))
+    array([0.5])
+    >>> est.z
+    array([0., 0.])
     """
 
     z: np.ndarray
