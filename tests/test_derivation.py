@@ -81,9 +81,12 @@ CASES = [
     (Assumptions(zero_reactive_power=False), {"Q": 0.2}),
     (Assumptions(zero_stator_resistance=False), {"keep_r_s": True}),
     (Assumptions(lossless_rotor_power=False), {"keep_rotor_loss": True}),
-    (Assumptions(zero_stator_resistance=False, lossless_rotor_power=False,
-                 zero_reactive_power=False), {"keep_r_s": True, "keep_rotor_loss": True,
-                                              "Q": -0.15}),
+    # all three relaxed at once: the slowest derivation (about 30 s), in the slow tier
+    # (each relaxation alone is above)
+    pytest.param(Assumptions(zero_stator_resistance=False, lossless_rotor_power=False,
+                             zero_reactive_power=False),
+                 {"keep_r_s": True, "keep_rotor_loss": True, "Q": -0.15}, marks=pytest.mark.slow,
+                 id="all-relaxed"),
 ]
 
 
