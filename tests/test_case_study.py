@@ -367,3 +367,48 @@ def test_cli_tune_writes_settings_that_case_study_reads(tmp_path):
     assert main(["tune", "ieee24", "--controller", "vic", "--out", str(tmp_path / "x.toml"),
                  "--max-evaluations", "0"]) == 2
     assert not (tmp_path / "x.toml").exists()
+
+
+@pytest.mark.slow
+def test_the_causal_bound_waits_for_the_first_informed_sample_and_is_above_the_bound():
+    """hold_s = 0.25 s on a 2 s horizon of 0.1 s intervals: the first two intervals keep the
+    steady state's inputs exactly, the peak deviation is not below the perfect-foresight
+    bound's (IPOPT's tolerance, 1e-8, on the epigraph variable), and the replay of its inputs
+    gives its trajectory."""
+    from vsps_toolbox.controllers import Playback
+    from vsps_toolbox.optimal.bound import BoundSettings, performance_bound
+
+    case = ieee24("vsps", "governor")
+    free = performance_bound(case, BoundSettings(horizon_s=2.0), progress=False)
+    causal = performance_bound(case, BoundSettings(horizon_s=2.0, hold_s=0.25), progress=False)
+    m = case.plant.model
+    for name, values in causal.inputs.items():
+        u0 = case.plant.u0[m.index("input", name)]
+        assert np.all(values[:2] == u0), name
+        assert np.any(np.abs(values[2:] - u0) > 1e-4), name  # it acts once it may
+    assert causal.max_deviation_pu >= free.max_deviation_pu - 1e-8
+    assert causal.max_deviation_pu > free.max_deviation_pu * 1.001  # waiting costs something
+    replay = simulate(case.plant, [Playback(causal.inputs, 0.1, name="bound")], case.scenario,
+                      2.0, progress=False)
+    err = np.max(np.abs(np.interp(causal.t, replay.t, replay["omega_pcc"])
+                        - causal["omega_pcc"]))
+    assert err < 1e-4  # the collocation's accuracy at 3 Radau points per 0.1 s
+
+
+def test_the_causal_bound_holds_the_whole_intervals_before_the_first_informed_sample():
+    """floor((t_event + hold_s) / interval_s) intervals are held: a controller sampled every
+    0.1 s with a 10 ms computation delay acts at 0.11 s, so the bound holds one interval of
+    0.1 s (holding two would make it no bound for that controller)."""
+    from vsps_toolbox.errors import ParameterError
+    from vsps_toolbox.optimal.bound import BoundSettings, _held_intervals
+    from vsps_toolbox.simulation import LoadStep, Scenario
+
+    case = ieee24("vsps", "governor")
+    assert _held_intervals(case, BoundSettings(horizon_s=10.0), 100) == 0
+    assert _held_intervals(case, BoundSettings(horizon_s=10.0, hold_s=0.11), 100) == 1
+    assert _held_intervals(case, BoundSettings(horizon_s=10.0, hold_s=0.2), 100) == 2
+    late = dataclasses.replace(case, scenario=Scenario("late", (LoadStep(1.0, 100.0, 5),)))
+    assert _held_intervals(late, BoundSettings(horizon_s=10.0, hold_s=0.11), 100) == 11
+    assert _held_intervals(late, BoundSettings(horizon_s=2.0, hold_s=5.0), 20) == 20
+    with pytest.raises(ParameterError, match="hold_s"):
+        BoundSettings(hold_s=-0.1)

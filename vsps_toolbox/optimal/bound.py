@@ -16,6 +16,12 @@ at every collocation point of ``[0, horizon_s]``. The DFIM limits are the plant'
 ``I_r[i]``, ``I_s[i]``, ``U_r[i]`` (the derivation's exact expressions), not the linearized
 rows an AMPC uses. IPOPT solves it (CasADi ``nlpsol``), started from a closed-loop run.
 
+With ``hold_s`` it is the **causal bound**: the units' inputs stay at their steady-state
+values until ``hold_s`` after the disturbance (the whole intervals before then), as for a
+controller that samples every ``T_s`` and needs ``tau`` to compute (``hold_s = T_s + tau``):
+the best such a controller could do, knowing the disturbance from its first informed sample
+on. Without it (``hold_s = 0``) the inputs may move from ``t = 0`` on (perfect foresight).
+
 It is a bound for controllers whose inputs change every ``interval_s`` at most (finer
 intervals can only lower it); replayed open loop through
 :class:`~vsps_toolbox.controllers.Playback` in the simulator, its inputs reproduce its
@@ -84,6 +90,14 @@ class BoundSettings(Settings):
         Width of the smoothed corners of the plant's limits in the problem, pu, in [0, 0.1)
         (default 1e-4): IPOPT needs continuous derivatives. The replay runs on the exact
         plant.
+    hold_s : float, optional
+        The causal bound: the units' inputs are held at their pre-disturbance values (the
+        steady state's) from the first event of the scenario for this long, s, in [0, 60)
+        (default 0: perfect foresight). A controller sampled every ``T_s`` with a computation
+        delay ``tau`` acts first ``T_s + tau`` after a disturbance: with ``hold_s = T_s +
+        tau`` the problem holds the whole intervals that end before then
+        (``floor(hold_s / interval_s)`` of them), so the result stays a bound for that
+        controller.
 
     Raises
     ------
@@ -113,6 +127,8 @@ class BoundSettings(Settings):
                                   kind=int), 3000)
     smoothing: float = param(Spec("pu", "width of the limits' smoothed corners", 0.0, 0.1,
                                   low_open=False), 1e-4)
+    hold_s: float = param(Spec("s", "inputs held at their pre-disturbance values after the "
+                               "first event", 0.0, 60.0, low_open=False), 0.0)
 
     def validate(self) -> None:
         """Check that the horizon is a whole number of intervals (called on creation).
@@ -241,6 +257,15 @@ def _load_inputs(case: Case, times: np.ndarray) -> np.ndarray:
                 e.apply(u)
         out[:, k] = [u[n] for n in m.inputs]
     return out
+
+
+def _held_intervals(case: Case, s: BoundSettings, K: int) -> int:
+    """How many intervals the causal bound holds: those that end by the first event plus
+    ``hold_s`` (0 without ``hold_s`` or without events)."""
+    if s.hold_s <= 0.0 or not case.scenario.events:
+        return 0
+    t_end = min(e.t for e in case.scenario.events) + s.hold_s
+    return int(min(np.floor(t_end / s.interval_s + 1e-9), K))
 
 
 def performance_bound(case: Case, settings: BoundSettings | None = None, *,
@@ -388,13 +413,18 @@ def performance_bound(case: Case, settings: BoundSettings | None = None, *,
         lx[k_v], ux[k_v] = -sv.rate_max, sv.rate_max
         lu[2 * i], uu[2 * i] = cv.p_min, cv.p_max
         lu[2 * i + 1], uu[2 * i + 1] = sv.g_min, sv.g_max
+    LU = np.tile(lu[:, None], (1, K))
+    UU = np.tile(uu[:, None], (1, K))
+    held = _held_intervals(case, s, K)
+    LU[:, :held] = UU[:, :held] = plant.u0[ci][:, None]  # the causal bound's wait
     x0 = plant.x0
     LX = np.tile(lx[:, None], (1, K + 1))
     UX = np.tile(ux[:, None], (1, K + 1))
     LX[:, 0] = UX[:, 0] = x0
     w = ca.vertcat(ca.vec(X), ca.vec(Z), ca.vec(Uc), zeta)
-    lbw = np.concatenate([LX.ravel(order="F"), np.tile(lx, K * d), np.tile(lu, K), [0.0]])
-    ubw = np.concatenate([UX.ravel(order="F"), np.tile(ux, K * d), np.tile(uu, K), [np.inf]])
+    lbw = np.concatenate([LX.ravel(order="F"), np.tile(lx, K * d), LU.ravel(order="F"), [0.0]])
+    ubw = np.concatenate([UX.ravel(order="F"), np.tile(ux, K * d), UU.ravel(order="F"),
+                          [np.inf]])
     u_prev = ca.horzcat(ca.DM(plant.u0[ci]), Uc[:, :-1])
     moves = ca.sumsqr(Uc - u_prev) / K
     J = zeta + s.w_move * moves
