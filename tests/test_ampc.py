@@ -280,6 +280,12 @@ def test_a_time_budget_counts_as_failure_and_the_droop_law_is_safe():
         assert res[f"P_e[{i}]"].max() > res[f"P_e[{i}]"][0] + 0.01
 
 
+#: The tracking formulation of eq. (2) (the defaults before the peak objective, issue 19).
+EQ2 = dict(objective="one_sided", no_reverse=True, plan_weight=300.0, N=40, Nc=10,
+           blocking="hold", p_pcc=1e5, p_i=0.1, overshoot_weight=0.01, slack_linear=1e4,
+           slack_quadratic=1e4)
+
+
 def test_literal_eq2_cuts_power_first_the_default_does_not():
     """Eq. (2) as printed (both-sided tracking, no no-reverse bound, no proximal term, the
     paper's LTI prediction) lowers the power command below the dispatch right after the load
@@ -288,7 +294,7 @@ def test_literal_eq2_cuts_power_first_the_default_does_not():
     literal = AMPCSettings(objective="literal", no_reverse=False, plan_weight=0.0,
                            prediction="lti")
     out = {}
-    for name, s in (("literal", literal), ("default", AMPCSettings())):
+    for name, s in (("literal", literal), ("default", AMPCSettings(**EQ2))):
         case = ieee24("vsps", "ampc", settings=s)
         res = simulate(case.plant, case.controllers, case.scenario, 6.0, progress=False)
         p = res["P_ref[1]"]
@@ -392,12 +398,16 @@ def test_controllers_see_only_their_measurements_and_share_the_noise(stock):
 
 def test_settings_are_validated():
     with pytest.raises(ParameterError, match="Nc = 50 must not exceed N = 40"):
-        AMPCSettings(Nc=50)
+        AMPCSettings(N=40, Nc=50)
+    with pytest.raises(ParameterError, match=r"Nc = 70 must not exceed N = 60 \(horizon_s = 6 s"):
+        AMPCSettings(Nc=70)
     with pytest.raises(ParameterError, match=r"objective = 'quadratic': expected one of "
-                                              r"'one_sided', 'literal'"):
+                                              r"'one_sided', 'literal', 'peak'"):
         AMPCSettings(objective="quadratic")
-    with pytest.raises(ParameterError, match=r"N = 0 is outside the valid range \[1, 2000\]"):
-        AMPCSettings(N=0)
+    with pytest.raises(ParameterError, match=r"N = -1 is outside the valid range \[0, 2000\]"):
+        AMPCSettings(N=-1)
+    with pytest.raises(ParameterError, match=r"horizon_s = 0.0 is outside the valid range \(0, 600\]"):
+        AMPCSettings(horizon_s=0.0)
     with pytest.raises(ParameterError, match="unknown setting 'horizon'"):
         AMPCSettings.from_mapping({"horizon": 10})
     with pytest.raises(ParameterError, match="measurement_std"):
@@ -429,7 +439,7 @@ def test_cli_simulate_ampc(tmp_path):
     assert "solve time median" in p.stdout
     bad = run_in_process("simulate", "ieee24", "--controller", "ampc", "--set", "N=zero")
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
-    assert "--set N=zero" in bad.stderr and "expected an integer in [1, 2000]" in bad.stderr
+    assert "--set N=zero" in bad.stderr and "expected an integer in [0, 2000]" in bad.stderr
 
 
 @pytest.mark.slow
@@ -559,8 +569,8 @@ def test_one_sided_tracking_is_eq2_below_the_target_and_weighs_less_above():
     for name, kw in (("literal", {"objective": "literal"}),
                      ("one_sided", {"objective": "one_sided"}),
                      ("one_sided_1", {"objective": "one_sided", "overshoot_weight": 1.0})):
-        a = AMPC(case.plant, AMPCSettings(no_reverse=False, plan_weight=0.0, prediction="lti",
-                                          **kw))
+        a = AMPC(case.plant, AMPCSettings(**{**EQ2, "no_reverse": False, "plan_weight": 0.0,
+                                             "prediction": "lti", **kw}))
         out = a.plan_for(a.model_plant.x0, 3.0)
         assert out["status"] == "solved"
         plans[name] = (out["plan"]["u"], out["diagnostics"]["objective"])

@@ -129,7 +129,7 @@ class ControllerSpec:
     >>> [d.name for d in spec.tuning_space]
     ['k_vi', 'k_d']
     >>> spec.tuned_settings("rts")
-    VICSettings(k_vi=7.5, k_d=3.0, t_f=0.03)
+    VICSettings(k_vi=7.5, k_d=3.0, t_f=0.03, guard_band=0.02)
     """
 
     name: str

@@ -45,13 +45,13 @@ class Settings:
     >>> from vsps_toolbox.controllers import VICSettings
     >>> s = VICSettings.from_mapping({"k_vi": 4.0})
     >>> s
-    VICSettings(k_vi=4.0, k_d=3.0, t_f=0.03)
+    VICSettings(k_vi=4.0, k_d=3.0, t_f=0.03, guard_band=0.02)
     >>> s.replace(k_d=2.0).to_dict()
-    {'k_vi': 4.0, 'k_d': 2.0, 't_f': 0.03}
+    {'k_vi': 4.0, 'k_d': 2.0, 't_f': 0.03, 'guard_band': 0.02}
     >>> VICSettings.from_mapping({"kvi": 4.0})
     Traceback (most recent call last):
     ...
-    vsps_toolbox.errors.ParameterError: VICSettings: unknown setting 'kvi'; valid: k_d, k_vi, t_f
+    vsps_toolbox.errors.ParameterError: VICSettings: unknown setting 'kvi'; valid: guard_band, k_d, k_vi, t_f
     """
 
     def __post_init__(self) -> None:
@@ -146,7 +146,7 @@ class Settings:
         >>> AMPCSettings.from_text({"N": "thirty"})
         Traceback (most recent call last):
         ...
-        vsps_toolbox.errors.ParameterError: [AMPCSettings] N = 'thirty': expected an integer in [1, 2000]
+        vsps_toolbox.errors.ParameterError: [AMPCSettings] N = 'thirty': expected an integer in [0, 2000]
         """
         fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
         values: dict[str, Any] = {}

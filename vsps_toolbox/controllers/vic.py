@@ -110,6 +110,13 @@ class VICSettings(Settings):
     t_f : float, optional
         Time constant of the filter on the derivative (and droop), s, in ``(0, 10)``.
         Default 0.03.
+    guard_band : float, optional
+        The speed guard, pu of synchronous speed, in ``[0, 0.2]``: within this band above
+        the rotor's speed floor (below its ceiling) the VIC's power command that draws on
+        (feeds) the rotor's kinetic energy is scaled down linearly, to nothing at the limit,
+        so that VIC never drives the rotor into its limit and the speed governor brings the
+        speed back (the protection practical inertia emulation has). 0 switches it off.
+        Default 0.02.
 
     Raises
     ------
@@ -131,9 +138,9 @@ class VICSettings(Settings):
     --------
     >>> from vsps_toolbox.controllers import VICSettings
     >>> VICSettings()
-    VICSettings(k_vi=6.0, k_d=3.0, t_f=0.03)
+    VICSettings(k_vi=6.0, k_d=3.0, t_f=0.03, guard_band=0.02)
     >>> VICSettings(k_d=2.0).to_dict()
-    {'k_vi': 6.0, 'k_d': 2.0, 't_f': 0.03}
+    {'k_vi': 6.0, 'k_d': 2.0, 't_f': 0.03, 'guard_band': 0.02}
     """
 
     k_vi: float = param(Spec("pu s", "virtual inertia gain, dP*/(d domega/dt)", 0.0, 1e3,
@@ -141,6 +148,8 @@ class VICSettings(Settings):
     k_d: float = param(Spec("pu/pu", "droop gain, dP*/domega", 0.0, 1e3, low_open=False,
                             high_open=False), 3.0)
     t_f: float = param(Spec("s", "derivative filter time constant", 0.0, 10.0), 0.03)
+    guard_band: float = param(Spec("pu", "speed guard band above the floor", 0.0, 0.2,
+                                   low_open=False, high_open=False), 0.02)
 
 
 class VIC(Controller):
@@ -242,11 +251,49 @@ class VIC(Controller):
             ``G_ref[i]`` (pu).
         """
         dp = float(self.law.step(np.array([y["omega_pcc"] - 1.0]))[0])
+        scale = self.guard(float(y[self.measurements[1]]), dp)
+        dp *= scale
         out = self.governor.command(y, dp)
         p_cmd = out[self.outputs[0]]
-        self.diagnostics = {"dP_star": dp, "P_star_clipped": bool(abs(p_cmd - self.governor.p_set
-                                                                      - dp) > 1e-12)}
+        self.diagnostics = {"dP_star": dp, "guard": scale,
+                            "P_star_clipped": bool(abs(p_cmd - self.governor.p_set - dp)
+                                                   > 1e-12)}
         return out
+
+    def guard(self, omega_r: float, dp: float) -> float:
+        """The speed guard's factor on the VIC's power command ``dp`` at rotor speed
+        ``omega_r``.
+
+        Parameters
+        ----------
+        omega_r : float
+            The rotor's speed, pu of synchronous speed.
+        dp : float
+            The VIC's power command change, pu of the machine base (positive: more power,
+            drawn from the rotor's kinetic energy).
+
+        Returns
+        -------
+        float
+            In ``[0, 1]``: 1 more than ``guard_band`` away from the limit ``dp`` drives the
+            rotor to (the floor for ``dp > 0``, the ceiling for ``dp < 0``), 0 at the limit,
+            linear in between; 1 with ``guard_band = 0``.
+
+        Examples
+        --------
+        >>> from vsps_toolbox import load_unit
+        >>> from vsps_toolbox.controllers import VIC
+        >>> vic = VIC(load_unit("paper-250MW"), 1, p_set=0.72)  # speed range 0.85-1.15 pu
+        >>> [round(vic.guard(w, dp), 6) for w, dp in ((0.9, 0.1), (0.86, 0.1), (0.86, -0.1),
+        ...                                           (0.84, 0.1))]
+        [1.0, 0.5, 1.0, 0.0]
+        """
+        band = self.settings.guard_band
+        if band <= 0.0 or dp == 0.0:
+            return 1.0
+        d = self.unit.dfim
+        room = omega_r - d.speed_min if dp > 0 else d.speed_max - omega_r
+        return float(min(max(room / band, 0.0), 1.0))
 
     def linear_equivalent(self, plant=None, x=None, u=None) -> control.StateSpace:
         """The continuous VIC in series with the speed governor and its feedforward

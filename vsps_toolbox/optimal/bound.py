@@ -433,7 +433,8 @@ def performance_bound(case: Case, settings: BoundSettings | None = None, *,
                          U0g.T.ravel(order="F"), [z0]])
     w0 = np.clip(w0, lbw, ubw)
     solver = ca.nlpsol("bound", "ipopt", {"x": w, "f": J, "g": g},
-                       {"ipopt.tol": s.tol, "ipopt.max_iter": s.max_iter,
+                       {"expand": True,  # SX graph: the same problem, about 2x faster
+                        "ipopt.tol": s.tol, "ipopt.max_iter": s.max_iter,
                         "ipopt.print_level": 0, "print_time": False,
                         "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes"})
     if show:

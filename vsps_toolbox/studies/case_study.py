@@ -31,7 +31,11 @@ from ..models.grid import GridParameters
 from ..params import UnitParameters
 
 __all__ = ["CaseStudy", "case_study", "improvements", "shares_of_bound", "paper_pct",
-           "study_controllers"]
+           "study_controllers", "causal_hold", "BOUNDS"]
+
+
+#: The report's bound entries: the perfect-foresight bound and the causal one.
+BOUNDS = ("bound", "causal_bound")
 
 
 def _reference() -> str:
@@ -141,21 +145,25 @@ def improvements(dev: Mapping[str, float]) -> dict[str, float]:
     def pct(ref, x):
         return 100.0 * (dev[ref] - dev[x]) / dev[ref]
 
-    names = [k for k in dev if k != "bound"]
+    names = [k for k in dev if k not in BOUNDS]
     out = {f"{x}_vs_{ref}": pct(ref, x) for j, x in enumerate(names) for ref in names[:j]}
     ref = _reference()
-    if "bound" in dev and ref in dev:
-        out[f"bound_vs_{ref}"] = pct(ref, "bound")
+    for b in BOUNDS:
+        if b in dev and ref in dev:
+            out[f"{b}_vs_{ref}"] = pct(ref, b)
     return out
 
 
-def shares_of_bound(dev: Mapping[str, float]) -> dict[str, float]:
+def shares_of_bound(dev: Mapping[str, float], bound: str = "bound") -> dict[str, float]:
     """``(d_fsps - d) / (d_fsps - d_bound)`` for every configuration but the fixed-speed one.
 
     Parameters
     ----------
     dev : mapping of str to float
         Maximum frequency deviations by configuration, with ``fsps`` and ``bound``.
+    bound : str, optional
+        Which bound's entry of ``dev`` to measure against (default ``"bound"``, the
+        perfect-foresight one; ``"causal_bound"``).
 
     Returns
     -------
@@ -176,8 +184,8 @@ def shares_of_bound(dev: Mapping[str, float]) -> dict[str, float]:
     {'vic': 0.3333, 'ampc': 0.6667}
     """
     ref = _reference()
-    gap = dev[ref] - dev["bound"]
-    return {k: (dev[ref] - dev[k]) / gap for k in dev if k not in (ref, "bound")}
+    gap = dev[ref] - dev[bound]
+    return {k: (dev[ref] - dev[k]) / gap for k in dev if k != ref and k not in BOUNDS}
 
 
 @dataclass
@@ -321,16 +329,20 @@ class CaseStudy:
         str
             Per configuration (and the bound): maximum deviation (Hz, pu), its time (s), the
             RoCoF (Hz/s), the improvement over FSPS and the paper's (%), the share of the
-            bound; then every other pair (``AMPC vs VIC``), and per VSPS configuration and
+            causal bound (each controller against the bound that holds the inputs until it
+            can first act) and of the perfect-foresight one ("free"); the rows ``bound``
+            (perfect foresight) and ``causal`` (the longest hold of the study's
+            controllers); then every other pair (``AMPC vs VIC``), and per VSPS configuration and
             unit the limits' use.
         """
         r = self.report
         rows = [f"{'':8s} {'max dev (Hz)':>13s} {'(pu)':>8s} {'at (s)':>7s} {'RoCoF (Hz/s)':>13s}"
-                f" {'vs FSPS (%)':>12s} {'paper (%)':>10s} {'share of bound':>15s}"]
-        names = [k for k in r["controllers"] if k != "bound"]
+                f" {'vs FSPS (%)':>12s} {'paper (%)':>10s} {'share of bound':>15s}"
+                + (f" {'(free)':>7s}" if r.get("share_of_free_bound") else "")]
+        names = [k for k in r["controllers"] if k not in BOUNDS]
         ref = names[0] if names else _reference()
         paper = r.get("paper_pct", {})
-        for k in [*names, "bound"]:
+        for k in [*names, *BOUNDS]:
             c = r["controllers"].get(k)
             if c is None:
                 continue
@@ -338,12 +350,15 @@ class CaseStudy:
             share = r.get("share_of_bound", {}).get(k)
             rocof = c.get("rocof_hz_s")
             p = paper.get(f"{k}_vs_{ref}")
-            rows.append(f"{k:8s} {c['max_deviation_hz']:13.4f} {c['max_deviation_pu']:8.5f} "
+            label = "causal" if k == "causal_bound" else k
+            rows.append(f"{label:8s} {c['max_deviation_hz']:13.4f} {c['max_deviation_pu']:8.5f} "
                         f"{c['time_s']:7.2f} "
                         + (f"{rocof:13.3f}" if rocof is not None else f"{'':>13s}")
                         + (f" {imp:12.2f}" if imp is not None else f" {'':>12s}")
                         + (f" {p:10.2f}" if p is not None else f" {'':>10s}")
-                        + (f" {share:15.3f}" if share is not None else ""))
+                        + (f" {share:15.3f}" if share is not None else "")
+                        + (f" {r['share_of_free_bound'][k]:7.3f}"
+                           if k in r.get("share_of_free_bound", {}) else ""))
         for j, x in enumerate(names):
             for other in names[1:j]:
                 iv = r["improvement_pct"][f"{x}_vs_{other}"]
@@ -392,13 +407,47 @@ def _run(key: str, spec, kw: dict, duration: float):
     return key, res, case.title
 
 
-def _bound(kw: dict, horizon: float):
+def _bound(kw: dict, horizon: float, hold_s: float = 0.0):
     from ..cases.ieee24 import ieee24
     from ..optimal.bound import BoundSettings, performance_bound
 
     kw = {**kw, "plant": "reduced", "settings": None}
     case = ieee24("vsps", **kw)  # the baseline controllers: the bound replaces them
-    return performance_bound(case, BoundSettings(horizon_s=horizon), progress=False)
+    return performance_bound(case, BoundSettings(horizon_s=horizon, hold_s=hold_s),
+                             progress=False)
+
+
+def causal_hold(controllers) -> float:
+    """How long after a disturbance a case's controllers can first act, s: the smallest
+    ``sample_time + delay`` among them (0 for a continuous one).
+
+    Parameters
+    ----------
+    controllers : sequence of Controller
+        A case's controllers (:attr:`~vsps_toolbox.cases.Case.controllers`).
+
+    Returns
+    -------
+    float
+        The causal bound's ``hold_s`` for them (0 without controllers).
+
+    Examples
+    --------
+    >>> from vsps_toolbox.cases import ieee24
+    >>> from vsps_toolbox.studies.case_study import causal_hold
+    >>> causal_hold(ieee24("vsps", "ampc").controllers), causal_hold(ieee24("vsps", "vic").controllers)
+    (0.1, 0.01)
+    """
+    holds = [float(getattr(c, "sample_time", 0.0) or 0.0) + float(getattr(c, "delay", 0.0) or 0.0)
+             for c in controllers]
+    return min(holds) if holds else 0.0
+
+
+def _held(hold_s: float, interval_s: float) -> int:
+    """The bound's held intervals for a hold (as :mod:`~vsps_toolbox.optimal.bound`)."""
+    import math
+
+    return int(math.floor(hold_s / interval_s + 1e-9))
 
 
 def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
@@ -460,9 +509,14 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
         ``report`` holds ``controllers`` (per configuration the keys of
         :func:`~vsps_toolbox.simulation.metrics.frequency_metrics`; for ``bound`` those of
         :meth:`~vsps_toolbox.optimal.bound.BoundResult.metrics` with ``rocof_hz_s`` None,
-        ``horizon_s`` and ``plant``), ``improvement_pct`` (%, every configuration against
+        ``horizon_s``, ``plant`` and ``hold_s`` 0; for ``causal_bound`` the same, held for
+        the longest of the controllers' holds), ``improvement_pct`` (%, every configuration against
         FSPS and every pair, :func:`improvements`), ``paper_pct`` (the paper's, where it
-        has them), ``share_of_bound`` (fractions, empty without the bound), ``limits`` (per
+        has them), ``share_of_bound`` (fractions, empty without the bound: each VSPS
+        controller's share of the improvement of the causal bound for its own first action,
+        the bound with the units' inputs held until ``causal_hold_s[NAME]`` after the
+        disturbance, :func:`causal_hold`), ``share_of_free_bound`` (against the
+        perfect-foresight bound), ``causal_hold_s``, ``limits`` (per
         VSPS configuration and unit: ``i_r``, ``i_s``, ``u_r`` as fractions of the limit,
         ``omega_r_min`` and ``g_max`` in pu, ``g_rate`` and ``speed_range`` as fractions;
         the FSPS run has no DFIM limits and no entry), ``limit_values`` (the unit's ``I_r``,
@@ -527,18 +581,33 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
             "units_online": units_online, "system": system, "grid": grid}
 
     # build every case first: an infeasible request fails before any run
-    cases = {}
+    from ..optimal.bound import BoundSettings
+
+    interval = BoundSettings().interval_s
+    cases, holds = {}, {}
     for key in names:
         vsps = specs[key].plant_kind == "vsps"
         kw = {**base, "plant": plant if vsps else "reduced", "settings": chosen.get(key)}
         cases[key] = kw
-        ieee24(specs[key].plant_kind, key, **kw)
+        built = ieee24(specs[key].plant_kind, key, **kw)
+        if vsps:
+            holds[key] = causal_hold(built.controllers)
+    # one causal bound per distinct number of held intervals (0: the perfect-foresight one)
+    held = {key: _held(h, interval) for key, h in holds.items()}
+    n_causal = max(held.values(), default=0)
     t0 = time.perf_counter()
     tasks = [Task(key, _run, (key, specs[key], kw, duration)) for key, kw in cases.items()]
     if bound:
+        extra = sorted({n for n in held.values() if n > 0})
+        for n in reversed(extra):
+            tasks.insert(0, Task(f"causal_bound {n}", _bound, (base, bound_horizon,
+                                                                n * interval)))
         tasks.insert(0, Task("bound", _bound, (base, bound_horizon)))
     out = run(tasks, executor=executor, progress=progress, desc="case study")
     bound_res = out["bound"] if bound else None
+
+    def _bound_of(n):
+        return out[f"causal_bound {n}"] if n > 0 else bound_res
     results = {key: out[key][1] for key in names}
     titles = {key: out[key][2] for key in names}
 
@@ -557,15 +626,29 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
                                "omega_r_min": v["omega_r_min"], "g_max": v["G_max"],
                                "g_rate": v["G_rate"], "speed_range": v["speed_range"]}
                            for u, v in lim.items()}
+    shares, free_shares = {}, {}
     if bound_res is not None:
         ctrl_metrics["bound"] = {**bound_res.metrics(), "rocof_hz_s": None,
-                                 "horizon_s": bound_horizon, "plant": "reduced"}
+                                 "horizon_s": bound_horizon, "plant": "reduced",
+                                 "hold_s": 0.0}
         dev["bound"] = bound_res.max_deviation_hz
+        causal = _bound_of(n_causal)
+        ctrl_metrics["causal_bound"] = {**causal.metrics(), "rocof_hz_s": None,
+                                        "horizon_s": bound_horizon, "plant": "reduced",
+                                        "hold_s": n_causal * interval}
+        dev["causal_bound"] = causal.max_deviation_hz
+        free_shares = shares_of_bound(dev)
+        ref = names[0]
+        for key in names[1:]:  # each against the causal bound of its own first action
+            b = _bound_of(held.get(key, 0)).max_deviation_hz
+            shares[key] = (dev[ref] - dev[key]) / (dev[ref] - b)
     report = {
         "controllers": ctrl_metrics,
         "improvement_pct": improvements(dev),
         "paper_pct": paper_pct(names),
-        "share_of_bound": shares_of_bound(dev) if bound_res is not None else {},
+        "share_of_bound": shares,
+        "share_of_free_bound": free_shares,
+        "causal_hold_s": holds,
         "limits": limits,
         "limit_values": {"I_r": units[0].dfim.i_r_max, "I_s": units[0].dfim.i_s_max,
                          "U_r": units[0].dfim.u_r_max, "G": units[0].servo.g_max,

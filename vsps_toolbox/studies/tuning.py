@@ -114,7 +114,7 @@ class TuningObjective:
     >>> objective = TuningObjective("vic", duration=3.0)
     >>> value, info = objective({"k_vi": 7.5, "k_d": 3.0})
     >>> round(value, 3), info["overrun"], round(info["omega_r_min"], 3)
-    (0.818, 0.0, 0.854)
+    (0.845, 0.0, 0.861)
     >>> objective({"k_vi": -1.0})[0]  # not a valid setting
     100.0
     """
@@ -286,6 +286,7 @@ def settings_toml(controller: str, settings, search: SearchResult | None = None,
     k_vi = 7.5
     k_d = 3.0
     t_f = 0.03
+    guard_band = 0.02
     """
     data = {k: v for k, v in settings.to_dict().items()
             if not isinstance(v, dict | list | tuple)}
@@ -356,7 +357,7 @@ def tuned_settings(controller: str, system: str = "rts"):
         A registered controller.
     system : {"rts", "calibrated"}, optional
         The test system's variant (default ``"rts"``); a variant without a shipped file
-        (``"calibrated"`` for the AMPC) gives the defaults.
+        gives the defaults.
 
     Returns
     -------
@@ -375,10 +376,10 @@ def tuned_settings(controller: str, system: str = "rts"):
     --------
     >>> from vsps_toolbox.studies.tuning import tuned_settings
     >>> tuned_settings("vic")
-    VICSettings(k_vi=7.5, k_d=3.0, t_f=0.03)
+    VICSettings(k_vi=7.5, k_d=3.0, t_f=0.03, guard_band=0.02)
     >>> s = tuned_settings("ampc")
-    >>> s.N, s.Nc, s.sample_time
-    (40, 2, 0.1)
+    >>> s.steps, s.Nc, s.sample_time, s.objective
+    (60, 20, 0.1, 'peak')
     """
     from ..cases.ieee24 import SYSTEMS
     from ..controllers import registry

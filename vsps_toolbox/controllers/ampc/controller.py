@@ -47,7 +47,7 @@ from ..governor import VSPSSpeedGovernor
 from ..registry import ControllerSpec, register
 from .estimator import Estimator, KalmanFilter
 from .prediction import Predictor, StageModels
-from .qp import SLACKS, MPCLayout, MPCProblem, UnitLimits
+from .qp import SLACKS, MPCLayout, MPCProblem, UnitLimits, spread_moves
 from .settings import AMPCSettings
 
 __all__ = ["AMPC", "SPEC"]
@@ -117,8 +117,8 @@ class AMPC(Controller):
     >>> from vsps_toolbox.cases import ieee24
     >>> case = ieee24("vsps", "ampc")
     >>> ampc, plant = case.controllers[0], case.plant
-    >>> ampc.settings.N, ampc.settings.Nc, ampc.sample_time
-    (40, 10, 0.1)
+    >>> ampc.settings.steps, ampc.settings.Nc, ampc.sample_time  # 6 s, 20 moves spread over it
+    (60, 20, 0.1)
     >>> ampc.outputs
     ('P_ref[1]', 'G_ref[1]', 'P_ref[2]', 'G_ref[2]')
     >>> y0 = plant.outputs_at(plant.x0, plant.u0)
@@ -128,10 +128,10 @@ class AMPC(Controller):
     >>> y["omega_pcc"] -= 0.001
     >>> u = ampc.step(0.0, y)
     >>> ampc.diagnostics["status"], round(u["P_ref[1]"] - u0["P_ref[1]"], 3)
-    ('solved', 0.074)
+    ('solved', 0.003)
     >>> qp = ampc.last_qp
     >>> qp["P"].shape, qp["A"].shape, qp["G"].shape  # variables, equalities, inequalities
-    ((1240, 1240), (1000, 1240), (840, 1240))
+    ((1860, 1860), (1539, 1860), (1260, 1860))
     """
 
     def __init__(self, plant: Plant, settings: AMPCSettings | None = None,
@@ -171,6 +171,7 @@ class AMPC(Controller):
                "omega_r": [m.index("output", y) for y in unit_signals("omega_r", n)],
                "G": [m.index("output", y) for y in unit_signals("G", n)]}
         self._out = out
+        self._ix_pcc = m.index("state", "omega_pcc")
         d_pattern = m.jacobian_sparsity["D"]
         used = [out["pcc"], *out["P_e"], *out["omega_r"], *out["G"]]
         if d_pattern[np.ix_(used, self._iu_ctrl)].any():
@@ -194,7 +195,9 @@ class AMPC(Controller):
         self.limits = limits
         self.predictor = Predictor(m, s.sample_time, gate, power,
                                    columns=[*self._iu_ctrl, self._iu_load])
-        self.layout = MPCLayout(s.N, s.Nc, nx, n)
+        N = s.steps
+        moves = spread_moves(N, s.Nc) if s.blocking == "spread" else tuple(range(s.Nc))
+        self.layout = MPCLayout(N, s.Nc, nx, n, moves=moves, peak=s.objective == "peak")
         self.weights = self._weights(s)
         self.problem = MPCProblem(self.layout, out, c_pattern, self._iu_ctrl, limits,
                                   self.weights, self.has_dynamic)
@@ -237,7 +240,7 @@ class AMPC(Controller):
         # the QP's weights under the settings' own names (the literal objective's is the
         # quadratic one: the overshoot weighs as much as the shortfall)
         names = ("p_pcc", "overshoot_weight", "p_i", "r_p", "r_g", "slack_linear",
-                 "slack_quadratic", "plan_weight", "p_share")
+                 "slack_quadratic", "plan_weight", "p_share", "reserve_weight")
         w = {k: getattr(s, k) for k in names}
         if s.objective == "literal":
             w["overshoot_weight"] = 1.0
@@ -270,6 +273,8 @@ class AMPC(Controller):
                 self.u_full[k] = float(u0[name])
         self.u_prev = self.u_full[self._iu_ctrl].copy()
         self.plan = None
+        #: the largest deviations of the estimated frequency so far, below and above 1 pu
+        self.peak_low = self.peak_high = 0.0
         self.failures = 0
         self.retries = 0
         self.mode = "mpc"
@@ -319,6 +324,10 @@ class AMPC(Controller):
         except (np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
             rec["estimate_error"] = f"{type(exc).__name__}: {exc}"
         x_hat, d_hat = self.estimator.z[:self.nx].copy(), float(self.estimator.z[self.nx])
+        w_hat = float(x_hat[self._ix_pcc])
+        if math.isfinite(w_hat):
+            self.peak_low = max(self.peak_low, 1.0 - w_hat)
+            self.peak_high = max(self.peak_high, w_hat - 1.0)
         t1 = time.perf_counter()
         rec["t_estimate_s"] = t1 - tic
         # 2-6. linearize, discretize, constraints, build, solve
@@ -504,9 +513,12 @@ class AMPC(Controller):
         if self.plan is not None:
             k = np.minimum(np.arange(1, self.layout.N + 1), self.layout.N - 1)
             u_plan = self.plan["u"][k]
+        sign = -1.0 if d_hat < -s.no_reverse_threshold else 1.0
+        floor = (1.0 - s.recovery_margin) * getattr(self, "peak_low" if sign > 0 else
+                                                    "peak_high", 0.0)
         qp = self.problem.assemble(st, x_hat, u_lin, self.u_prev, dw, w_opt, *rows,
                                    p_bounds=self._power_bounds(d_hat), u_plan=u_plan,
-                                   p_target=p_star)
+                                   p_target=p_star, peak_floor=floor, peak_sign=sign)
         t2 = time.perf_counter()
         rec.update({"t_constraints_s": t1 - t0, "t_build_s": t2 - t1, "domega_target": dw})
         self._qp, self._z = qp, None
@@ -582,7 +594,7 @@ class AMPC(Controller):
     def _fallback(self, x_hat: np.ndarray, y: Mapping[str, float], rec: dict) -> np.ndarray:
         s = self.settings
         plan = self.plan
-        if plan is not None and self.failures <= s.max_failures and self.failures < s.N:
+        if plan is not None and self.failures <= s.max_failures and self.failures < self.layout.N:
             rec["fallback"] = "shifted_plan"
             self.mode = "shifted_plan"
             return plan["u"][self.failures].copy()
@@ -758,10 +770,13 @@ class AMPC(Controller):
         scalar function not in closed form (a central difference of it, 0 where the speed is
         at its floor).
         """
-        s, L, w = self.settings, self.layout, self.weights
+        s, w = self.settings, self.weights
+        # the tracking form's layout (no peak chain: the peak variable is an inequality's)
+        L = MPCLayout(self.layout.N, self.layout.Nc, self.nx, self.n,
+                      moves=self.layout.moves, peak=False)
         nx, nu, N = self.nx, L.nu, L.N
         nz = nx + 1
-        lit = MPCProblem(self.layout, self._out, self._c_pattern,
+        lit = MPCProblem(L, self._out, self._c_pattern,
                          self._iu_ctrl, self.limits, {**w, "overshoot_weight": 1.0},
                          self.has_dynamic)
         keep = np.concatenate([L.ix[:, None] + np.arange(nx),
@@ -851,7 +866,8 @@ SPEC = register(ControllerSpec(
                   Dimension("Nc", 2, 40, step=4, integer=True),
                   Dimension("p_pcc", 1e2, 1e8, step=1.0, log=True),
                   Dimension("p_i", 1e-4, 1e2, step=1.0, log=True)),
-    tuned={"rts": resources.files("vsps_toolbox.controllers") / "tuned" / "rts-ampc.toml"},
+    tuned={system: resources.files("vsps_toolbox.controllers") / "tuned" / f"{system}-ampc.toml"
+           for system in ("rts", "calibrated")},
     paper_pct={"fsps": 49.07, "vic": 21.30}, case_study=True,
     # the linear equivalent is the unconstrained QP's first move on the model fixed at the
     # point, with the quadratic objective and without the proximal term

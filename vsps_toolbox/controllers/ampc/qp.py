@@ -57,7 +57,7 @@ from ...symbolic.constraints import ROW_NAMES
 from .pattern import FixedPattern
 from .prediction import StageModels
 
-__all__ = ["MPCLayout", "MPCProblem", "SoftRow", "HardRow", "SOFT", "HARD", "SOFT_ROWS",
+__all__ = ["MPCLayout", "MPCProblem", "spread_moves", "SoftRow", "HardRow", "SOFT", "HARD", "SOFT_ROWS",
            "HARD_ROWS", "SLACKS", "SLACK_OF"]
 
 @dataclass(frozen=True)
@@ -144,6 +144,40 @@ _SLACK_OF = np.array([SLACKS.index(r.slack) for r in SOFT])
 _SIGN = np.array([-1.0 if r.side == "upper" else 1.0 for r in SOFT])
 
 
+def spread_moves(N: int, Nc: int) -> tuple[int, ...]:
+    """``Nc`` move steps spread geometrically over a horizon of ``N`` steps.
+
+    Step ``k`` of the ``Nc`` is at ``round(N^(k / Nc)) - 1`` (at least one after the previous):
+    dense where the plan acts first, sparse towards the horizon's end, so that few moves
+    shape a plan over a long horizon.
+
+    Parameters
+    ----------
+    N : int
+        Prediction horizon, steps (``>= 1``).
+    Nc : int
+        Number of moves, ``1 <= Nc <= N``.
+
+    Returns
+    -------
+    tuple of int
+        Increasing steps, the first 0, all below ``N``.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.controllers.ampc.qp import spread_moves
+    >>> spread_moves(100, 6), spread_moves(5, 5), spread_moves(40, 1)
+    ((0, 1, 4, 9, 21, 45), (0, 1, 2, 3, 4), (0,))
+    """
+    out = [0]
+    for k in range(1, Nc):
+        out.append(max(out[-1] + 1, int(round(N ** (k / Nc))) - 1))
+    # the last ones may run past the horizon when Nc is close to N: pack them at its end
+    for j in range(len(out) - 1, 0, -1):
+        out[j] = min(out[j], N - (len(out) - j))
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class UnitLimits:
     """What the QP needs of one unit (pu)."""
@@ -211,9 +245,17 @@ class MPCLayout:
     Nc: int
     nx: int
     n: int
+    moves: tuple = ()
+    peak: bool = False
 
     def __post_init__(self) -> None:
         N, nx, n = self.N, self.nx, self.n
+        self.moves = tuple(int(m) for m in self.moves) or tuple(range(self.Nc))
+        if (self.moves[0] != 0 or len(set(self.moves)) != len(self.moves)
+                or list(self.moves) != sorted(self.moves) or self.moves[-1] >= N):
+            raise ValueError(f"moves = {self.moves}: expected increasing steps from 0, < N = {N}")
+        #: the input steps whose command equals the previous step's (move blocking)
+        self.blocked = np.setdiff1d(np.arange(1, N), self.moves)
         self.nu = 2 * n
         self.ns = len(SLACKS) * n
         self.stage = nx + 1 + self.ns + self.nu
@@ -224,7 +266,7 @@ class MPCLayout:
         self.isl = self.it + 1
         self.iu = np.concatenate([[0], self.isl[:-1] + self.ns])
         self.nz = self.nu + (N - 1) * self.stage + nx + 1 + self.ns
-        self.n_eq = N * nx + (N - self.Nc) * self.nu
+        self.n_eq = N * nx + len(self.blocked) * self.nu + (N - 1 if self.peak else 0)
         self.rx = N_SOFT * n + 1  # soft rows and the tracking row, per state step
         self.ru = len(HARD_ROWS) * n  # hard rows per input step
         self.n_in = N * self.rx + N * self.ru
@@ -322,12 +364,12 @@ class MPCProblem:
     >>> ampc = ieee24("vsps", "ampc").controllers[0]
     >>> prob = ampc.problem
     >>> prob.A.shape, prob.G.shape, prob.P.shape
-    ((1000, 1240), (840, 1240), (1240, 1240))
+    ((1539, 1860), (1260, 1860), (1860, 1860))
     >>> ampc.plan_for(ampc.model_plant.x0, d_hat=3.0)["status"]
     'solved'
     >>> qp = ampc.last_qp
     >>> prob.active(qp, qp["x"])[:2]
-    [('converter_power', 1, 0), ('gate_rate', 1, 0)]
+    [('gate_rate', 1, 0), ('gate_rate', 2, 0)]
     """
 
     def __init__(self, layout: MPCLayout, outputs: dict, c_pattern: np.ndarray,
@@ -381,9 +423,15 @@ class MPCProblem:
         A.add("I", dyn, L.ix[:, None] + jx, 1.0)
         A.add("Ad", dyn[1:, :, None], (L.ix[:-1, None] + jx)[:, None, :])
         A.add("Bd", dyn[:, :, None], (L.iu[:, None] + ju)[:, None, :])
-        blk = N * nx + np.arange(N - L.Nc)[:, None] * nu + ju
-        A.add("blk+", blk, L.iu[L.Nc:, None] + ju, 1.0)
-        A.add("blk-", blk, L.iu[L.Nc - 1:-1, None] + ju, -1.0)
+        nb = len(L.blocked)
+        if nb:
+            blk = N * nx + np.arange(nb)[:, None] * nu + ju
+            A.add("blk+", blk, L.iu[L.blocked, None] + ju, 1.0)
+            A.add("blk-", blk, L.iu[L.blocked - 1, None] + ju, -1.0)
+        if L.peak:  # the peak deviation: one value over the horizon, t_m = t_{m+1}
+            chain = N * nx + nb * nu + np.arange(N - 1)
+            A.add("peak+", chain, L.it[:-1], 1.0)
+            A.add("peak-", chain, L.it[1:], -1.0)
         A.freeze()
         self.A = A
         # inequalities
@@ -413,7 +461,9 @@ class MPCProblem:
         P.add("xx", L.ix[:, None] + self._pxx[0], L.ix[:, None] + self._pxx[1])
         w = self.w
         r = np.tile([w["r_p"], w["r_g"]], n)
-        P.add("tt", L.it, L.it, w["p_pcc"] * (1.0 + w["overshoot_weight"]))
+        # the peak: one value over the horizon, its weight shared by the N stages
+        P.add("tt", L.it, L.it, w["p_pcc"] / L.N if L.peak else
+              w["p_pcc"] * (1.0 + w["overshoot_weight"]))
         P.add("tx", L.ix[:, None] + self._pcc_cols, L.it[:, None])
         P.add("ss", L.isl[:, None] + np.arange(L.ns), L.isl[:, None] + np.arange(L.ns),
               w["slack_quadratic"])
@@ -456,8 +506,8 @@ class MPCProblem:
                  u_prev: np.ndarray, dw_target: float, wr_target: np.ndarray,
                  rows_A: np.ndarray, rows_lo: np.ndarray, rows_up: np.ndarray,
                  p_bounds: tuple[np.ndarray, np.ndarray] | None = None,
-                 u_plan: np.ndarray | None = None, p_target: np.ndarray | None = None
-                 ) -> dict:
+                 u_plan: np.ndarray | None = None, p_target: np.ndarray | None = None,
+                 peak_floor: float = 0.0, peak_sign: float = 1.0) -> dict:
         """The QP's data for this step.
 
         Parameters
@@ -487,6 +537,11 @@ class MPCProblem:
         p_target : ndarray, optional
             Each unit's steady-state power command (its share of eq. (1)); with the weight
             ``p_share`` the power commands are drawn towards it.
+        peak_floor, peak_sign : float, optional
+            With the peak objective (``layout.peak``): the largest deviation so far,
+            ``peak_sign (1 - omega_pcc)``, pu (the peak variable's lower bound: a future
+            deviation up to it costs nothing more), and the side the frequency is driven to
+            (``+1``, a load increase: below 1 pu; ``-1``: above). Default 0 and ``+1``.
 
         Returns
         -------
@@ -507,7 +562,7 @@ class MPCProblem:
         du = u_lin[None] - stages.ubar
         cst = (-dx + np.einsum("sij,sj->si", Ad, dx) + np.einsum("sij,sj->si", stages.Bd, du)
                + stages.g)
-        b = np.concatenate([cst[dyn_pt].ravel(), np.zeros((N - L.Nc) * L.nu)])
+        b = np.concatenate([cst[dyn_pt].ravel(), np.zeros(L.n_eq - N * nx)])
         A = self.A.matrix({"Ad": -Ad[dyn_pt[1:]], "Bd": -Bd[dyn_pt]})
         # outputs: y_m = ybase_m + Cs_m delta x_m
         Cs = stages.C[:, self.sel, :]  # (S, n_sel, nx)
@@ -539,9 +594,13 @@ class MPCProblem:
                         hi[:, rr] = bound
                     else:
                         lo[:, rr] = bound
-        coef[:, track, self.i_pcc] = 1.0
         e0 = ybase[:, self.i_pcc] - 1.0 - dw_target  # frequency error at the origin
-        lo[:, track] = -e0
+        if L.peak:  # t_m >= peak_sign (1 - omega_pcc,m): the deviation's epigraph
+            coef[:, track, self.i_pcc] = peak_sign
+            lo[:, track] = -peak_sign * (ybase[:, self.i_pcc] - 1.0)
+        else:  # t_m >= -e_m: the shortfall below the target
+            coef[:, track, self.i_pcc] = 1.0
+            lo[:, track] = -e0
         Wx = np.einsum("srk,skj->srj", coef, Cs)  # (S, rows, nx)
         gx = Wx[:, self._gx_r, self._gx_c][out_pt]
         # hard rows
@@ -578,7 +637,7 @@ class MPCProblem:
         # bounds
         x_l = np.full(L.nz, -np.inf)
         x_u = np.full(L.nz, np.inf)
-        x_l[L.it] = 0.0
+        x_l[L.it] = max(float(peak_floor), 0.0) if L.peak else 0.0
         x_l[L.isl[:, None] + np.arange(L.ns)] = 0.0
         if p_bounds is None:
             pmin = np.array([lim.p_min for lim in self.limits])
@@ -599,12 +658,24 @@ class MPCProblem:
         uu = np.tile(2.0 * r, (N, 1))
         uu[-1] = r
         c = np.zeros(L.nz)
-        c[L.ix[:, None] + np.arange(nx)] = gxv[out_pt]
-        c[L.it] = p * rho * e0[out_pt]
+        hxx = Hxx[:, self._pxx[0], self._pxx[1]][out_pt]
+        cx = gxv[out_pt]
+        wt = w.get("reserve_weight", 0.0)
+        if wt > 0.0:  # the terminal cost: each rotor's speed back at its target at step N
+            last = out_pt[-1]
+            cwl = cw[last]  # (n, nx)
+            hxx = hxx.copy()
+            hxx[-1] += wt * np.einsum("ki,kj->ij", cwl, cwl)[self._pxx[0], self._pxx[1]]
+            cx = cx.copy()
+            cx[-1] += wt * bw[last] @ cwl
+        c[L.ix[:, None] + np.arange(nx)] = cx
+        if not L.peak:  # one-sided: p/2 (t^2 + rho (e + t)^2); peak: p/2 (t^2 + rho e^2)
+            c[L.it] = p * rho * e0[out_pt]
         c[L.isl[:, None] + np.arange(L.ns)] = w["slack_linear"]
         c[L.iu[0] + np.arange(L.nu)] += r * (ulc - u_prev)
         const = float(0.5 * np.sum(p * rho * e0[out_pt] ** 2)
                       + 0.5 * w["p_i"] * np.sum(bw[out_pt] ** 2)
+                      + 0.5 * w.get("reserve_weight", 0.0) * np.sum(bw[out_pt[-1]] ** 2)
                       + 0.5 * np.sum(r * (ulc - u_prev) ** 2))
         if p_target is not None and w.get("p_share", 0.0) > 0.0:
             bp = ulc[0::2] - p_target  # each unit's command from its share, at the origin
@@ -616,8 +687,9 @@ class MPCProblem:
             uu = uu + w["plan_weight"]
             c[L.iu[:, None] + np.arange(L.nu)] -= w["plan_weight"] * dev
             const += float(0.5 * w["plan_weight"] * np.sum(dev ** 2))
-        P = self.P.matrix({"xx": Hxx[:, self._pxx[0], self._pxx[1]][out_pt],
-                           "tx": (p * rho * cp[:, self._pcc_cols])[out_pt], "uu": uu})
+        P = self.P.matrix({"xx": hxx,
+                           "tx": (0.0 if L.peak else p * rho) * cp[:, self._pcc_cols][out_pt],
+                           "uu": uu})
 
         return {"P": P, "c": c, "A": A, "b": b, "G": G, "h_l": h_l, "h_u": h_u, "x_l": x_l,
                 "x_u": x_u, "const": const}

@@ -35,21 +35,34 @@ class AMPCSettings(Settings):
     delay : float
         Computation delay, s, in ``[0, sample_time]``. Default 0.
     N : int
-        Prediction horizon, steps, in ``[1, 2000]``. Default 40.
+        Prediction horizon, steps, in ``[0, 2000]``: with 0 (the default) the horizon is
+        ``ceil(horizon_s / sample_time)`` steps, so a faster sample time does not shorten
+        what the controller sees; a number above 0 overrides ``horizon_s``.
+    horizon_s : float
+        Prediction horizon in seconds, in ``(0, 600]``, used when ``N`` is 0. Default 6.
     Nc : int
-        Control horizon, steps (``1 <= Nc <= N``): the moves after ``Nc`` are blocked (the
-        command is held at its value of step ``Nc - 1``). Default 10.
+        Control horizon, moves (``1 <= Nc <= N``): with ``blocking="hold"`` the moves after
+        step ``Nc - 1`` are blocked (the command is held at its value of step ``Nc - 1``);
+        with ``"spread"``, the ``Nc`` moves are spread geometrically over the horizon
+        (:func:`~vsps_toolbox.controllers.ampc.qp.spread_moves`). Default 20.
+    blocking : {"hold", "spread"}
+        Where the ``Nc`` moves lie in the horizon (see ``Nc``). Default ``"spread"``.
     p_pcc : float
         Weight of the grid-frequency error ``omega_pcc - 1 - domega*_PCC`` (eq. 2), 1/pu^2.
-        Default 1e5.
+        Default 1e6.
     p_i : float
         Weight of each unit's rotor-speed error ``omega_r[i] - omega_r*[i]`` (eq. 2), 1/pu^2.
-        Default 0.1.
+        Default 10.
     p_share : float
         Weight of each unit's power command from its share of the imbalance by eq. (1): small,
         it fixes how the plant's power is split between its units (eq. (2) alone weighs only
         the speeds and the frequency, so moving power from one unit to another at equal speeds
         costs nothing and the closed loop keeps a neutral mode). 1/pu^2; default 1.
+    reserve_weight : float
+        Weight of each rotor's speed error ``omega_r[i] - omega_r*[i]`` at the horizon's end
+        (a terminal cost), 1/pu^2: the plan keeps the rotor's kinetic reserve in view, so
+        that it is not parked at its speed floor where no move is left that keeps the
+        frequency above its past extreme. Default 0.
     r_p, r_g : float
         Weights of the moves of the power command ``P_ref[i]`` and of the gate command
         ``G_ref[i]`` from one step to the next (the first move from the applied command),
@@ -59,22 +72,37 @@ class AMPCSettings(Settings):
         proximal term that keeps consecutive plans consistent. Without it, two units on one
         penstock can take turns between two mirror-image plans, one sample each (the problem
         is not convex: the efficiency surface), and their commands chatter. 1/pu^2; default
-        300.
-    objective : {"one_sided", "literal"}
+        30.
+    objective : {"one_sided", "literal", "peak"}
         ``"literal"``: eq. (2) as printed, the frequency error penalized on both sides of its
-        steady-state target. ``"one_sided"`` (default): the frequency below its target weighs
+        steady-state target. ``"one_sided"``: the frequency below its target weighs
         ``p_pcc``, above it ``overshoot_weight * p_pcc``; eq. (2) taken literally penalizes
         the frequency for being above its target early in the transient and makes the
-        controller cut power then.
+        controller cut power then. ``"peak"`` (default): the largest predicted deviation
+        ``|omega_pcc - 1|`` over the horizon (one epigraph variable ``t``, ``p_pcc t^2 / 2``,
+        what the case study measures and the bound minimizes), not below the largest
+        deviation so far (after the first extreme the frequency may come back to it at no
+        cost, so the rotor's speed is recovered, but not beyond), plus the two-sided tracking
+        of eq. (2) at the weight ``overshoot_weight * p_pcc``.
+    recovery_margin : float
+        With ``"peak"``: the fraction of the deviation so far that a later deviation must
+        stay short of to cost nothing, in ``[0, 1]`` (the peak variable's lower bound is
+        ``(1 - recovery_margin)`` times the largest deviation so far): the frequency, once
+        past its first extreme, comes back towards it only at a price, so it does not fall
+        to it again while the rotors recover. Default 0 (a margin can park the rotor at its
+        floor: measured, see the documentation).
     overshoot_weight : float
-        Weight of the frequency above its target, as a fraction of ``p_pcc`` (``"one_sided"``
-        only; 0 is strictly one-sided, 1 is the literal form), in ``[0, 1]``. Default 0.01.
+        Weight of the frequency above its target, as a fraction of ``p_pcc`` (``"one_sided"``;
+        0 is strictly one-sided, 1 is the literal form), or of the frequency's two-sided
+        error (``"peak"``), in ``[0, 1]``. Default 1e-3.
     no_reverse : bool
         Keep each unit's power command from moving against the estimated imbalance: with a
         load increase (``d_hat > no_reverse_threshold``) ``P_ref[i]`` stays at or above the
         lower of its dispatch and its last command, and the reverse for a load decrease. Without
         it the quadratic objective may cut the power at first to store kinetic energy for the
-        frequency's later fall (see the documentation). Default True.
+        frequency's later fall (see the documentation). Default False: with the peak
+        objective, cutting the power at first to store kinetic energy for the peak is what
+        the bound does too.
     no_reverse_threshold : float
         The estimated imbalance (pu on 100 MVA) beyond which the no-reverse bound applies, in
         ``[0, 100]``. Default 0.05.
@@ -94,7 +122,7 @@ class AMPCSettings(Settings):
         Exact-penalty weights of the slack on every softened constraint (per pu of violation
         and step; linear, 1/pu, in ``[0, 1e12]``, and quadratic, 1/pu^2, in ``(0, 1e12]``).
         The linear weight above the constraints' multipliers makes the soft optimum the hard
-        one whenever the hard problem is feasible. Default 1e4 each.
+        one whenever the hard problem is feasible. Default 1e6 and 1e5.
     prediction : {"lti", "ltv"}
         ``"lti"``: the paper's prediction, one linearization at the current estimate over the
         whole horizon. ``"ltv"`` (default): each step of the horizon linearized along the
@@ -149,6 +177,8 @@ class AMPCSettings(Settings):
     >>> s = AMPCSettings(N=20, Nc=5)
     >>> s.N, s.Nc, s.sample_time, s.prediction
     (20, 5, 0.1, 'ltv')
+    >>> AMPCSettings().steps, AMPCSettings(sample_time=0.05).steps  # 6 s
+    (60, 120)
     >>> s.replace(prediction="lti").prediction
     'lti'
     >>> AMPCSettings(N=5, Nc=10)
@@ -160,31 +190,39 @@ class AMPCSettings(Settings):
     sample_time: float = param(Spec("s", "control period and prediction step", 0.0, 10.0,
                                     high_open=False), 0.1)
     delay: float = param(_nonneg("s", "computation delay", 10.0), 0.0)
-    N: int = param(Spec("", "prediction horizon, steps", 1, 2000, low_open=False,
-                        high_open=False, kind=int), 40)
-    Nc: int = param(Spec("", "control horizon, steps", 1, 2000, low_open=False, high_open=False,
-                         kind=int), 10)
-    p_pcc: float = param(_nonneg("1/pu^2", "weight of the grid-frequency error"), 1e5)
-    p_i: float = param(_nonneg("1/pu^2", "weight of each unit's rotor-speed error"), 0.1)
+    N: int = param(Spec("", "prediction horizon, steps (0: from horizon_s)", 0, 2000,
+                        low_open=False, high_open=False, kind=int), 0)
+    horizon_s: float = param(Spec("s", "prediction horizon in seconds (with N = 0)", 0.0,
+                                  600.0, high_open=False), 6.0)
+    Nc: int = param(Spec("", "control horizon, moves", 1, 2000, low_open=False, high_open=False,
+                         kind=int), 20)
+    blocking: str = param(Spec("", "where the moves lie in the horizon", kind=str,
+                               choices=("hold", "spread")), "spread")
+    p_pcc: float = param(_nonneg("1/pu^2", "weight of the grid-frequency error"), 1e6)
+    p_i: float = param(_nonneg("1/pu^2", "weight of each unit's rotor-speed error"), 10.0)
     p_share: float = param(_nonneg("1/pu^2", "weight of each unit's power from its share"),
                            1.0)
+    reserve_weight: float = param(_nonneg("1/pu^2", "terminal weight of the speed error"),
+                                  0.0)
     r_p: float = param(_nonneg("1/pu^2", "weight of the power-command moves"), 1.0)
     r_g: float = param(_nonneg("1/pu^2", "weight of the gate-command moves"), 1.0)
     plan_weight: float = param(_nonneg("1/pu^2", "weight of the distance from the last plan"),
-                               300.0)
+                               30.0)
     objective: str = param(Spec("", "frequency-tracking objective", kind=str,
-                                choices=("one_sided", "literal")), "one_sided")
+                                choices=("one_sided", "literal", "peak")), "peak")
+    recovery_margin: float = param(Spec("", "share of the past peak a later one stays short of",
+                                        0.0, 1.0, low_open=False, high_open=False), 0.0)
     overshoot_weight: float = param(_nonneg("", "weight above the frequency target / p_pcc",
-                                            1.0), 0.01)
-    no_reverse: bool = True
+                                            1.0), 1e-3)
+    no_reverse: bool = False
     no_reverse_threshold: float = param(_nonneg("pu", "imbalance that triggers no-reverse",
                                                 100.0), 0.05)
     droop: float = param(Spec("pu/pu", "droop of the VSPS units in eq. (1)", 0.0, 1.0), 0.05)
     margin: float = param(Spec("", "fraction of the DFIM limits kept free", 0.0, 0.5,
                                low_open=False), 0.01)
-    slack_linear: float = param(_nonneg("1/pu", "linear exact-penalty weight"), 1e4)
+    slack_linear: float = param(_nonneg("1/pu", "linear exact-penalty weight"), 1e6)
     slack_quadratic: float = param(Spec("1/pu^2", "quadratic penalty weight", 0.0, 1e12,
-                                        high_open=False), 1e4)
+                                        high_open=False), 1e5)
     prediction: str = param(Spec("", "prediction model", kind=str, choices=("lti", "ltv")),
                             "ltv")
     measured: tuple = ("omega_pcc", "omega_r", "P_e", "G")
@@ -206,6 +244,14 @@ class AMPCSettings(Settings):
                                  choices=("sparse_multistage", "sparse_ldlt")),
                             "sparse_multistage")
 
+    @property
+    def steps(self) -> int:
+        """The prediction horizon in steps: ``N`` when above 0, else
+        ``ceil(horizon_s / sample_time)``."""
+        if self.N > 0:
+            return self.N
+        return max(1, math.ceil(self.horizon_s / self.sample_time - 1e-9))
+
     def validate(self) -> None:
         """Check the relations between fields (and make ``measured`` a tuple).
 
@@ -219,8 +265,13 @@ class AMPCSettings(Settings):
         if not isinstance(self.no_reverse, bool):
             raise ParameterError(f"[AMPCSettings] no_reverse = {self.no_reverse!r}: expected "
                                  "True or False")
-        if self.Nc > self.N:
-            raise ParameterError(f"[AMPCSettings] Nc = {self.Nc} must not exceed N = {self.N}")
+        if self.Nc > self.steps:
+            raise ParameterError(f"[AMPCSettings] Nc = {self.Nc} must not exceed N = "
+                                 f"{self.steps}" + ("" if self.N else
+                                                    f" (horizon_s = {self.horizon_s:g} s)"))
+        if self.steps > 2000:
+            raise ParameterError(f"[AMPCSettings] horizon_s = {self.horizon_s:g} s is "
+                                 f"{self.steps} steps of {self.sample_time:g} s; at most 2000")
         if self.delay > self.sample_time:
             raise ParameterError(f"[AMPCSettings] delay = {self.delay:g} s outside [0, "
                                  f"sample_time = {self.sample_time:g}] s")
