@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 from .. import __version__
 from ..errors import VSPSError
-from . import analyze, derive, grid, simulate, study, units
+from . import analyze, derive, grid, simulate, study, units, validate
 from .common import EXIT_USAGE, _Help, _Parser, _with_negative_ranges
 
 __all__ = ["main"]
@@ -27,6 +27,7 @@ COMMANDS = {
     "analyze": (analyze.add_analyze, analyze._analyze),
     "case-study": (study.add_case_study, study._case_study),
     "tune": (study.add_tune, study._tune),
+    "validate": (validate.add_validate, validate._validate),
     "controllers": (units.add_controllers, units._controllers),
     "units": (units.add_units, units._units),
     "grid": (grid.add_grid, grid._grid),

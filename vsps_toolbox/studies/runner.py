@@ -401,7 +401,8 @@ def _run(tasks, keys, executor, progress, desc, store, rc, ckeys, done, values, 
             for i in todo:
                 take(i, tasks[i]())
         else:  # submit/result: concurrent.futures executors and Dask clients alike
-            futures = {executor.submit(tasks[i].fn, *tasks[i].args): i for i in todo}
+            futures = {executor.submit(_one_thread, tasks[i].fn, *tasks[i].args): i
+                       for i in todo}
             try:
                 for f in _completed(futures, as_completed):
                     take(futures[f], f.result())
@@ -423,3 +424,13 @@ def _completed(futures, as_completed):
     from distributed import as_completed as dask_completed  # a Dask client's futures
 
     return dask_completed(list(futures))
+
+
+def _one_thread(fn, *args):
+    """``fn(*args)`` with BLAS on one thread: the workers of a pool share the machine's cores,
+    and each one's small matrices gain nothing from threads (measured: two 30 s AMPC runs on
+    two processes took 135 s each with OpenBLAS's default threads, 30 s on one thread)."""
+    from ..linear.sweep import _one_blas_thread
+
+    with _one_blas_thread():
+        return fn(*args)

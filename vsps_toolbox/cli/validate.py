@@ -1,0 +1,64 @@
+"""``vsps validate``: the validation set (FSPS, VIC, the AMPC and both bounds per scenario)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ..errors import VSPSError
+from ..params import OutputSet
+from .common import FORCE_HINT, _executor, _Help
+
+
+def add_validate(sub) -> None:
+    va = sub.add_parser("validate", formatter_class=_Help,
+                        help="the validation set: the AMPC against FSPS, VIC and the causal "
+                        "bound on every scenario",
+                        description="Runs the named, versioned validation set (the stock "
+                        "case, the calibrated variant, dispatches, disturbances, grids, units, "
+                        "sample times, the detailed plant): FSPS, VIC and the AMPC for 30 s and "
+                        "the perfect-foresight and causal bounds per scenario; prints the table "
+                        "and whether the AMPC meets its bar (no failure, every limit kept, at "
+                        "least 0.85 of the causal bound's improvement, its reserve restored); "
+                        "writes validation.json, validation.txt and validation.png all or "
+                        "nothing. Exit status 1 when the AMPC misses the bar somewhere.")
+    va.add_argument("--set", dest="set_name", choices=["quick", "full"], default="quick",
+                    help="quick: the stock case (minutes); full: every scenario")
+    va.add_argument("--workers", type=int, default=2, help="processes (1: serial)")
+    va.add_argument("--store", metavar="DIR",
+                    help="keep each task's result here as it comes: run again with the same "
+                    "folder and a killed run computes only what it lacks")
+    va.add_argument("--out", metavar="DIR", help="write the record, the table and the figure")
+    va.add_argument("--json", metavar="FILE", help="write the record as JSON")
+    va.add_argument("--force", action="store_true", help="replace existing output files")
+    va.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def _validate(args: argparse.Namespace) -> int:
+    from ..studies.validation import SETS, Validation, validate
+
+    if args.workers < 1:
+        raise VSPSError(f"--workers {args.workers}: expected 1 or more")
+    if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise VSPSError(f"--out {args.out}: not a directory")
+    outputs = OutputSet(args.force, FORCE_HINT)  # every destination checked before the runs
+    for name in Validation.FILES if args.out else ():
+        outputs.add(Path(args.out) / name)
+    if args.json:
+        outputs.add(args.json)
+    with outputs:
+        if not args.quiet:
+            print(f"validation set {args.set_name!r}: {len(SETS[args.set_name])} scenarios, "
+                  "FSPS, VIC, AMPC and both bounds each", file=sys.stderr)
+        ex = _executor(args.workers)
+        try:
+            result = validate(args.set_name, executor=ex, progress=not args.quiet,
+                              store=args.store)
+        finally:
+            if ex is not None:
+                ex.shutdown()
+        result.write(args.out, json_file=args.json, outputs=outputs)
+    print(result.table())
+    return 0 if not result.summary()["failed"] and result.summary()["median_ok"] is not False \
+        else 1

@@ -1,0 +1,637 @@
+"""The validation set: named, versioned scenarios on which a controller design is judged.
+
+Each :class:`Scenario` changes the stock case study in one respect (the test system's variant,
+the dispatch, the disturbance, the grid, the unit, the units online, the plant model or the
+AMPC's sample time). :func:`validate` runs on every scenario the fixed-speed units (FSPS),
+VIC and the AMPC for 30 s, and the bounds over 10 s: the perfect-foresight one and the
+**causal** one, the same optimal-control problem with the units' inputs held until the AMPC's
+first informed action (one sample time plus its delay after the disturbance; see
+:mod:`vsps_toolbox.optimal.bound`). Every task goes to the study runner
+(:func:`~vsps_toolbox.studies.runner.run`): any executor, one progress bar, a resumable store.
+
+What the AMPC is held to on every scenario (:data:`BAR`, checked by :meth:`Validation.bar`):
+
+- **no failure**: no integrator or solver failure, no fallback to the droop law;
+- **every exact limit kept**: ``I_r``, ``I_s``, ``U_r``, the gate's travel and rate, the
+  rotor's speed range (on the plant it runs on, reduced or detailed);
+- **better than FSPS and VIC** wherever the causal bound beats FSPS by more than 2 %;
+- **a share of the causal bound** ``(d_fsps - d) / (d_fsps - d_causal)`` of at least 0.85
+  where that bound beats FSPS by more than 2 %, and a median of at least 0.9 across the set
+  (on the detailed plant, against the reduced plant's bound: the bound is solved on the
+  reduced plant only);
+- **the reserve restored**: 30 s after the disturbance each rotor's speed is above its floor
+  by at least half of its margin before the disturbance, and the frequency does not fall below
+  its first extreme again while it recovers.
+
+The sets (:data:`SETS`, version :data:`VERSION`): ``"quick"`` (the stock case: what the test
+suite runs) and ``"full"`` (every scenario the toolbox validates against, what ``vsps validate
+--set full`` runs and the documentation records).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import statistics
+from collections.abc import Sequence
+from concurrent.futures import Executor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from ..errors import ParameterError
+from ..models.grid import GridChange
+
+__all__ = ["Scenario", "SCENARIOS", "SETS", "VERSION", "BAR", "Validation", "validate",
+           "first_extreme", "assess_run", "OTHER_UNIT"]
+
+#: The validation set's version: it changes whenever a scenario or the bar does.
+VERSION = "1"
+#: The unit of other parameters than the stock one (shipped with the tests).
+OTHER_UNIT = "tests/data/units/validation-280MW.toml"
+#: The bar the AMPC must reach on every scenario (see the module docstring).
+BAR = {"min_share": 0.85, "median_share": 0.9, "material_pct": 2.0, "reserve_fraction": 0.5,
+       "reserve_after_s": 30.0, "dip_tolerance_hz": 1e-3}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One scenario of the validation set: the stock case study with one change.
+
+    Parameters
+    ----------
+    name : str
+        A short identifier (``"h05"``), unique in the set.
+    label : str
+        What a reader calls it (``"H_sys x 0.5"``).
+    system : {"rts", "calibrated"}, optional
+        The test system's variant (default ``"rts"``).
+    unit : dict, optional
+        Changes of the unit (as :class:`~vsps_toolbox.studies.sensitivity.Variation`:
+        ``t_w`` and ``rate_max`` as factors, other keys as values), default none.
+    unit_file : str, optional
+        A unit parameter file in place of the stock unit (a path relative to the current
+        folder or the package's source tree), default None.
+    dispatch_mw : float, optional
+        Each unit's output before the step, MW (default 200).
+    step_mw : float, optional
+        The load step at each of buses 5, 8 and 14, MW (default 100: 300 MW in all).
+    units_online : int, optional
+        Units at bus 13 (default 2).
+    grid : GridChange, optional
+        A change of the grid (default None).
+    sample_time : float, optional
+        The AMPC's sample time, s (default None: its settings').
+    plant : {"reduced", "detailed"}, optional
+        The plant VIC and the AMPC run on (default ``"reduced"``; FSPS and the bounds are on
+        the reduced plant).
+
+    Examples
+    --------
+    >>> from vsps_toolbox.studies.validation import SETS, Scenario
+    >>> [s.name for s in SETS["quick"]]
+    ['stock']
+    >>> len(SETS["full"]), Scenario("x", "x", step_mw=50.0).step_mw
+    (24, 50.0)
+    """
+
+    name: str
+    label: str
+    system: str = "rts"
+    unit: dict = field(default_factory=dict)
+    unit_file: str | None = None
+    dispatch_mw: float | None = None
+    step_mw: float | None = None
+    units_online: int = 2
+    grid: GridChange | None = None
+    sample_time: float | None = None
+    plant: str = "reduced"
+
+    def case_kwargs(self) -> dict:
+        """The keyword arguments of :func:`~vsps_toolbox.cases.ieee24` for this scenario
+        (without the plant, the controller and its settings)."""
+        from ..params import load_unit
+        from .sensitivity import Variation, _unit_for
+
+        if self.unit_file:
+            path = Path(self.unit_file)
+            if not path.is_absolute() and not path.exists():
+                path = Path(__file__).resolve().parents[2] / self.unit_file
+            base = load_unit(path)
+        else:
+            base = load_unit("paper-250MW")
+        u = _unit_for(base, Variation("", "", unit=dict(self.unit)))
+        return {"unit": u, "dispatch_mw": self.dispatch_mw or 200.0,
+                "load_step_mw": self.step_mw or 100.0, "units_online": self.units_online,
+                "system": self.system, "grid_change": self.grid}
+
+
+def _g(name, label, **kw):
+    return GridChange(name, label, **kw)
+
+
+#: Every scenario of the full set, in the order of the tables.
+SCENARIOS: tuple[Scenario, ...] = (
+    Scenario("stock", "the stock case"),
+    Scenario("calibrated", "calibrated variant", system="calibrated"),
+    Scenario("p150", "150 MW per unit", dispatch_mw=150.0),
+    Scenario("p175", "175 MW per unit", dispatch_mw=175.0),
+    Scenario("p225", "225 MW per unit", dispatch_mw=225.0),
+    Scenario("p250", "250 MW per unit", dispatch_mw=250.0),
+    Scenario("step150", "load step 150 MW", step_mw=50.0),
+    Scenario("step450", "load step 450 MW", step_mw=150.0),
+    Scenario("h05", "H_sys x 0.5", grid=_g("h05", "H_sys x 0.5", inertia_factor=0.5)),
+    Scenario("h2", "H_sys x 2", grid=_g("h2", "H_sys x 2", inertia_factor=2.0)),
+    Scenario("tw05", "T_w x 0.5", unit={"t_w": 0.5}),
+    Scenario("tw2", "T_w x 2", unit={"t_w": 2.0}),
+    Scenario("rate05", "gate rate x 0.5", unit={"rate_max": 0.5}),
+    Scenario("bat5", "battery at 5 % droop", grid=_g(
+        "bat5", "battery at 5 % droop", groups={"battery": {"params": {"r": 0.05}}})),
+    Scenario("nuc", "nuclear governors blocked", grid=_g(
+        "nuc", "nuclear blocked", groups={"nuclear": {"frequency_response": False}})),
+    Scenario("floor088", "speed floor 0.88 pu", unit={"speed_min": 0.88}),
+    Scenario("ts005", "AMPC at 0.05 s", sample_time=0.05),
+    Scenario("ts02", "AMPC at 0.2 s", sample_time=0.2),
+    Scenario("units1", "1 unit online", units_online=1),
+    Scenario("units3", "3 units online", units_online=3, dispatch_mw=150.0),
+    Scenario("units4", "4 units online", units_online=4, dispatch_mw=100.0),
+    Scenario("detailed", "detailed DFIM plant", plant="detailed"),
+    Scenario("detailed_cal", "detailed DFIM plant, calibrated", system="calibrated",
+             plant="detailed"),
+    Scenario("other_unit", "another unit (280 MW)", unit_file=OTHER_UNIT, dispatch_mw=220.0),
+)
+#: The named sets.
+SETS: dict[str, tuple[Scenario, ...]] = {"quick": SCENARIOS[:1], "full": SCENARIOS}
+
+
+def first_extreme(dev, drop: float = 0.02) -> tuple[float, int]:
+    """The first extreme of a deviation and where it is.
+
+    The first extreme is the running maximum at the first instant the deviation has fallen
+    ``drop`` (a fraction) below it: the frequency has turned. A deviation that never turns
+    has its maximum as its first extreme.
+
+    Parameters
+    ----------
+    dev : array_like
+        The deviation (positive in the direction the disturbance drives it), any unit.
+    drop : float, optional
+        The fall below the running maximum that marks the turn (default 0.02).
+
+    Returns
+    -------
+    tuple of (float, int)
+        The extreme's value and index.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.studies.validation import first_extreme
+    >>> first_extreme([0.0, 0.5, 1.0, 0.9, 0.95, 1.2])
+    (1.0, 2)
+    >>> first_extreme([0.0, 1.0, 2.0])
+    (2.0, 2)
+    """
+    import numpy as np
+
+    d = np.asarray(dev, float)
+    run = np.maximum.accumulate(d)
+    turned = np.nonzero(d < (1.0 - drop) * run)[0]
+    if len(turned) == 0:
+        k = int(np.argmax(d))
+        return float(d[k]), k
+    k = int(np.argmax(d[:turned[0] + 1]))
+    return float(d[k]), k
+
+
+def assess_run(res, case, event_t: float = 0.0) -> dict:
+    """What the validation set reads of one closed-loop run.
+
+    Parameters
+    ----------
+    res : SimulationResult
+        A run of ``case`` at least ``BAR["reserve_after_s"]`` after the disturbance (for the
+        reserve; a shorter run is assessed at its end).
+    case : Case
+        The case it ran (its plant's units give the limits).
+    event_t : float, optional
+        The disturbance's time, s (default 0).
+
+    Returns
+    -------
+    dict
+        ``max_deviation_hz``, ``time_s``; ``fallbacks`` (controller steps that did not apply
+        their own solution); with variable-speed units: ``limits_kept`` (bool) and
+        ``limits`` (the worst use per limit: ``i_r``, ``i_s``, ``u_r``, ``g_rate`` as fractions,
+        ``omega_r_min``, ``omega_r_max``, ``g_min``, ``g_max`` in pu), ``reserve`` (per unit
+        the speed margin above the floor 30 s after the disturbance as a fraction of its
+        margin before), ``reserve_restored`` (bool), ``first_extreme_hz``,
+        ``later_max_hz`` (the largest deviation after the first extreme) and
+        ``no_second_dip`` (bool).
+    """
+    import numpy as np
+
+    from ..simulation.metrics import frequency_metrics, limit_utilization
+
+    m = frequency_metrics(res)
+    out = {"max_deviation_hz": m["max_deviation_hz"], "time_s": m["time_s"]}
+    fb = 0
+    for name in res.diagnostics:
+        d = res.diagnostics_frame(name)
+        if "fallback" in d:
+            fb += int((d["fallback"] != "none").sum())
+    out["fallbacks"] = fb
+    plant = case.plant
+    if plant.kind != "vsps":
+        return out
+    lim = limit_utilization(res, plant.units, "vsps")
+    tol = 1e-6
+    worst = {k: max(v[k] for v in lim.values()) for k in ("i_r", "i_s", "u_r", "G_rate")}
+    kept = all(worst[k] <= 1.0 + tol for k in worst)
+    for i, u in enumerate(plant.units):
+        v = lim[f"unit{i + 1}"]
+        kept &= u.dfim.speed_min - tol <= v["omega_r_min"] and \
+            v["omega_r_max"] <= u.dfim.speed_max + tol
+        kept &= u.servo.g_min - tol <= v["G_min"] and v["G_max"] <= u.servo.g_max + tol
+    out["limits_kept"] = bool(kept)
+    out["limits"] = {"i_r": worst["i_r"], "i_s": worst["i_s"], "u_r": worst["u_r"],
+                     "g_rate": worst["G_rate"],
+                     "omega_r_min": min(v["omega_r_min"] for v in lim.values()),
+                     "omega_r_max": max(v["omega_r_max"] for v in lim.values()),
+                     "g_min": min(v["G_min"] for v in lim.values()),
+                     "g_max": max(v["G_max"] for v in lim.values())}
+    t = np.asarray(res.t)
+    k30 = min(int(np.searchsorted(t, event_t + BAR["reserve_after_s"])), len(t) - 1)
+    k0 = max(int(np.searchsorted(t, event_t)) - 1, 0)
+    reserve = {}
+    for i, u in enumerate(plant.units):
+        w = res[f"omega_r[{i + 1}]"]
+        margin0 = w[k0] - u.dfim.speed_min
+        reserve[f"unit{i + 1}"] = float((w[k30] - u.dfim.speed_min) / margin0) \
+            if margin0 > 0 else math.nan
+    out["reserve"] = reserve
+    out["reserve_restored"] = bool(all(r >= BAR["reserve_fraction"] for r in reserve.values()))
+    f0 = plant.frequency_hz
+    w_pcc = np.asarray(res["omega_pcc"])
+    sign = 1.0 if w_pcc[k0:].min() - 1.0 < -(w_pcc[k0:].max() - 1.0) else -1.0
+    dev = sign * (1.0 - w_pcc[k0:]) * f0
+    ext, k = first_extreme(dev)
+    later = float(dev[k + 1:].max()) if k + 1 < len(dev) else ext
+    out.update({"first_extreme_hz": ext, "later_max_hz": later,
+                "no_second_dip": bool(later <= ext + BAR["dip_tolerance_hz"])})
+    return out
+
+
+def _settings(name: str, sc: Scenario):
+    from ..controllers import registry
+    from .tuning import tuned_settings
+
+    spec = registry.get(name)
+    st = tuned_settings(name, sc.system) if spec.settings is not None else None
+    if sc.sample_time is not None and st is not None and "sample_time" in st.field_names():
+        st = st.replace(sample_time=sc.sample_time)
+    return st
+
+
+def _run_task(sc: Scenario, name: str, duration: float) -> dict:
+    """One configuration's run on one scenario, assessed (an error is a row, not a crash)."""
+    from ..cases.ieee24 import ieee24
+    from ..controllers import registry
+    from ..simulation import simulate
+
+    spec = registry.get(name)
+    plant = sc.plant if spec.plant_kind == "vsps" else "reduced"
+    try:
+        case = ieee24(spec.plant_kind, name, settings=_settings(name, sc), plant=plant,
+                      **sc.case_kwargs())
+        res = simulate(case.plant, case.controllers, case.scenario, duration, progress=False)
+    except Exception as exc:  # noqa: BLE001 - a scenario may defeat a controller: record it
+        return {"error": f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}"}
+    return {**assess_run(res, case), "plant": plant}
+
+
+def _bound_task(sc: Scenario, hold_s: float, horizon: float) -> dict:
+    from ..cases.ieee24 import ieee24
+    from ..optimal.bound import BoundSettings, performance_bound
+
+    try:
+        case = ieee24("vsps", plant="reduced", **sc.case_kwargs())
+        b = performance_bound(case, BoundSettings(horizon_s=horizon, hold_s=hold_s),
+                              progress=False)
+    except Exception as exc:  # noqa: BLE001
+        return {"error": f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}"}
+    return {"max_deviation_hz": b.max_deviation_hz, "time_s": b.max_deviation_time_s, "hold_s": hold_s,
+            "plant": "reduced"}
+
+
+def _ampc_hold(sc: Scenario) -> float:
+    """The causal bound's hold for the scenario's AMPC: its sample time plus its delay,
+    rounded down to the bound's intervals (0 below one interval)."""
+    from ..optimal.bound import BoundSettings
+
+    st = _settings("ampc", sc)
+    interval = BoundSettings().interval_s
+    return math.floor((st.sample_time + st.delay) / interval + 1e-9) * interval
+
+
+@dataclass
+class Validation:
+    """The outcome of :func:`validate`: one row per scenario.
+
+    Parameters
+    ----------
+    rows : list of dict
+        Per scenario: ``scenario``, ``label``, ``plant``; per configuration (``fsps``,
+        ``vic``, ``ampc``) the record of :func:`assess_run` (or ``error``); ``bound`` and
+        ``causal_bound`` (``max_deviation_hz``, ``hold_s``, or ``error``); the derived
+        ``causal_gain_pct`` (the causal bound's improvement over FSPS), ``share_vic``,
+        ``share_ampc`` (of the causal bound's improvement; VIC against the bound of its own
+        first action, the perfect-foresight one at its 10 ms sample) and ``bar`` (each
+        criterion of :data:`BAR` for the AMPC: True, False, or None where it does not apply).
+    set_name : str
+        The set that ran.
+    version : str, optional
+        The set's version (default :data:`VERSION`).
+
+    Examples
+    --------
+    >>> from vsps_toolbox.studies.validation import Validation
+    >>> v = Validation([], "quick")
+    >>> v.version, v.summary()["scenarios"]
+    ('1', 0)
+    """
+
+    rows: list[dict]
+    set_name: str
+    version: str = VERSION
+
+    def summary(self) -> dict:
+        """The set's verdict on the AMPC.
+
+        Returns
+        -------
+        dict
+            ``scenarios``; ``passed`` (scenarios meeting every criterion that applies),
+            ``failed`` (their names and the criteria they miss), ``median_share_ampc``
+            (over the scenarios with a material causal gain) and ``median_ok``.
+        """
+        failed = {}
+        shares = []
+        for r in self.rows:
+            miss = [k for k, v in r.get("bar", {}).items() if v is False]
+            if miss:
+                failed[r["scenario"]] = miss
+            if r.get("share_ampc") is not None and (r.get("causal_gain_pct") or 0) > \
+                    BAR["material_pct"]:
+                shares.append(r["share_ampc"])
+        med = statistics.median(shares) if shares else None
+        return {"scenarios": len(self.rows), "passed": len(self.rows) - len(failed),
+                "failed": failed, "median_share_ampc": med,
+                "median_ok": None if med is None else med >= BAR["median_share"]}
+
+    def table(self) -> str:
+        """The rows as a plain-text table (Hz; shares of the causal bound's improvement).
+
+        Returns
+        -------
+        str
+            Per scenario: FSPS, VIC, AMPC, the causal and the perfect-foresight bound (Hz),
+            the AMPC's and VIC's shares, and the criteria the AMPC misses ("ok" when none);
+            then the summary.
+        """
+        head = (f"{'scenario':34s} {'FSPS':>7s} {'VIC':>7s} {'AMPC':>7s} {'causal':>7s} "
+                f"{'bound':>7s} {'AMPC sh':>8s} {'VIC sh':>7s}  bar")
+        lines = [f"validation set {self.set_name!r} v{self.version} (maximum frequency "
+                 "deviation, Hz; shares of the causal bound's improvement over FSPS)", head]
+
+        def hz(r, k):
+            v = r.get(k, {})
+            return f"{v['max_deviation_hz']:7.4f}" if "max_deviation_hz" in v else \
+                f"{'failed':>7s}"
+
+        def sh(v, w):
+            return f"{v:{w}.3f}" if v is not None else " " * w
+
+        for r in self.rows:
+            miss = [k for k, v in r.get("bar", {}).items() if v is False]
+            lines.append(f"{r['label'][:34]:34s} {hz(r, 'fsps')} {hz(r, 'vic')} {hz(r, 'ampc')} "
+                         f"{hz(r, 'causal_bound')} {hz(r, 'bound')} "
+                         f"{sh(r.get('share_ampc'), 8)} {sh(r.get('share_vic'), 7)}  "
+                         + (", ".join(miss) if miss else "ok"))
+        s = self.summary()
+        med = s["median_share_ampc"]
+        lines.append(f"AMPC: {s['passed']} of {s['scenarios']} scenarios meet the bar; median "
+                     "share " + (f"{med:.3f}" if med is not None else "n/a")
+                     + f" (bar {BAR['median_share']})")
+        for err in [f"{r['label']}: {k}: {r[k]['error']}" for r in self.rows
+                    for k in ("fsps", "vic", "ampc", "bound", "causal_bound")
+                    if "error" in r.get(k, {})]:
+            lines.append("failed: " + err)
+        return "\n".join(lines)
+
+    def plot(self):
+        """Each controller's share of the causal bound's improvement, per scenario.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            Horizontal bars (VIC, AMPC) per scenario; the bar's 0.85 dashed, 1 (the bound)
+            solid; scenarios where a run failed are marked.
+        """
+        import numpy as np
+        from matplotlib.figure import Figure
+
+        from ..controllers import registry
+
+        fig = Figure(figsize=(9, 0.32 * len(self.rows) + 1.8), layout="constrained")
+        ax = fig.subplots()
+        y = np.arange(len(self.rows))
+        for j, name in enumerate(("vic", "ampc")):
+            vals = [r.get(f"share_{name}") for r in self.rows]
+            ax.barh(y + (j - 0.5) * 0.4, [np.nan if v is None else v for v in vals],
+                    height=0.4, color=registry.get(name).color, label=registry.get(name).title)
+        ax.axvline(BAR["min_share"], color="k", ls="--", lw=1,
+                   label=f"the AMPC's bar ({BAR['min_share']})")
+        ax.axvline(1.0, color="k", lw=1, label="the causal bound")
+        ax.set_yticks(y, [r["label"] + (" (failed run)" if any(
+            "error" in r.get(k, {}) for k in ("vic", "ampc")) else "") for r in self.rows])
+        ax.invert_yaxis()
+        ax.set_xlabel("share of the causal bound's reduction of the maximum frequency "
+                      "deviation vs FSPS")
+        ax.grid(axis="x", alpha=0.3)
+        ax.legend(fontsize=8, loc="lower left")
+        fig.suptitle(f"Validation set {self.set_name!r} (v{self.version})", fontsize=10)
+        return fig
+
+    #: The file names :meth:`write` writes into its folder.
+    FILES = ("validation.json", "validation.txt", "validation.png")
+
+    def to_json(self) -> dict:
+        """The record: ``set``, ``version``, ``bar``, ``summary`` and ``rows``."""
+        return {"set": self.set_name, "version": self.version, "bar": BAR,
+                "summary": self.summary(), "rows": self.rows}
+
+    def write(self, out: str | os.PathLike[str] | None, *,
+              json_file: str | os.PathLike[str] | None = None, overwrite: bool = False,
+              outputs=None) -> list[Path]:
+        """Write the record, the table and the figure, all or nothing.
+
+        Parameters
+        ----------
+        out : str or os.PathLike or None
+            The folder of :attr:`FILES` (None: none of them).
+        json_file : str or os.PathLike, optional
+            The record as JSON elsewhere as well (default None).
+        overwrite : bool, optional
+            Replace existing files (default False: refuse them).
+        outputs : OutputSet, optional
+            Add the files to this set instead of committing them here.
+
+        Returns
+        -------
+        list of pathlib.Path
+            The destinations.
+        """
+        from ..params import OutputSet
+        from ..plotting import save_figure
+
+        own = outputs is None
+        outputs = outputs or OutputSet(overwrite)
+        dests = ([Path(out) / n for n in self.FILES] if out is not None else []) + \
+            ([Path(json_file)] if json_file else [])
+        staged = {d: outputs.add(d) for d in dests}
+        text = json.dumps(self.to_json(), indent=2, default=float)
+
+        def _write():
+            for d, path in staged.items():
+                if d.suffix == ".png":
+                    save_figure(self.plot(), path, overwrite=True)
+                elif d.suffix == ".txt":
+                    path.write_text(self.table() + "\n", encoding="utf-8")
+                else:
+                    path.write_text(text, encoding="utf-8")
+
+        if own:
+            with outputs:
+                _write()
+        else:
+            _write()
+        return dests
+
+
+def _share(ref: float, d: float, b: float) -> float | None:
+    gap = ref - b
+    return (ref - d) / gap if gap > 0 else None
+
+
+def _row(sc: Scenario, got: dict) -> dict:
+    """A scenario's row from its tasks' records, with the shares and the bar."""
+    row = {"scenario": sc.name, "label": sc.label, "plant": sc.plant, "system": sc.system,
+           **{k: got[k] for k in ("fsps", "vic", "ampc", "bound", "causal_bound")}}
+    dev = {k: got[k].get("max_deviation_hz") for k in row if isinstance(row[k], dict)}
+    ref, causal, free = dev.get("fsps"), dev.get("causal_bound"), dev.get("bound")
+    gain = 100.0 * (ref - causal) / ref if ref is not None and causal is not None else None
+    row["causal_gain_pct"] = gain
+    row["share_ampc"] = _share(ref, dev["ampc"], causal) if None not in (
+        ref, causal, dev.get("ampc")) else None
+    row["share_vic"] = _share(ref, dev["vic"], free) if None not in (
+        ref, free, dev.get("vic")) else None
+    a = got["ampc"]
+    material = gain is not None and gain > BAR["material_pct"]
+    ok = "error" not in a
+    bar = {"no_failure": ok and a.get("fallbacks", 1) == 0,
+           "limits_kept": ok and bool(a.get("limits_kept")),
+           "beats_fsps_and_vic": None, "share": None,
+           "reserve_restored": ok and bool(a.get("reserve_restored")),
+           "no_second_dip": ok and bool(a.get("no_second_dip"))}
+    if material:
+        vic = dev.get("vic")
+        bar["beats_fsps_and_vic"] = ok and dev["ampc"] < ref and (vic is None or
+                                                                  dev["ampc"] < vic)
+        bar["share"] = row["share_ampc"] is not None and row["share_ampc"] >= BAR["min_share"]
+    row["bar"] = bar
+    return row
+
+
+def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = None,
+             duration: float = 30.0, bound_horizon: float = 10.0,
+             executor: Executor | None = None, progress: bool | None = None,
+             store: str | os.PathLike[str] | None = None) -> Validation:
+    """Run the validation set: FSPS, VIC, the AMPC and both bounds on every scenario.
+
+    Parameters
+    ----------
+    set_name : {"quick", "full"}, optional
+        The named set (:data:`SETS`), default ``"quick"``.
+    scenarios : sequence of Scenario, optional
+        Scenarios of your own instead of the named set (``set_name`` then only names them).
+    duration : float, optional
+        Each run's length, s (default 30: the reserve is read 30 s after the disturbance).
+    bound_horizon : float, optional
+        The bounds' horizon, s (default 10).
+    executor : Executor, optional
+        Runs the tasks in parallel (anything with ``submit``); default None: one after
+        another.
+    progress : bool, optional
+        A progress bar on stderr unless False.
+    store : str or os.PathLike, optional
+        A folder that keeps each task's record as it comes (a killed run resumes).
+
+    Returns
+    -------
+    Validation
+        One row per scenario (see :class:`Validation`).
+
+    Raises
+    ------
+    ParameterError
+        If ``set_name`` is not a named set (without ``scenarios``), the scenario names are
+        not unique, or ``duration`` is not in ``[bound_horizon, 600]``.
+
+    Examples
+    --------
+    The quick set takes minutes (three 30 s runs and two bounds), so it is not run here:
+
+    >>> from vsps_toolbox.studies.validation import validate
+    >>> validate("medium")
+    Traceback (most recent call last):
+    ...
+    vsps_toolbox.errors.ParameterError: set = 'medium': expected one of quick, full
+    >>> result = validate("quick", progress=False)  # doctest: +SKIP
+    >>> print(result.table())  # doctest: +SKIP
+    """
+    from .runner import StudyStore, Task, run
+
+    if scenarios is None:
+        if set_name not in SETS:
+            raise ParameterError(f"set = {set_name!r}: expected one of {', '.join(SETS)}",
+                                 parameter="set", value=set_name)
+        scenarios = SETS[set_name]
+    names = [s.name for s in scenarios]
+    if len(set(names)) != len(names):
+        raise ParameterError(f"scenarios: the names must be unique ({names})",
+                             parameter="scenarios", value=names)
+    if not bound_horizon <= duration <= 600:
+        raise ParameterError(f"duration = {duration!r}: valid range [bound_horizon = "
+                             f"{bound_horizon:g}, 600] s", parameter="duration", value=duration)
+    tasks = []
+    holds = {}
+    for sc in scenarios:
+        for name in ("fsps", "vic", "ampc"):
+            tasks.append(Task(f"{sc.name} {name}", _run_task, (sc, name, duration)))
+        tasks.append(Task(f"{sc.name} bound", _bound_task, (sc, 0.0, bound_horizon)))
+        holds[sc.name] = h = _ampc_hold(sc)
+        if h > 0:
+            tasks.append(Task(f"{sc.name} causal_bound", _bound_task, (sc, h, bound_horizon)))
+    if store is not None:
+        store = StudyStore(store, {"study": "validation", "set": set_name, "version": VERSION,
+                                   "duration_s": duration, "bound_horizon_s": bound_horizon,
+                                   "scenarios": [asdict(s) for s in scenarios]})
+    out = run(tasks, executor=executor, progress=progress, desc=f"validation ({set_name})",
+              store=store)
+    rows = []
+    for sc in scenarios:
+        got = {k: out[f"{sc.name} {k}"] for k in ("fsps", "vic", "ampc", "bound")}
+        got["causal_bound"] = out[f"{sc.name} causal_bound"] if holds[sc.name] > 0 else \
+            {**got["bound"], "hold_s": 0.0}
+        rows.append(_row(sc, got))
+    return Validation(rows, set_name)
