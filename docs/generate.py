@@ -61,12 +61,17 @@ def main(out: str) -> None:
 def _study_table(report: dict) -> str:
     """The case study's report as a markdown table, with the paper's figures."""
     c, imp, share = report["controllers"], report["improvement_pct"], report["share_of_bound"]
+    free = report.get("share_of_free_bound", {})
     pct = report["paper_pct"]
     paper = {"vic": pct["vic_vs_fsps"], "ampc": pct["ampc_vs_fsps"]}
     lines = ["| | max deviation (Hz) | (pu) | at (s) | RoCoF (Hz/s) | vs FSPS (%) | paper (%) | "
-             "share of the bound |", "|---|---|---|---|---|---|---|---|"]
+             "share of the causal bound | (of the perfect-foresight one) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    hold = c.get("causal_bound", {}).get("hold_s")
     for k, name in (("fsps", "FSPS"), ("vic", "VSPS + VIC"), ("ampc", "VSPS + AMPC"),
-                    ("bound", "bound")):
+                    ("causal_bound", f"causal bound (inputs held {hold:g} s)" if hold
+                     is not None else "causal bound"),
+                    ("bound", "perfect-foresight bound")):
         if k not in c:
             continue
         v = c[k]
@@ -75,7 +80,8 @@ def _study_table(report: dict) -> str:
         lines.append(f"| {name} | {v['max_deviation_hz']:.4f} | {v['max_deviation_pu']:.5f} | "
                      f"{v['time_s']:.2f} | {rocof} | {'-' if i is None else f'{i:.2f}'} | "
                      f"{paper.get(k, '-')} | "
-                     f"{f'{share[k]:.3f}' if k in share else '-'} |")
+                     f"{f'{share[k]:.3f}' if k in share else '-'} | "
+                     f"{f'{free[k]:.3f}' if k in free else '-'} |")
     lines += ["", f"AMPC relative to VIC: {imp['ampc_vs_vic']:.2f} % (the paper: "
               f"{pct['ampc_vs_vic']:.2f} %). Run time {report['wall_time_s']:.0f} s."]
     lim = ["", "| | unit | I_r | I_s | U_r (fraction of the limit) | omega_r min (pu) | "
@@ -406,10 +412,146 @@ def _write(path: str, text: str) -> None:
         fh.write(text)
 
 
+def validation_outputs(record: str, out: str) -> None:
+    """The validation set's record (``vsps validate --json``) as the docs' table and figure:
+    ``validation.md``, ``validation.png`` and the record itself in ``out``."""
+    import json
+
+    from vsps_toolbox.studies.validation import BAR, Validation
+
+    doc = json.loads(open(record, encoding="utf-8").read())
+    v = Validation(doc["rows"], doc["set"], doc["version"])
+    os.makedirs(out, exist_ok=True)
+    if os.path.abspath(record) != os.path.abspath(os.path.join(out, "validation.json")):
+        _write(os.path.join(out, "validation.json"), json.dumps(doc, indent=1))
+    save_figure(v.plot(), os.path.join(out, "validation.png"), overwrite=True, dpi=150)
+
+    def hz(r, k):
+        x = r.get(k, {})
+        return f"{x['max_deviation_hz']:.4f}" if "max_deviation_hz" in x else "failed"
+
+    def sh(x):
+        return "-" if x is None else f"{x:.3f}"
+
+    lines = ["| scenario | FSPS (Hz) | VIC (Hz) | AMPC (Hz) | causal bound (Hz) | "
+             "perfect-foresight bound (Hz) | AMPC share | VIC share | AMPC misses |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in v.rows:
+        miss = [k.replace("_", " ") for k, ok in r["bar"].items() if ok is False]
+        lines.append(f"| {r['label']} | {hz(r, 'fsps')} | {hz(r, 'vic')} | {hz(r, 'ampc')} | "
+                     f"{hz(r, 'causal_bound')} | {hz(r, 'bound')} | {sh(r.get('share_ampc'))} | "
+                     f"{sh(r.get('share_vic'))} | {', '.join(miss) or 'none'} |")
+    s = v.summary()
+    med = s["median_share_ampc"]
+    lines += ["", f"Set `{v.set_name}`, version {v.version}: the AMPC meets every criterion on "
+              f"{s['passed']} of {s['scenarios']} scenarios; the median of its shares (over the "
+              f"scenarios where the causal bound gains more than {BAR['material_pct']:g} %) is "
+              + (f"{med:.3f}" if med is not None else "n/a")
+              + f" (bar: at least {BAR['min_share']} each, {BAR['median_share']} median)."]
+    errors = [f"{r['label']}, {k}: {r[k]['error']}" for r in v.rows
+              for k in ("fsps", "vic", "ampc", "bound", "causal_bound") if "error" in r[k]]
+    if errors:
+        lines += ["", "Failed runs:", ""] + [f"- {e}" for e in errors]
+    _write(os.path.join(out, "validation.md"), "\n".join(lines) + "\n")
+
+
+def ampc_history(out: str) -> None:
+    """The case study's AMPC before issue 19 and now, from the two records (docs/study/before
+    and tests/data/landed), as ``ampc_history.md`` in ``out``."""
+    import json
+
+    here = os.path.dirname(os.path.abspath(__file__))
+    lines = ["| system | | FSPS (Hz) | VIC (Hz) | AMPC (Hz) | AMPC share of the bound | "
+             "AMPC's rotor speed, min (pu) |", "|---|---|---|---|---|---|---|"]
+    for system in ("rts", "calibrated"):
+        for when, path in (("before", os.path.join(here, "study", "before",
+                                                   f"case-study-{system}.json")),
+                           ("now", os.path.join(here, "..", "tests", "data", "landed",
+                                                f"case-study-{system}.json"))):
+            r = json.loads(open(path, encoding="utf-8").read())
+            c = r["controllers"]
+            wmin = min(u["omega_r_min"] for u in r["limits"]["ampc"].values())
+            kind = "causal" if "causal_bound" in c else "perfect-foresight"
+            lines.append(f"| {system} | {when} | {c['fsps']['max_deviation_hz']:.4f} | "
+                         f"{c['vic']['max_deviation_hz']:.4f} | "
+                         f"{c['ampc']['max_deviation_hz']:.4f} | "
+                         f"{r['share_of_bound']['ampc']:.3f} ({kind}) | {wmin:.4f} |")
+    _write(os.path.join(out, "ampc_history.md"), "\n".join(lines) + "\n")
+
+
+#: What each change of issue 19 is worth: the shipped AMPC with one change undone.
+ABLATION = (
+    ("the shipped AMPC", {}),
+    ("moves held after Nc = 2 (no spread)", {"blocking": "hold", "Nc": 2}),
+    ("8 moves spread instead of 20", {"Nc": 8}),
+    ("no-reverse bound kept", {"no_reverse": True}),
+    ("slack weights 1e4 (the former ones)", {"slack_linear": 1e4, "slack_quadratic": 1e4}),
+    ("4 s horizon", {"horizon_s": 4.0}),
+    ("no reserve term (p_i = 0)", {"p_i": 0.0}),
+    ("recovery margin 0.1", {"recovery_margin": 0.1}),
+    ("the former tracking objective (eq. 2, one-sided)", {
+        "objective": "one_sided", "N": 40, "Nc": 2, "blocking": "hold", "p_i": 1e-4,
+        "plan_weight": 300.0, "overshoot_weight": 0.01, "no_reverse": True,
+        "slack_linear": 1e4, "slack_quadratic": 1e4}),
+)
+
+
+def ampc_ablation(out: str) -> None:
+    """The ablation of :data:`ABLATION` on the stock and calibrated scenarios (two processes):
+    ``ampc_ablation.json`` and ``ampc_ablation.md`` in ``out``; the shares against the causal
+    bounds of the validation record in ``out``."""
+    import json
+    from concurrent.futures import ProcessPoolExecutor
+
+    from vsps_toolbox.studies.runner import Task, run
+    from vsps_toolbox.studies.validation import SCENARIOS, _run_task
+
+    scen = {s.name: s for s in SCENARIOS}
+    tasks = [Task(f"{sc} {j}", _run_task, (scen[sc], "ampc", 30.0, over))
+             for j, (_, over) in enumerate(ABLATION) for sc in ("stock", "calibrated")]
+    with ProcessPoolExecutor(2) as ex:
+        got = run(tasks, executor=ex, desc="ablation")
+    val = json.loads(open(os.path.join(out, "validation.json"), encoding="utf-8").read())
+    rows = {r["scenario"]: r for r in val["rows"]}
+    record = []
+    lines = ["| AMPC | stock: max dev (Hz) | share | reserve | calibrated: max dev (Hz) | "
+             "share | reserve |", "|---|---|---|---|---|---|---|"]
+    for j, (label, over) in enumerate(ABLATION):
+        cells = []
+        entry = {"label": label, "overrides": over}
+        for sc in ("stock", "calibrated"):
+            a = got[f"{sc} {j}"]
+            entry[sc] = a
+            if "error" in a:
+                cells += ["failed", "-", "-"]
+                continue
+            ref = rows[sc]["fsps"]["max_deviation_hz"]
+            b = rows[sc]["causal_bound"]["max_deviation_hz"]
+            share = (ref - a["max_deviation_hz"]) / (ref - b)
+            res = min(a["reserve"].values())
+            flags = ("" if a["fallbacks"] == 0 else f", {a['fallbacks']} fallbacks") + \
+                ("" if a["limits_kept"] else ", a limit broken") + \
+                ("" if a["no_second_dip"] else ", second dip")
+            cells += [f"{a['max_deviation_hz']:.4f}{flags}", f"{share:.3f}", f"{res:.2f}"]
+        record.append(entry)
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    lines += ["", "Share: of the causal bound's improvement over FSPS (the validation record's "
+              "bounds). Reserve: the smaller rotor's speed margin above its floor 30 s after "
+              "the step, as a fraction of its margin before (the bar: 0.5)."]
+    _write(os.path.join(out, "ampc_ablation.json"), json.dumps(record, indent=1))
+    _write(os.path.join(out, "ampc_ablation.md"), "\n".join(lines) + "\n")
+
+
 if __name__ == "__main__":
     import sys
 
-    if sys.argv[1:] == ["--study"]:
+    if sys.argv[1:2] == ["--validation"]:
+        here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "study")
+        validation_outputs(sys.argv[2], here)
+        ampc_history(here)
+    elif sys.argv[1:] == ["--ablation"]:
+        ampc_ablation(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
+    elif sys.argv[1:] == ["--study"]:
         static_outputs(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
     else:
         main(os.path.join(os.path.dirname(os.path.abspath(__file__)), "_generated"))

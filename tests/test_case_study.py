@@ -197,11 +197,11 @@ def test_the_stock_case_study_equals_the_landed_numbers(study):
 
 def test_case_study_orders_fsps_vic_ampc_bound_and_keeps_every_limit(study):
     """The paper's ordering on the stock case (maximum deviation FSPS > VIC > AMPC >= the
-    bound, which is a lower bound for any controller), with every DFIM, speed and gate limit
-    kept by VIC and the AMPC."""
+    causal bound >= the perfect-foresight bound, each a lower bound for the controllers it is
+    for), with every DFIM, speed and gate limit kept by VIC and the AMPC."""
     c = study.report["controllers"]
-    d = {k: c[k]["max_deviation_hz"] for k in ("fsps", "vic", "ampc", "bound")}
-    assert d["fsps"] > d["vic"] > d["ampc"] >= d["bound"] > 0
+    d = {k: c[k]["max_deviation_hz"] for k in ("fsps", "vic", "ampc", "causal_bound", "bound")}
+    assert d["fsps"] > d["vic"] > d["ampc"] >= d["causal_bound"] >= d["bound"] > 0
     assert d["fsps"] == pytest.approx(0.913, abs=0.005)
     lim = study.report["limit_values"]
     for key in ("vic", "ampc"):
@@ -218,7 +218,7 @@ def test_case_study_report_has_the_published_shape_and_recomputable_numbers(stud
     import json
 
     r = json.loads(json.dumps(study.report))
-    assert set(r["controllers"]) == {"fsps", "vic", "ampc", "bound"}
+    assert set(r["controllers"]) == {"fsps", "vic", "ampc", "bound", "causal_bound"}
     for k, v in r["controllers"].items():
         assert {"max_deviation_hz", "max_deviation_pu", "time_s", "rocof_hz_s"} <= set(v), k
         assert v["max_deviation_hz"] == pytest.approx(60.0 * v["max_deviation_pu"])
@@ -230,16 +230,25 @@ def test_case_study_report_has_the_published_shape_and_recomputable_numbers(stud
     assert imp["bound_vs_fsps"] == pytest.approx(100 * (dev["fsps"] - dev["bound"])
                                                  / dev["fsps"])
     assert r["paper_pct"] == {"vic_vs_fsps": 35.28, "ampc_vs_fsps": 49.07, "ampc_vs_vic": 21.30}
+    # each controller against the causal bound of its own first action: the AMPC's at its
+    # 0.1 s sample (one interval held), VIC's at its 10 ms sample (none: the free bound)
+    assert r["causal_hold_s"] == {"vic": 0.01, "ampc": 0.1}
+    assert r["controllers"]["causal_bound"]["hold_s"] == pytest.approx(0.1)
+    assert r["controllers"]["bound"]["hold_s"] == 0.0
+    own = {"vic": "bound", "ampc": "causal_bound"}
     for k in ("vic", "ampc"):
         assert r["share_of_bound"][k] == pytest.approx((dev["fsps"] - dev[k])
-                                                       / (dev["fsps"] - dev["bound"]))
+                                                       / (dev["fsps"] - dev[own[k]]))
+        assert r["share_of_free_bound"][k] == pytest.approx((dev["fsps"] - dev[k])
+                                                            / (dev["fsps"] - dev["bound"]))
         assert 0 < r["share_of_bound"][k] <= 1
         assert set(r["limits"][k]) == {"unit1", "unit2"}
         assert {"i_r", "i_s", "u_r", "omega_r_min", "g_max"} <= set(r["limits"][k]["unit1"])
     assert set(r["settings"]) == {"ampc", "vic"} and r["settings"]["ampc"]["N"] >= 1
     assert r["plant"] == "reduced" and r["system"] == "rts"
     text = study.table()
-    assert "35.28" in text and "share of bound" in text
+    assert "35.28" in text and "share of bound" in text and "(free)" in text
+    assert any(line.startswith("causal ") for line in text.splitlines())
     figs = study.figures()
     ax = figs["fig8"].axes[0]
     assert ax.get_ylabel() == "grid frequency (Hz)"
@@ -254,6 +263,9 @@ def test_improvements_and_shares_of_bound_by_hand():
     assert improvements(dev) == {"vic_vs_fsps": 25.0, "ampc_vs_fsps": 50.0,
                                  "ampc_vs_vic": pytest.approx(100 / 3), "bound_vs_fsps": 75.0}
     assert shares_of_bound(dev) == {"vic": pytest.approx(1 / 3), "ampc": pytest.approx(2 / 3)}
+    dev["causal_bound"] = 1.0
+    assert improvements(dev)["causal_bound_vs_fsps"] == 50.0
+    assert shares_of_bound(dev, "causal_bound") == {"vic": 0.5, "ampc": 1.0}
 
 
 @pytest.mark.cli

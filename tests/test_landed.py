@@ -1,11 +1,12 @@
-"""Every number the toolbox printed before the registry and the study runner is unchanged:
-the case study's report (stock and calibrated), the sensitivity study's rows, to 1e-9
-relative (tests/data/landed/, written by the landed commit; the wall times excepted).
+"""Every number the toolbox printed when its records were written is unchanged: the case
+study's report (stock and calibrated), two of the sensitivity study's rows, to 1e-9 relative
+(tests/data/landed/, see its README; the wall times excepted).
 
 The stock case study is checked in the default suite (tests/test_case_study.py) and on the
-docs build's own run (tests/test_docs.py); the calibrated one, two of the sensitivity's
-variations and the whole sensitivity study (15 variations, about 10 minutes on two cores)
-here, marked slow: CI runs them after the default suite (``pytest -m slow``).
+docs build's own run (tests/test_docs.py); the calibrated one and the two sensitivity rows
+here, marked slow: CI runs them after the default suite (``pytest -m slow``). The whole
+sensitivity study's controllers are judged by the validation set now
+(:mod:`vsps_toolbox.studies.validation`, ``vsps validate --set full``).
 """
 
 from concurrent.futures import ProcessPoolExecutor
@@ -19,6 +20,8 @@ from vsps_toolbox.studies.sensitivity import VARIATIONS, sensitivity
 #: The runs are deterministic (CVODES, IPOPT and PIQP on fixed inputs, no noise): what moves
 #: is rounding, far below this.
 RTOL = 1e-9
+#: The sensitivity rows held: the stock case and the nuclear governors blocked.
+PICKS = [0, 10]
 
 
 @pytest.mark.slow
@@ -37,13 +40,5 @@ def _rows(indices):
 @pytest.mark.slow
 def test_sensitivity_rows_are_unchanged():
     """The stock case and a grid change (the nuclear governors blocked), with the bound."""
-    landed = load("sensitivity.json")
-    picks = [0, 10]
-    diff = differences([landed[i] for i in picks], jsonable(_rows(picks)), RTOL)
-    assert not diff, "\n".join(diff)
-
-
-@pytest.mark.slow
-def test_the_whole_sensitivity_study_is_unchanged():
-    diff = differences(load("sensitivity.json"), jsonable(_rows(range(len(VARIATIONS)))), RTOL)
+    diff = differences(load("sensitivity.json"), jsonable(_rows(PICKS)), RTOL)
     assert not diff, "\n".join(diff)

@@ -108,8 +108,15 @@ class Scenario:
     plant: str = "reduced"
 
     def case_kwargs(self) -> dict:
-        """The keyword arguments of :func:`~vsps_toolbox.cases.ieee24` for this scenario
-        (without the plant, the controller and its settings)."""
+        """The keyword arguments of :func:`~vsps_toolbox.cases.ieee24` for this scenario.
+
+        Returns
+        -------
+        dict
+            ``unit`` (the scenario's :class:`~vsps_toolbox.params.UnitParameters`),
+            ``dispatch_mw``, ``load_step_mw``, ``units_online``, ``system`` and
+            ``grid_change`` (without the plant, the controller and its settings).
+        """
         from ..params import load_unit
         from .sensitivity import Variation, _unit_for
 
@@ -224,9 +231,23 @@ def assess_run(res, case, event_t: float = 0.0) -> dict:
         ``limits`` (the worst use per limit: ``i_r``, ``i_s``, ``u_r``, ``g_rate`` as fractions,
         ``omega_r_min``, ``omega_r_max``, ``g_min``, ``g_max`` in pu), ``reserve`` (per unit
         the speed margin above the floor 30 s after the disturbance as a fraction of its
-        margin before), ``reserve_restored`` (bool), ``first_extreme_hz``,
+        margin before; 1 for a rotor dispatched at its floor that is there again, else 0),
+        ``reserve_restored`` (bool), ``first_extreme_hz``,
         ``later_max_hz`` (the largest deviation after the first extreme) and
         ``no_second_dip`` (bool).
+
+    Examples
+    --------
+    A short run of the stock VIC (the validation set's runs last 30 s):
+
+    >>> from vsps_toolbox.cases import ieee24
+    >>> from vsps_toolbox.simulation import simulate
+    >>> from vsps_toolbox.studies.validation import assess_run
+    >>> case = ieee24("vsps", "vic")
+    >>> res = simulate(case.plant, case.controllers, case.scenario, 3.0, progress=False)
+    >>> a = assess_run(res, case)
+    >>> a["limits_kept"], a["fallbacks"], sorted(a["reserve"])
+    (True, 0, ['unit1', 'unit2'])
     """
     import numpy as np
 
@@ -266,8 +287,10 @@ def assess_run(res, case, event_t: float = 0.0) -> dict:
     for i, u in enumerate(plant.units):
         w = res[f"omega_r[{i + 1}]"]
         margin0 = w[k0] - u.dfim.speed_min
-        reserve[f"unit{i + 1}"] = float((w[k30] - u.dfim.speed_min) / margin0) \
-            if margin0 > 0 else math.nan
+        if margin0 > 1e-6:
+            reserve[f"unit{i + 1}"] = float((w[k30] - u.dfim.speed_min) / margin0)
+        else:  # dispatched at its floor: no margin to restore, only the floor to keep
+            reserve[f"unit{i + 1}"] = 1.0 if w[k30] >= u.dfim.speed_min - 1e-6 else 0.0
     out["reserve"] = reserve
     out["reserve_restored"] = bool(all(r >= BAR["reserve_fraction"] for r in reserve.values()))
     f0 = plant.frequency_hz
@@ -292,35 +315,60 @@ def _settings(name: str, sc: Scenario):
     return st
 
 
-def _run_task(sc: Scenario, name: str, duration: float) -> dict:
-    """One configuration's run on one scenario, assessed (an error is a row, not a crash)."""
+def _study_kwargs(sc: Scenario) -> dict:
+    """The case's keyword arguments in the case study's own form (the same dict, key order
+    included, for an unchanged case): a scenario's runs are then the case study's tasks, and
+    a result cache (:mod:`~vsps_toolbox.studies.cache`) serves both."""
+    kw = sc.case_kwargs()
+    stock = not sc.unit and not sc.unit_file
+    base = {"unit": None if stock else kw["unit"], "dispatch_mw": kw["dispatch_mw"],
+            "load_step_mw": kw["load_step_mw"], "units_online": kw["units_online"],
+            "system": kw["system"], "grid": None}
+    if sc.grid is not None:
+        base["grid_change"] = sc.grid
+    return base
+
+
+def _cached(key, fn, *args):
+    """``fn(*args)`` through the study runner in this process (so through the environment's
+    result cache, when one is set)."""
+    from .runner import Task, run
+
+    return run([Task(key, fn, args)], progress=False)[key]
+
+
+def _run_task(sc: Scenario, name: str, duration: float, overrides: dict | None = None
+              ) -> dict:
+    """One configuration's run on one scenario, assessed (an error is a row, not a crash);
+    ``overrides`` change its settings (an ablation's)."""
     from ..cases.ieee24 import ieee24
     from ..controllers import registry
-    from ..simulation import simulate
+    from .case_study import _run
 
     spec = registry.get(name)
     plant = sc.plant if spec.plant_kind == "vsps" else "reduced"
+    st = _settings(name, sc)
+    if overrides:
+        st = st.replace(**overrides)
+    kw = {**_study_kwargs(sc), "plant": plant, "settings": st}
     try:
-        case = ieee24(spec.plant_kind, name, settings=_settings(name, sc), plant=plant,
-                      **sc.case_kwargs())
-        res = simulate(case.plant, case.controllers, case.scenario, duration, progress=False)
+        case = ieee24(spec.plant_kind, name, **kw)
+        _, res, _ = _cached(name, _run, name, spec, kw, duration)
     except Exception as exc:  # noqa: BLE001 - a scenario may defeat a controller: record it
         return {"error": f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}"}
     return {**assess_run(res, case), "plant": plant}
 
 
 def _bound_task(sc: Scenario, hold_s: float, horizon: float) -> dict:
-    from ..cases.ieee24 import ieee24
-    from ..optimal.bound import BoundSettings, performance_bound
+    from .case_study import _bound
 
+    args = (_study_kwargs(sc), horizon) + ((hold_s,) if hold_s > 0 else ())
     try:
-        case = ieee24("vsps", plant="reduced", **sc.case_kwargs())
-        b = performance_bound(case, BoundSettings(horizon_s=horizon, hold_s=hold_s),
-                              progress=False)
+        b = _cached("bound", _bound, *args)
     except Exception as exc:  # noqa: BLE001
         return {"error": f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}"}
-    return {"max_deviation_hz": b.max_deviation_hz, "time_s": b.max_deviation_time_s, "hold_s": hold_s,
-            "plant": "reduced"}
+    return {"max_deviation_hz": b.max_deviation_hz, "time_s": b.max_deviation_time_s,
+            "hold_s": hold_s, "plant": "reduced"}
 
 
 def _ampc_hold(sc: Scenario) -> float:
@@ -466,7 +514,14 @@ class Validation:
     FILES = ("validation.json", "validation.txt", "validation.png")
 
     def to_json(self) -> dict:
-        """The record: ``set``, ``version``, ``bar``, ``summary`` and ``rows``."""
+        """The record, what :meth:`write` puts in ``validation.json``.
+
+        Returns
+        -------
+        dict
+            ``set``, ``version``, ``bar`` (:data:`BAR`), ``summary`` (:meth:`summary`) and
+            ``rows``.
+        """
         return {"set": self.set_name, "version": self.version, "bar": BAR,
                 "summary": self.summary(), "rows": self.rows}
 

@@ -208,6 +208,12 @@ class MPCLayout:
         Number of states of the prediction model.
     n : int
         Number of units (two commands and ``len(SLACKS)`` slacks each).
+    moves : tuple of int, optional
+        The input steps where the commands may move (increasing, the first 0, all below
+        ``N``); the others equal their previous step's. Default: the first ``Nc`` steps.
+    peak : bool, optional
+        The peak objective's layout: ``t_m = t_{m+1}`` over the horizon (one epigraph
+        variable of the deviation), ``N - 1`` more equalities. Default False.
 
     Attributes
     ----------

@@ -1,0 +1,109 @@
+"""The AMPC that holds (issue 19): the peak objective is the epigraph of the predicted
+deviation, the moves are blocked where the settings say, the reserve term brings the rotor
+back from its floor, and VIC's speed guard keeps the rotor out of its stall."""
+
+import numpy as np
+import pytest
+
+from vsps_toolbox.cases import ieee24
+from vsps_toolbox.controllers import AMPC, AMPCSettings, VICSettings
+from vsps_toolbox.controllers.ampc.qp import MPCLayout, spread_moves
+from vsps_toolbox.simulation import simulate
+from vsps_toolbox.simulation.engine import SimulationError
+
+
+@pytest.fixture(scope="module")
+def stock():
+    return ieee24("vsps", "ampc")
+
+
+def _plan(case, settings, x=None, d=3.0, floor=None):
+    a = AMPC(case.plant, settings)
+    a.reset({}, {o: float(a.model_plant.u0[k]) for o, k in zip(a.outputs, a._iu_ctrl,
+                                                             strict=True)})
+    if floor is not None:
+        a.peak_low = floor
+    out = a.plan_for(a.model_plant.x0 if x is None else x, d)
+    assert out["status"] == "solved"
+    return a, out
+
+
+def test_the_peak_variable_is_the_largest_predicted_deviation(stock):
+    """One value over the horizon (t_m = t_{m+1}), equal to max_m (1 - omega_pcc,m) of the
+    plan (the epigraph is tight: the peak is what the plan minimizes), and not below the
+    floor of the deviation so far."""
+    a, out = _plan(stock, AMPCSettings())
+    L, z = a.layout, a._z
+    t = z[L.it]
+    assert np.ptp(t) < 1e-9
+    w = out["plan"]["x"][:, a._ix_pcc]
+    assert t[0] == pytest.approx(np.max(1.0 - w), abs=1e-7)
+    a2, out2 = _plan(stock, AMPCSettings(), floor=2 * t[0])
+    assert a2._z[a2.layout.it[0]] == pytest.approx(2 * t[0], rel=1e-6)  # floored
+    # the floor frees the deviation below it: the plan then spends less of the rotor
+    wr = a.model_plant.model.index("state", "omega_r[1]")
+    assert out2["plan"]["x"][:, wr].min() > out["plan"]["x"][:, wr].min() + 1e-3
+
+
+def test_the_moves_are_blocked_where_the_settings_say(stock):
+    s = AMPCSettings(Nc=6)
+    a, out = _plan(stock, s)
+    moves = spread_moves(a.layout.N, 6)
+    assert a.layout.moves == moves
+    u = out["plan"]["u"]
+    for m in range(1, a.layout.N):
+        if m not in moves:
+            np.testing.assert_allclose(u[m], u[m - 1], atol=1e-9)
+    held = AMPC(stock.plant, AMPCSettings(Nc=6, blocking="hold")).layout
+    assert held.moves == tuple(range(6))
+    with pytest.raises(ValueError, match="increasing steps"):
+        MPCLayout(10, 2, 22, 2, moves=(1, 3))
+
+
+def test_the_horizon_is_in_seconds():
+    assert AMPCSettings().steps == 60 and AMPCSettings(sample_time=0.05).steps == 120
+    assert AMPCSettings(sample_time=0.2).steps == 30 and AMPCSettings(N=25).steps == 25
+
+
+@pytest.fixture(scope="module")
+def after_the_nadir(stock):
+    """The stock AMPC's estimate 4 s after the step: the rotors near their floor."""
+    case = ieee24("vsps", "ampc")
+    simulate(case.plant, case.controllers, case.scenario, 4.0, progress=False)
+    a = case.controllers[0]
+    return a.estimator.z[:a.nx].copy(), float(a.estimator.z[a.nx]), a.peak_low
+
+
+def test_the_reserve_term_brings_the_rotor_back_from_its_floor(stock, after_the_nadir):
+    """From the state after the nadir, with the deviation so far as the floor, the plan with
+    the rotor-speed weight p_i raises both rotors' speeds by the horizon's end; without it
+    (p_i = 0) the plan leaves them where they are."""
+    x, d, floor = after_the_nadir
+    wr = [stock.plant.model.index("state", f"omega_r[{i}]") for i in (1, 2)]
+    ends = {}
+    for p_i in (10.0, 0.0):
+        _, out = _plan(stock, AMPCSettings(p_i=p_i), x=x, d=d, floor=floor)
+        ends[p_i] = out["plan"]["x"][-1, wr] - x[wr]
+    assert np.all(ends[10.0] > 0.004)  # measured: +0.0062 pu over the 6 s horizon
+    assert np.all(ends[0.0] < 0.0)  # measured: -0.0015 pu (down to the margin's floor)
+
+
+def test_vic_speed_guard_keeps_the_rotor_out_of_its_stall():
+    """T_w x 2: VIC's droop draws the rotor below its floor until it stalls (the integrator
+    fails, or the speed leaves its range) without the guard; with it the rotor stays above
+    its floor and the run completes."""
+    from vsps_toolbox.params import load_unit
+
+    stock = load_unit("paper-250MW")
+    unit = stock.replace(t_w=2 * stock.hydraulics.t_w)
+    outcome = {}
+    for band in (0.0, 0.02):
+        case = ieee24("vsps", "vic", unit=unit, settings=VICSettings(k_vi=7.5, k_d=3.0,
+                                                                     guard_band=band))
+        try:
+            res = simulate(case.plant, case.controllers, case.scenario, 30.0, progress=False)
+            outcome[band] = min(res["omega_r[1]"].min(), res["omega_r[2]"].min())
+        except SimulationError:
+            outcome[band] = None
+    assert outcome[0.02] is not None and outcome[0.02] >= unit.dfim.speed_min - 1e-4
+    assert outcome[0.0] is None or outcome[0.0] < unit.dfim.speed_min - 1e-3

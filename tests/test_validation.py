@@ -1,0 +1,131 @@
+"""The validation set (vsps_toolbox.studies.validation): its quick set in the suite (the stock
+scenario, whose runs and bounds are the case study's: the session's result cache serves both),
+the bar's logic by hand, and the command line."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.cli_run import run as run_cli
+from vsps_toolbox.errors import ParameterError
+from vsps_toolbox.studies.validation import (
+    BAR,
+    SCENARIOS,
+    SETS,
+    VERSION,
+    Scenario,
+    Validation,
+    _row,
+    first_extreme,
+    validate,
+)
+
+
+@pytest.fixture(scope="module")
+def quick():
+    return validate("quick", progress=False)
+
+
+def test_the_full_set_has_every_scenario_the_issue_names_and_unique_names():
+    names = [s.name for s in SCENARIOS]
+    assert len(set(names)) == len(names) == 24
+    labels = " | ".join(s.label for s in SCENARIOS)
+    for needed in ("stock", "calibrated", "150 MW", "175 MW", "225 MW", "250 MW",
+                   "load step 150", "load step 450", "H_sys x 0.5", "H_sys x 2", "T_w x 0.5",
+                   "T_w x 2", "gate rate x 0.5", "5 % droop", "nuclear", "0.88", "0.05 s",
+                   "0.2 s", "1 unit", "3 units", "4 units", "detailed DFIM plant",
+                   "another unit"):
+        assert needed in labels, needed
+    assert SETS["quick"] == SCENARIOS[:1] and VERSION == "1"
+    # every scenario's case can be built (an infeasible dispatch would fail here, not in a run)
+    from vsps_toolbox.cases import ieee24
+
+    for sc in SCENARIOS:
+        kw = sc.case_kwargs()
+        case = ieee24("vsps", plant="reduced", **kw)
+        assert case.plant.n_units == sc.units_online
+    other = [s for s in SCENARIOS if s.unit_file][0].case_kwargs()["unit"]
+    assert other.name == "validation-280MW" and other.dfim.speed_min == 0.87
+
+
+def test_the_quick_set_is_the_stock_case_study_and_the_ampc_meets_its_bar(quick):
+    """The stock scenario's numbers are the case study's (the same tasks), and the AMPC meets
+    every criterion there: no fallback, every exact limit kept, ahead of FSPS and VIC, at
+    least 0.85 of the causal bound's improvement, its reserve restored, no second dip."""
+    from tests.landed import load
+
+    (row,) = quick.rows
+    landed = load("case-study-rts.json")
+    for k in ("fsps", "vic", "ampc", "bound", "causal_bound"):
+        assert row[k]["max_deviation_hz"] == pytest.approx(
+            landed["controllers"][k]["max_deviation_hz"], rel=1e-9), k
+    assert row["share_ampc"] == pytest.approx(landed["share_of_bound"]["ampc"], rel=1e-9)
+    assert row["causal_bound"]["hold_s"] == pytest.approx(0.1)
+    assert row["causal_bound"]["max_deviation_hz"] > row["bound"]["max_deviation_hz"]
+    assert all(v is True for v in row["bar"].values()), row["bar"]
+    a = row["ampc"]
+    assert a["fallbacks"] == 0 and a["limits_kept"]
+    assert min(a["reserve"].values()) >= BAR["reserve_fraction"]
+    assert a["later_max_hz"] <= a["first_extreme_hz"] + BAR["dip_tolerance_hz"]
+    s = quick.summary()
+    assert s["passed"] == 1 and not s["failed"] and s["median_ok"]
+    text = quick.table()
+    assert "the stock case" in text and "1 of 1 scenarios meet the bar" in text
+    fig = quick.plot()
+    assert "share of the causal bound" in fig.axes[0].get_xlabel()
+
+
+def test_first_extreme_and_the_bar_by_hand():
+    assert first_extreme([0, 1, 2, 1.9, 1.95, 2.5]) == (2.0, 2)
+    ext, k = first_extreme(np.sin(np.linspace(0, 3, 301)) + 0.001)  # turns at pi/2
+    assert k == 157 and ext == pytest.approx(1.001, abs=1e-4)
+    run = {"max_deviation_hz": 0.7, "fallbacks": 0, "limits_kept": True,
+           "reserve_restored": True, "no_second_dip": True}
+    got = {"fsps": {"max_deviation_hz": 1.0}, "vic": {"max_deviation_hz": 0.9},
+           "ampc": run, "bound": {"max_deviation_hz": 0.6},
+           "causal_bound": {"max_deviation_hz": 0.65}}
+    row = _row(Scenario("x", "x"), got)
+    assert row["share_ampc"] == pytest.approx(0.3 / 0.35)
+    assert row["share_vic"] == pytest.approx(0.1 / 0.4)  # VIC's own bound: the free one
+    assert row["causal_gain_pct"] == pytest.approx(35.0)
+    assert row["bar"] == {"no_failure": True, "limits_kept": True, "beats_fsps_and_vic": True,
+                          "share": True, "reserve_restored": True, "no_second_dip": True}
+    worse = _row(Scenario("y", "y"), {**got, "ampc": {**run, "max_deviation_hz": 0.92,
+                                                         "fallbacks": 2}})
+    assert worse["bar"]["no_failure"] is False and worse["bar"]["share"] is False
+    assert worse["bar"]["beats_fsps_and_vic"] is False
+    # where the causal bound gains 2 % or less, the comparison criteria do not apply
+    flat = _row(Scenario("z", "z"), {**got, "causal_bound": {"max_deviation_hz": 0.99}})
+    assert flat["bar"]["share"] is None and flat["bar"]["beats_fsps_and_vic"] is None
+    failed = _row(Scenario("f", "f"), {**got, "ampc": {"error": "SimulationError: stall"}})
+    assert failed["bar"]["no_failure"] is False and failed["share_ampc"] is None
+    v = Validation([row, worse], "mine")
+    assert v.summary()["failed"] == {"y": ["no_failure", "beats_fsps_and_vic", "share"]}
+
+
+def test_bad_sets_are_one_line_errors(tmp_path):
+    with pytest.raises(ParameterError, match="set = 'medium': expected one of quick, full"):
+        validate("medium")
+    with pytest.raises(ParameterError, match="unique"):
+        validate("mine", scenarios=[Scenario("a", "a"), Scenario("a", "b")])
+    p = run_cli("validate", "--set", "medium")
+    assert p.returncode == 2 and "invalid choice" in p.stderr
+    p = run_cli("validate", "--workers", "0")
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "--workers 0" in p.stderr
+
+
+@pytest.mark.cli
+def test_vsps_validate_quick_writes_its_record_all_or_nothing(tmp_path, quick):
+    out, js = tmp_path / "v", tmp_path / "v.json"
+    p = run_cli("validate", "--set", "quick", "--out", str(out), "--json", str(js),
+                "--workers", "1", "--quiet")
+    assert p.returncode == 0, p.stderr
+    assert "the stock case" in p.stdout and "meet the bar" in p.stdout
+    doc = json.loads(js.read_text())
+    assert doc["set"] == "quick" and doc["version"] == VERSION and doc["bar"] == BAR
+    assert doc["rows"][0]["ampc"]["max_deviation_hz"] == pytest.approx(
+        quick.rows[0]["ampc"]["max_deviation_hz"])
+    assert sorted(f.name for f in out.iterdir()) == sorted(Validation.FILES)
+    again = run_cli("validate", "--set", "quick", "--json", str(js), "--quiet")
+    assert again.returncode == 2 and "--force" in again.stderr
