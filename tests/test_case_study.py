@@ -244,7 +244,7 @@ def test_case_study_report_has_the_published_shape_and_recomputable_numbers(stud
         assert 0 < r["share_of_bound"][k] <= 1
         assert set(r["limits"][k]) == {"unit1", "unit2"}
         assert {"i_r", "i_s", "u_r", "omega_r_min", "g_max"} <= set(r["limits"][k]["unit1"])
-    assert set(r["settings"]) == {"ampc", "vic"} and r["settings"]["ampc"]["N"] >= 1
+    assert set(r["settings"]) == {"ampc", "vic"} and r["settings"]["ampc"]["horizon_s"] > 0
     assert r["plant"] == "reduced" and r["system"] == "rts"
     text = study.table()
     assert "35.28" in text and "share of bound" in text and "(free)" in text

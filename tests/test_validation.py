@@ -35,7 +35,7 @@ def test_the_full_set_has_every_scenario_the_issue_names_and_unique_names():
                    "load step 150", "load step 450", "H_sys x 0.5", "H_sys x 2", "T_w x 0.5",
                    "T_w x 2", "gate rate x 0.5", "5 % droop", "nuclear", "0.88", "0.05 s",
                    "0.2 s", "1 unit", "3 units", "4 units", "detailed DFIM plant",
-                   "another unit"):
+                   "another unit"):  # 3 and 4 units: of 190 and 145 MW (bus 13 holds 591 MW)
         assert needed in labels, needed
     assert SETS["quick"] == SCENARIOS[:1] and VERSION == "1"
     # every scenario's case can be built (an infeasible dispatch would fail here, not in a run)
@@ -64,12 +64,14 @@ def test_the_quick_set_is_the_stock_case_study_and_the_ampc_meets_its_bar(quick)
     assert row["causal_bound"]["hold_s"] == pytest.approx(0.1)
     assert row["causal_bound"]["max_deviation_hz"] > row["bound"]["max_deviation_hz"]
     assert all(v is True for v in row["bar"].values()), row["bar"]
+    assert row["controllers"] == ["fsps", "vic", "ampc"] and row["judged"] == "ampc"
     a = row["ampc"]
     assert a["fallbacks"] == 0 and a["limits_kept"]
     assert min(a["reserve"].values()) >= BAR["reserve_fraction"]
     assert a["later_max_hz"] <= a["first_extreme_hz"] + BAR["dip_tolerance_hz"]
     s = quick.summary()
-    assert s["passed"] == 1 and not s["failed"] and s["median_ok"]
+    assert s["passed"] == 1 and not s["failed"] and s["judged"] == "ampc"
+    assert s["median_share"] == pytest.approx(row["share_ampc"])
     text = quick.table()
     assert "the stock case" in text and "1 of 1 scenarios meet the bar" in text
     fig = quick.plot()
@@ -85,23 +87,27 @@ def test_first_extreme_and_the_bar_by_hand():
     got = {"fsps": {"max_deviation_hz": 1.0}, "vic": {"max_deviation_hz": 0.9},
            "ampc": run, "bound": {"max_deviation_hz": 0.6},
            "causal_bound": {"max_deviation_hz": 0.65}}
-    row = _row(Scenario("x", "x"), got)
+    names = ["fsps", "vic", "ampc"]
+    row = _row(Scenario("x", "x"), got, names, "ampc")
     assert row["share_ampc"] == pytest.approx(0.3 / 0.35)
     assert row["share_vic"] == pytest.approx(0.1 / 0.4)  # VIC's own bound: the free one
     assert row["causal_gain_pct"] == pytest.approx(35.0)
-    assert row["bar"] == {"no_failure": True, "limits_kept": True, "beats_fsps_and_vic": True,
+    assert row["bar"] == {"no_failure": True, "limits_kept": True, "beats_the_others": True,
                           "share": True, "reserve_restored": True, "no_second_dip": True}
     worse = _row(Scenario("y", "y"), {**got, "ampc": {**run, "max_deviation_hz": 0.92,
-                                                         "fallbacks": 2}})
+                                                         "fallbacks": 2}}, names, "ampc")
     assert worse["bar"]["no_failure"] is False and worse["bar"]["share"] is False
-    assert worse["bar"]["beats_fsps_and_vic"] is False
+    assert worse["bar"]["beats_the_others"] is False
     # where the causal bound gains 2 % or less, the comparison criteria do not apply
-    flat = _row(Scenario("z", "z"), {**got, "causal_bound": {"max_deviation_hz": 0.99}})
-    assert flat["bar"]["share"] is None and flat["bar"]["beats_fsps_and_vic"] is None
-    failed = _row(Scenario("f", "f"), {**got, "ampc": {"error": "SimulationError: stall"}})
+    flat = _row(Scenario("z", "z"), {**got, "causal_bound": {"max_deviation_hz": 0.99}},
+                names, "ampc")
+    assert flat["bar"]["share"] is None and flat["bar"]["beats_the_others"] is None
+    failed = _row(Scenario("f", "f"), {**got, "ampc": {"error": "SimulationError: stall"}},
+                  names, "ampc")
     assert failed["bar"]["no_failure"] is False and failed["share_ampc"] is None
     v = Validation([row, worse], "mine")
-    assert v.summary()["failed"] == {"y": ["no_failure", "beats_fsps_and_vic", "share"]}
+    assert v.summary()["failed"] == {"y": ["no_failure", "beats_the_others", "share"]}
+    assert "VIC sh" in v.table() and len(v.plot().axes) == 1
 
 
 def test_bad_sets_are_one_line_errors(tmp_path):
@@ -113,6 +119,8 @@ def test_bad_sets_are_one_line_errors(tmp_path):
     assert p.returncode == 2 and "invalid choice" in p.stderr
     p = run_cli("validate", "--workers", "0")
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "--workers 0" in p.stderr
+    with pytest.raises(ParameterError, match="judged = 'fsps'"):
+        validate("quick", judged="fsps")
 
 
 @pytest.mark.cli
@@ -121,7 +129,7 @@ def test_vsps_validate_quick_writes_its_record_all_or_nothing(tmp_path, quick):
     p = run_cli("validate", "--set", "quick", "--out", str(out), "--json", str(js),
                 "--workers", "1", "--quiet")
     assert p.returncode == 0, p.stderr
-    assert "the stock case" in p.stdout and "meet the bar" in p.stdout
+    assert "the stock case" in p.stdout and "meet the bar" in p.stdout  # exit 0: the bar met
     doc = json.loads(js.read_text())
     assert doc["set"] == "quick" and doc["version"] == VERSION and doc["bar"] == BAR
     assert doc["rows"][0]["ampc"]["max_deviation_hz"] == pytest.approx(

@@ -22,7 +22,8 @@ def add_validate(sub) -> None:
                         "and whether the AMPC meets its bar (no failure, every limit kept, at "
                         "least 0.85 of the causal bound's improvement, its reserve restored); "
                         "writes validation.json, validation.txt and validation.png all or "
-                        "nothing. Exit status 1 when the AMPC misses the bar somewhere.")
+                        "nothing. Exit status 1 when the AMPC misses the bar on a scenario (or, "
+                        "with the full set, the median share).")
     va.add_argument("--set", dest="set_name", choices=["quick", "full"], default="quick",
                     help="quick: the stock case (minutes); full: every scenario")
     va.add_argument("--workers", type=int, default=2, help="processes (1: serial)")
@@ -60,5 +61,7 @@ def _validate(args: argparse.Namespace) -> int:
                 ex.shutdown()
         result.write(args.out, json_file=args.json, outputs=outputs)
     print(result.table())
-    return 0 if not result.summary()["failed"] and result.summary()["median_ok"] is not False \
-        else 1
+    s = result.summary()
+    # the median's bar is the whole set's (one scenario's share is not a median)
+    median_missed = args.set_name == "full" and s["median_ok"] is False
+    return 1 if s["failed"] or median_missed else 0

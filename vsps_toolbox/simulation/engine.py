@@ -188,7 +188,7 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
     >>> len(res.t), res.meta["kind"], res.meta["controllers"]
     (201, 'vsps', ['vic[1]', 'vic[2]'])
     >>> round(float(res["omega_pcc"].min()), 4)  # pu of the rated frequency
-    0.9864
+    0.9863
     """
     if not duration > 0:
         raise ParameterError(f"duration = {duration!r} must be > 0 s")

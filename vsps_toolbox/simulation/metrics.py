@@ -116,7 +116,7 @@ def frequency_metrics(res: SimulationResult, *, rocof_window_s: float = 0.5,
     >>> res = simulate(case.plant, case.controllers, case.scenario, 3.0, progress=False)
     >>> m = frequency_metrics(res)
     >>> round(m["max_deviation_hz"], 3), round(m["nadir_hz"], 3), m["max_deviation_time_s"]
-    (0.823, -0.823, 2.51)
+    (0.84, -0.84, 2.64)
     >>> round(m["rocof_hz_s"], 2), m["settled"], m["settling_time_s"]  # 3 s: not settled yet
     (0.96, False, None)
     """
@@ -202,7 +202,7 @@ def limit_utilization(res: SimulationResult, units, kind: str) -> dict[str, dict
     >>> res = simulate(case.plant, case.controllers, case.scenario, 3.0, progress=False)
     >>> u1 = limit_utilization(res, case.plant.units, "vsps")["unit1"]
     >>> u1["dfim_limits"], round(u1["i_r"], 3), round(u1["speed_range"], 3)
-    ('applies', 0.841, 0.934)
+    ('applies', 0.841, 0.908)
     >>> fsps = ieee24("fsps")
     >>> res = simulate(fsps.plant, fsps.controllers, fsps.scenario, 2.0, progress=False)
     >>> u1 = limit_utilization(res, fsps.plant.units, "fsps")["unit1"]

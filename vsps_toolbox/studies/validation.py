@@ -160,8 +160,10 @@ SCENARIOS: tuple[Scenario, ...] = (
     Scenario("ts005", "AMPC at 0.05 s", sample_time=0.05),
     Scenario("ts02", "AMPC at 0.2 s", sample_time=0.2),
     Scenario("units1", "1 unit online", units_online=1),
-    Scenario("units3", "3 units online", units_online=3, dispatch_mw=150.0),
-    Scenario("units4", "4 units online", units_online=4, dispatch_mw=100.0),
+    Scenario("units3", "3 units of 190 MW online", units_online=3, dispatch_mw=150.0,
+             unit={"rated_power_mw": 190.0, "rated_apparent_power_mva": 211.1}),
+    Scenario("units4", "4 units of 145 MW online", units_online=4, dispatch_mw=115.0,
+             unit={"rated_power_mw": 145.0, "rated_apparent_power_mva": 161.1}),
     Scenario("detailed", "detailed DFIM plant", plant="detailed"),
     Scenario("detailed_cal", "detailed DFIM plant, calibrated", system="calibrated",
              plant="detailed"),
@@ -371,14 +373,19 @@ def _bound_task(sc: Scenario, hold_s: float, horizon: float) -> dict:
             "hold_s": hold_s, "plant": "reduced"}
 
 
-def _ampc_hold(sc: Scenario) -> float:
-    """The causal bound's hold for the scenario's AMPC: its sample time plus its delay,
-    rounded down to the bound's intervals (0 below one interval)."""
+def _held(sc: Scenario, name: str) -> int:
+    """The causal bound's held intervals for configuration ``name`` on scenario ``sc``: its
+    first action (:func:`~vsps_toolbox.studies.case_study.causal_hold` of its case's
+    controllers) in whole intervals of the bound (0 below one interval)."""
+    from ..cases.ieee24 import ieee24
+    from ..controllers import registry
     from ..optimal.bound import BoundSettings
+    from .case_study import causal_hold
 
-    st = _settings("ampc", sc)
-    interval = BoundSettings().interval_s
-    return math.floor((st.sample_time + st.delay) / interval + 1e-9) * interval
+    spec = registry.get(name)
+    case = ieee24(spec.plant_kind, name, settings=_settings(name, sc), plant="reduced",
+                  **sc.case_kwargs())
+    return math.floor(causal_hold(case.controllers) / BoundSettings().interval_s + 1e-9)
 
 
 @dataclass
@@ -388,13 +395,15 @@ class Validation:
     Parameters
     ----------
     rows : list of dict
-        Per scenario: ``scenario``, ``label``, ``plant``; per configuration (``fsps``,
-        ``vic``, ``ampc``) the record of :func:`assess_run` (or ``error``); ``bound`` and
-        ``causal_bound`` (``max_deviation_hz``, ``hold_s``, or ``error``); the derived
-        ``causal_gain_pct`` (the causal bound's improvement over FSPS), ``share_vic``,
-        ``share_ampc`` (of the causal bound's improvement; VIC against the bound of its own
-        first action, the perfect-foresight one at its 10 ms sample) and ``bar`` (each
-        criterion of :data:`BAR` for the AMPC: True, False, or None where it does not apply).
+        Per scenario: ``scenario``, ``label``, ``plant``, ``system``, ``controllers`` (the
+        compared configurations, the reference first), ``judged``; per configuration the
+        record of :func:`assess_run` (or ``error``); ``bound`` and ``causal_bound`` (the
+        judged configuration's: ``max_deviation_hz``, ``hold_s``, or ``error``); the derived
+        ``causal_gain_pct`` (the causal bound's improvement over the reference),
+        ``share_NAME`` per configuration (of the improvement of the causal bound of its own
+        first action: a controller sampled every 10 ms gets the perfect-foresight one) and
+        ``bar`` (each criterion of :data:`BAR` for the judged one: True, False, or None
+        where it does not apply).
     set_name : str
         The set that ran.
     version : str, optional
@@ -412,28 +421,38 @@ class Validation:
     set_name: str
     version: str = VERSION
 
+    def _names(self) -> tuple[list[str], str]:
+        """The compared configurations (the reference first) and the judged one."""
+        for r in self.rows:
+            if "controllers" in r:
+                return list(r["controllers"]), r["judged"]
+        return [], ""
+
     def summary(self) -> dict:
-        """The set's verdict on the AMPC.
+        """The set's verdict on the judged controller.
 
         Returns
         -------
         dict
-            ``scenarios``; ``passed`` (scenarios meeting every criterion that applies),
-            ``failed`` (their names and the criteria they miss), ``median_share_ampc``
-            (over the scenarios with a material causal gain) and ``median_ok``.
+            ``scenarios``; ``judged`` (its name); ``passed`` (scenarios meeting every
+            criterion that applies), ``failed`` (their names and the criteria they miss),
+            ``median_share`` (over the scenarios where the causal bound gains more than
+            ``BAR["material_pct"]``) and ``median_ok``.
         """
+        _, judged = self._names()
         failed = {}
         shares = []
         for r in self.rows:
             miss = [k for k, v in r.get("bar", {}).items() if v is False]
             if miss:
                 failed[r["scenario"]] = miss
-            if r.get("share_ampc") is not None and (r.get("causal_gain_pct") or 0) > \
-                    BAR["material_pct"]:
-                shares.append(r["share_ampc"])
+            v = r.get(f"share_{judged}")
+            if v is not None and (r.get("causal_gain_pct") or 0) > BAR["material_pct"]:
+                shares.append(v)
         med = statistics.median(shares) if shares else None
-        return {"scenarios": len(self.rows), "passed": len(self.rows) - len(failed),
-                "failed": failed, "median_share_ampc": med,
+        return {"scenarios": len(self.rows), "judged": judged,
+                "passed": len(self.rows) - len(failed), "failed": failed,
+                "median_share": med,
                 "median_ok": None if med is None else med >= BAR["median_share"]}
 
     def table(self) -> str:
@@ -442,37 +461,42 @@ class Validation:
         Returns
         -------
         str
-            Per scenario: FSPS, VIC, AMPC, the causal and the perfect-foresight bound (Hz),
-            the AMPC's and VIC's shares, and the criteria the AMPC misses ("ok" when none);
-            then the summary.
+            Per scenario: every compared configuration, the causal and the perfect-foresight
+            bound (Hz), the shares of every configuration but the reference, and the criteria
+            the judged one misses ("ok" when none); then the summary and the failed runs.
         """
-        head = (f"{'scenario':34s} {'FSPS':>7s} {'VIC':>7s} {'AMPC':>7s} {'causal':>7s} "
-                f"{'bound':>7s} {'AMPC sh':>8s} {'VIC sh':>7s}  bar")
+        from .case_study import _title
+
+        names, judged = self._names()
+        head = f"{'scenario':34s} " + " ".join(f"{_title(n)[:7]:>7s}" for n in names) + \
+            f" {'causal':>7s} {'bound':>7s} " + \
+            " ".join(f"{_title(n)[:5] + ' sh':>8s}" for n in names[1:]) + "  bar"
         lines = [f"validation set {self.set_name!r} v{self.version} (maximum frequency "
-                 "deviation, Hz; shares of the causal bound's improvement over FSPS)", head]
+                 "deviation, Hz; shares of the causal bound's improvement over "
+                 f"{_title(names[0]) if names else 'the reference'})", head]
 
         def hz(r, k):
             v = r.get(k, {})
             return f"{v['max_deviation_hz']:7.4f}" if "max_deviation_hz" in v else \
                 f"{'failed':>7s}"
 
-        def sh(v, w):
-            return f"{v:{w}.3f}" if v is not None else " " * w
+        def sh(v):
+            return f"{v:8.3f}" if v is not None else " " * 8
 
         for r in self.rows:
             miss = [k for k, v in r.get("bar", {}).items() if v is False]
-            lines.append(f"{r['label'][:34]:34s} {hz(r, 'fsps')} {hz(r, 'vic')} {hz(r, 'ampc')} "
-                         f"{hz(r, 'causal_bound')} {hz(r, 'bound')} "
-                         f"{sh(r.get('share_ampc'), 8)} {sh(r.get('share_vic'), 7)}  "
+            lines.append(f"{r['label'][:34]:34s} " + " ".join(hz(r, n) for n in names)
+                         + f" {hz(r, 'causal_bound')} {hz(r, 'bound')} "
+                         + " ".join(sh(r.get(f"share_{n}")) for n in names[1:]) + "  "
                          + (", ".join(miss) if miss else "ok"))
         s = self.summary()
-        med = s["median_share_ampc"]
-        lines.append(f"AMPC: {s['passed']} of {s['scenarios']} scenarios meet the bar; median "
-                     "share " + (f"{med:.3f}" if med is not None else "n/a")
-                     + f" (bar {BAR['median_share']})")
+        med = s["median_share"]
+        lines.append(f"{_title(judged) if judged else 'judged'}: {s['passed']} of "
+                     f"{s['scenarios']} scenarios meet the bar; median share "
+                     + (f"{med:.3f}" if med is not None else "n/a")
+                     + f" (bar {BAR['median_share']}, over the set)")
         for err in [f"{r['label']}: {k}: {r[k]['error']}" for r in self.rows
-                    for k in ("fsps", "vic", "ampc", "bound", "causal_bound")
-                    if "error" in r.get(k, {})]:
+                    for k in (*names, "bound", "causal_bound") if "error" in r.get(k, {})]:
             lines.append("failed: " + err)
         return "\n".join(lines)
 
@@ -482,29 +506,34 @@ class Validation:
         Returns
         -------
         matplotlib.figure.Figure
-            Horizontal bars (VIC, AMPC) per scenario; the bar's 0.85 dashed, 1 (the bound)
-            solid; scenarios where a run failed are marked.
+            Horizontal bars (every configuration but the reference) per scenario; the bar's
+            0.85 dashed, 1 (the bound) solid; scenarios where a run failed are marked.
         """
         import numpy as np
         from matplotlib.figure import Figure
 
         from ..controllers import registry
 
+        names, judged = self._names()
         fig = Figure(figsize=(9, 0.32 * len(self.rows) + 1.8), layout="constrained")
         ax = fig.subplots()
         y = np.arange(len(self.rows))
-        for j, name in enumerate(("vic", "ampc")):
+        others = names[1:]
+        h = 0.8 / max(len(others), 1)
+        for j, name in enumerate(others):
             vals = [r.get(f"share_{name}") for r in self.rows]
-            ax.barh(y + (j - 0.5) * 0.4, [np.nan if v is None else v for v in vals],
-                    height=0.4, color=registry.get(name).color, label=registry.get(name).title)
+            spec = registry.get(name)
+            ax.barh(y + (j - (len(others) - 1) / 2) * h,
+                    [np.nan if v is None else v for v in vals], height=h, color=spec.color,
+                    label=spec.title)
         ax.axvline(BAR["min_share"], color="k", ls="--", lw=1,
-                   label=f"the AMPC's bar ({BAR['min_share']})")
+                   label=f"the bar ({BAR['min_share']})")
         ax.axvline(1.0, color="k", lw=1, label="the causal bound")
         ax.set_yticks(y, [r["label"] + (" (failed run)" if any(
-            "error" in r.get(k, {}) for k in ("vic", "ampc")) else "") for r in self.rows])
+            "error" in r.get(k, {}) for k in others) else "") for r in self.rows])
         ax.invert_yaxis()
         ax.set_xlabel("share of the causal bound's reduction of the maximum frequency "
-                      "deviation vs FSPS")
+                      "deviation")
         ax.grid(axis="x", alpha=0.3)
         ax.legend(fontsize=8, loc="lower left")
         fig.suptitle(f"Validation set {self.set_name!r} (v{self.version})", fontsize=10)
@@ -573,36 +602,51 @@ class Validation:
         return dests
 
 
+def _interval() -> float:
+    from ..optimal.bound import BoundSettings
+
+    return BoundSettings().interval_s
+
+
 def _share(ref: float, d: float, b: float) -> float | None:
     gap = ref - b
     return (ref - d) / gap if gap > 0 else None
 
 
-def _row(sc: Scenario, got: dict) -> dict:
-    """A scenario's row from its tasks' records, with the shares and the bar."""
+def _row(sc: Scenario, got: dict, names: Sequence[str], judged: str,
+         own: dict | None = None) -> dict:
+    """A scenario's row from its tasks' records, with the shares and the bar.
+
+    ``got`` holds a record per configuration of ``names`` (the reference first), ``bound``
+    and ``causal_bound`` (the judged configuration's), and for each configuration the key of
+    its own causal bound in ``own`` (default: the judged one's causal bound for the judged
+    configuration, the perfect-foresight bound for the others)."""
+    ref_name = names[0]
     row = {"scenario": sc.name, "label": sc.label, "plant": sc.plant, "system": sc.system,
-           **{k: got[k] for k in ("fsps", "vic", "ampc", "bound", "causal_bound")}}
-    dev = {k: got[k].get("max_deviation_hz") for k in row if isinstance(row[k], dict)}
-    ref, causal, free = dev.get("fsps"), dev.get("causal_bound"), dev.get("bound")
+           "controllers": list(names), "judged": judged,
+           **{k: got[k] for k in (*names, "bound", "causal_bound")}}
+    dev = {k: got[k].get("max_deviation_hz") for k in (*names, "bound", "causal_bound")}
+    ref, causal = dev[ref_name], dev["causal_bound"]
     gain = 100.0 * (ref - causal) / ref if ref is not None and causal is not None else None
     row["causal_gain_pct"] = gain
-    row["share_ampc"] = _share(ref, dev["ampc"], causal) if None not in (
-        ref, causal, dev.get("ampc")) else None
-    row["share_vic"] = _share(ref, dev["vic"], free) if None not in (
-        ref, free, dev.get("vic")) else None
-    a = got["ampc"]
+    own = own or {}
+    for name in names[1:]:
+        b = got[own.get(name, "causal_bound" if name == judged else "bound")]
+        d, bd = dev[name], b.get("max_deviation_hz")
+        row[f"share_{name}"] = _share(ref, d, bd) if None not in (ref, d, bd) else None
+    a = got[judged]
     material = gain is not None and gain > BAR["material_pct"]
     ok = "error" not in a
     bar = {"no_failure": ok and a.get("fallbacks", 1) == 0,
            "limits_kept": ok and bool(a.get("limits_kept")),
-           "beats_fsps_and_vic": None, "share": None,
+           "beats_the_others": None, "share": None,
            "reserve_restored": ok and bool(a.get("reserve_restored")),
            "no_second_dip": ok and bool(a.get("no_second_dip"))}
     if material:
-        vic = dev.get("vic")
-        bar["beats_fsps_and_vic"] = ok and dev["ampc"] < ref and (vic is None or
-                                                                  dev["ampc"] < vic)
-        bar["share"] = row["share_ampc"] is not None and row["share_ampc"] >= BAR["min_share"]
+        others = [dev[k] for k in names if k != judged]
+        bar["beats_the_others"] = ok and all(o is None or dev[judged] < o for o in others)
+        share = row[f"share_{judged}"]
+        bar["share"] = share is not None and share >= BAR["min_share"]
     row["bar"] = bar
     return row
 
@@ -610,7 +654,9 @@ def _row(sc: Scenario, got: dict) -> dict:
 def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = None,
              duration: float = 30.0, bound_horizon: float = 10.0,
              executor: Executor | None = None, progress: bool | None = None,
-             store: str | os.PathLike[str] | None = None) -> Validation:
+             store: str | os.PathLike[str] | None = None,
+             controllers: Sequence[str] | None = None, judged: str | None = None
+             ) -> Validation:
     """Run the validation set: FSPS, VIC, the AMPC and both bounds on every scenario.
 
     Parameters
@@ -630,6 +676,13 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
         A progress bar on stderr unless False.
     store : str or os.PathLike, optional
         A folder that keeps each task's record as it comes (a killed run resumes).
+    controllers : sequence of str, optional
+        The compared configurations, registered names (default: the paper's comparison,
+        :func:`~vsps_toolbox.studies.case_study.study_controllers`; the fixed-speed reference
+        first).
+    judged : str, optional
+        The configuration held to :data:`BAR` (default the last compared one: the AMPC in the
+        paper's comparison).
 
     Returns
     -------
@@ -668,25 +721,39 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
     if not bound_horizon <= duration <= 600:
         raise ParameterError(f"duration = {duration!r}: valid range [bound_horizon = "
                              f"{bound_horizon:g}, 600] s", parameter="duration", value=duration)
-    tasks = []
-    holds = {}
+    from .case_study import study_controllers
+
+    names = study_controllers(controllers)
+    judged = judged or names[-1]
+    if judged not in names[1:]:
+        raise ParameterError(f"judged = {judged!r}: expected one of the compared controllers "
+                             f"({', '.join(names[1:])})", parameter="judged", value=judged)
+    from ..controllers import registry
+
+    vsps = [n for n in names if registry.get(n).plant_kind == "vsps"]
+    tasks, held = [], {}
     for sc in scenarios:
-        for name in ("fsps", "vic", "ampc"):
+        for name in names:
             tasks.append(Task(f"{sc.name} {name}", _run_task, (sc, name, duration)))
-        tasks.append(Task(f"{sc.name} bound", _bound_task, (sc, 0.0, bound_horizon)))
-        holds[sc.name] = h = _ampc_hold(sc)
-        if h > 0:
-            tasks.append(Task(f"{sc.name} causal_bound", _bound_task, (sc, h, bound_horizon)))
+        held[sc.name] = {n: _held(sc, n) for n in vsps}
+        for k in sorted({0, *held[sc.name].values()}):
+            tasks.append(Task(f"{sc.name} bound{k}", _bound_task,
+                              (sc, k * _interval(), bound_horizon)))
     if store is not None:
         store = StudyStore(store, {"study": "validation", "set": set_name, "version": VERSION,
                                    "duration_s": duration, "bound_horizon_s": bound_horizon,
+                                   "controllers": list(names), "judged": judged,
                                    "scenarios": [asdict(s) for s in scenarios]})
     out = run(tasks, executor=executor, progress=progress, desc=f"validation ({set_name})",
               store=store)
     rows = []
     for sc in scenarios:
-        got = {k: out[f"{sc.name} {k}"] for k in ("fsps", "vic", "ampc", "bound")}
-        got["causal_bound"] = out[f"{sc.name} causal_bound"] if holds[sc.name] > 0 else \
-            {**got["bound"], "hold_s": 0.0}
-        rows.append(_row(sc, got))
+        got = {n: out[f"{sc.name} {n}"] for n in names}
+        for k in {0, *held[sc.name].values()}:
+            got[f"bound{k}"] = out[f"{sc.name} bound{k}"]
+        got["bound"] = got["bound0"]
+        got["causal_bound"] = got[f"bound{held[sc.name].get(judged, 0)}"]
+        own = {n: f"bound{held[sc.name].get(n, 0)}" for n in names[1:]}
+        row = _row(sc, got, names, judged, own)
+        rows.append(row)
     return Validation(rows, set_name)
