@@ -442,7 +442,7 @@ def validation_outputs(record: str, out: str) -> None:
                      f"{hz(r, 'causal_bound')} | {hz(r, 'bound')} | {sh(r.get('share_ampc'))} | "
                      f"{sh(r.get('share_vic'))} | {', '.join(miss) or 'none'} |")
     s = v.summary()
-    med = s["median_share_ampc"]
+    med = s["median_share"]
     lines += ["", f"Set `{v.set_name}`, version {v.version}: the AMPC meets every criterion on "
               f"{s['passed']} of {s['scenarios']} scenarios; the median of its shares (over the "
               f"scenarios where the causal bound gains more than {BAR['material_pct']:g} %) is "

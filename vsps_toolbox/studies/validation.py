@@ -468,12 +468,15 @@ class Validation:
         from .case_study import _title
 
         names, judged = self._names()
-        head = f"{'scenario':34s} " + " ".join(f"{_title(n)[:7]:>7s}" for n in names) + \
+        def short(n):
+            return _title(n).split()[0][:5]
+
+        head = f"{'scenario':34s} " + " ".join(f"{short(n):>7s}" for n in names) + \
             f" {'causal':>7s} {'bound':>7s} " + \
-            " ".join(f"{_title(n)[:5] + ' sh':>8s}" for n in names[1:]) + "  bar"
+            " ".join(f"{short(n) + ' sh':>8s}" for n in names[1:]) + "  bar"
         lines = [f"validation set {self.set_name!r} v{self.version} (maximum frequency "
                  "deviation, Hz; shares of the causal bound's improvement over "
-                 f"{_title(names[0]) if names else 'the reference'})", head]
+                 f"{short(names[0]) if names else 'the reference'})", head]
 
         def hz(r, k):
             v = r.get(k, {})
