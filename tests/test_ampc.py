@@ -550,14 +550,17 @@ def test_no_reverse_keeps_the_power_command_from_going_against_the_imbalance():
 @pytest.mark.slow
 def test_the_proximal_term_stops_the_chatter():
     """Two units on one penstock take turns between mirror-image plans without the proximal
-    term: the power commands chatter sample to sample; with it they do not."""
+    term: the power commands chatter sample to sample; with it they do not (the tracking
+    formulation of eq. (2), where it was found; the peak objective chatters less without it,
+    measured 4.5e-4 pu per sample)."""
     out = {}
-    for w in (0.0, AMPCSettings().plan_weight):
-        case = ieee24("vsps", "ampc", settings=AMPCSettings(plan_weight=w))
+    w_on = EQ2["plan_weight"]
+    for w in (0.0, w_on):
+        case = ieee24("vsps", "ampc", settings=AMPCSettings(**{**EQ2, "plan_weight": w}))
         res = simulate(case.plant, case.controllers, case.scenario, 12.0, progress=False)
         p = res["P_ref[1]"][res.t >= 6.0]
         out[w] = np.abs(np.diff(p)).mean()
-    assert out[0.0] > 1e-3 and out[AMPCSettings().plan_weight] < 0.05 * out[0.0]
+    assert out[0.0] > 1e-3 and out[w_on] < 0.05 * out[0.0]
 
 
 def test_one_sided_tracking_is_eq2_below_the_target_and_weighs_less_above():
