@@ -111,8 +111,9 @@ def test_plant_loop_margins_hold_on_python_controls_own_evaluation(plant_loops):
     frequency, python-control's evaluation of the same loop confirms the margin (|L| = 1 at
     the gain crossover, L real and negative at the phase crossover, the gain margin its
     inverse magnitude, the stability margin |1 + L|); the stability and disk margins are not
-    above python-control's on a dense grid (ours are refined minima) and within that grid's
-    resolution of them."""
+    above python-control's on a dense grid (ours are refined minima; to 1e-9 relative, where
+    a grid point falls on the minimum the bounded minimization's own tolerance, xatol 1e-7 of
+    the frequency, decides) and within that grid's resolution of them."""
     assert len(plant_loops) == 5
     for name, L in plant_loops.items():
         m = loop_margins(L)
@@ -127,9 +128,9 @@ def test_plant_loop_margins_hold_on_python_controls_own_evaluation(plant_loops):
         w = _check_grid(L, m)
         resp = np.asarray(control.frequency_response(L, w).complex).ravel()
         sm_grid = np.min(np.abs(1 + resp))
-        assert m.sm <= sm_grid * (1 + 1e-12) and m.sm == pytest.approx(sm_grid, rel=1e-4), name
+        assert m.sm <= sm_grid * (1 + 1e-9) and m.sm == pytest.approx(sm_grid, rel=1e-4), name
         dm_grid = np.min(control.disk_margins(L, w, skew=0.0)[0])
-        assert m.disk <= dm_grid * (1 + 1e-12) and m.disk == pytest.approx(dm_grid, rel=1e-4), name
+        assert m.disk <= dm_grid * (1 + 1e-9) and m.disk == pytest.approx(dm_grid, rel=1e-4), name
 
 
 @pytest.mark.slow
