@@ -31,7 +31,6 @@ suite runs) and ``"full"`` (every scenario the toolbox validates against, what `
 from __future__ import annotations
 
 import json
-import math
 import os
 import statistics
 from collections.abc import Sequence
@@ -380,12 +379,13 @@ def _held(sc: Scenario, name: str) -> int:
     from ..cases.ieee24 import ieee24
     from ..controllers import registry
     from ..optimal.bound import BoundSettings
+    from .case_study import _held as held_intervals
     from .case_study import causal_hold
 
     spec = registry.get(name)
     case = ieee24(spec.plant_kind, name, settings=_settings(name, sc), plant="reduced",
                   **sc.case_kwargs())
-    return math.floor(causal_hold(case.controllers) / BoundSettings().interval_s + 1e-9)
+    return held_intervals(causal_hold(case.controllers), BoundSettings().interval_s)
 
 
 @dataclass
