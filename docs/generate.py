@@ -237,13 +237,16 @@ def simulation_outputs(out: str) -> None:
     _write(os.path.join(out, "ieee24_metrics.md"), "\n".join(head + rows) + "\n")
 
 
-def settings_table(cls) -> str:
-    """A settings dataclass as a table: key, unit, valid range, default, meaning."""
+def settings_table(cls, only_own: bool = False) -> str:
+    """A settings dataclass as a table: key, unit, valid range, default, meaning (with
+    ``only_own``, the fields it adds to its base class)."""
     import dataclasses
 
     defaults = cls()
+    inherited = {f.name for b in cls.__mro__[1:] if dataclasses.is_dataclass(b)
+                 for f in dataclasses.fields(b)} if only_own else set()
     lines = ["| setting | unit | valid range | default | meaning |", "|---|---|---|---|---|"]
-    for f in dataclasses.fields(cls):
+    for f in (f for f in dataclasses.fields(cls) if f.name not in inherited):
         spec = f.metadata.get("spec")
         value = getattr(defaults, f.name)
         if spec is None:
@@ -272,6 +275,9 @@ def controller_outputs(out: str) -> None:
 
     _write(os.path.join(out, "vic_settings.md"), settings_table(VICSettings))
     _write(os.path.join(out, "ampc_settings.md"), settings_table(AMPCSettings))
+    from vsps_toolbox.controllers import NMPCSettings
+
+    _write(os.path.join(out, "nmpc_settings.md"), settings_table(NMPCSettings, only_own=True))
     runs = [("FSPS, governor", "fsps", "governor", "reduced", None),
             ("VSPS, constant power (speed governor)", "vsps", "governor", "reduced", None),
             ("VSPS, VIC", "vsps", "vic", "reduced", None),

@@ -128,7 +128,8 @@ def _registered():
     return names
 
 
-@pytest.mark.parametrize("name", _registered())
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n == "nmpc" else n
+                                  for n in _registered()])  # the NMPC's 8 s run: a minute
 def test_linear_equivalent_matches_a_small_signal_run(name, droop):
     """P_load -> omega_pcc of the plant closed with the controllers' linear equivalents
     against the nonlinear simulation of a 3 MW step (1 MW at each of three buses), at the
@@ -166,7 +167,7 @@ def test_an_installed_package_adds_its_controller_through_the_entry_point(tmp_pa
     try:
         with pytest.warns(RuntimeWarning, match="entry point 'broken'"):
             names = registry.names()
-        assert names == ["fsps", "governor", "vic", "ampc", "droop"]
+        assert names == ["fsps", "governor", "vic", "ampc", "nmpc", "droop"]
         assert registry.get("droop").description.startswith("proportional frequency droop")
     finally:
         registry._REGISTRY.clear()

@@ -98,6 +98,11 @@ def test_first_extreme_and_the_bar_by_hand():
                                                          "fallbacks": 2}}, names, "ampc")
     assert worse["bar"]["no_failure"] is False and worse["bar"]["share"] is False
     assert worse["bar"]["beats_the_others"] is False
+    # a reference design (the NMPC) has its row and share, but need not be beaten
+    ref = _row(Scenario("z", "z"), {**got, "nmpc": {**run, "max_deviation_hz": 0.66}},
+               [*names, "nmpc"], "ampc")
+    assert ref["bar"]["beats_the_others"] is True
+    assert ref["share_nmpc"] == pytest.approx(0.34 / 0.4)  # against its own (free) bound
     # where the causal bound gains 2 % or less, the comparison criteria do not apply
     flat = _row(Scenario("z", "z"), {**got, "causal_bound": {"max_deviation_hz": 0.99}},
                 names, "ampc")

@@ -135,7 +135,7 @@ class CaseRun:
         for name, d in rep["diagnostics"].items():
             if "solve_time_median_ms" in d:
                 top = ", ".join(f"{a['constraint']} ({100 * a['share']:.0f} %)"
-                                for a in d["most_active"][:3]) or "none"
+                                for a in d.get("most_active", [])[:3]) or "none"
                 lines.append(f"{name}: {d['steps']} steps, solve time median "
                              f"{d['solve_time_median_ms']:.2f} ms, p99 "
                              f"{d['solve_time_p99_ms']:.2f} ms; fallbacks {d['fallbacks']}; "

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import VSPSError
 from ..params import OutputSet
-from .common import FORCE_HINT, _executor, _Help
+from .common import FORCE_HINT, _as_option, _executor, _Help
 
 
 def add_validate(sub) -> None:
@@ -26,6 +26,13 @@ def add_validate(sub) -> None:
                         "with the full set, the median share).")
     va.add_argument("--set", dest="set_name", choices=["quick", "full"], default="quick",
                     help="quick: the stock case (minutes); full: every scenario")
+    va.add_argument("--controllers", metavar="NAME[,NAME...]", default=None,
+                    help="the compared controllers, registered names (vsps controllers lists "
+                    "them; nmpc adds the nonlinear MPC reference); the fixed-speed units are "
+                    "always the reference; default: the paper's comparison")
+    va.add_argument("--judged", metavar="NAME", default=None,
+                    help="the controller held to the bar (default: the last compared one "
+                    "that is not a reference design, the AMPC)")
     va.add_argument("--workers", type=int, default=2, help="processes (1: serial)")
     va.add_argument("--store", metavar="DIR",
                     help="keep each task's result here as it comes: run again with the same "
@@ -48,14 +55,26 @@ def _validate(args: argparse.Namespace) -> int:
         outputs.add(Path(args.out) / name)
     if args.json:
         outputs.add(args.json)
+    from ..controllers import registry
+    from ..studies.case_study import study_controllers
+
+    try:
+        names = study_controllers(None if args.controllers is None else
+                                  [c.strip() for c in args.controllers.split(",") if c.strip()])
+    except VSPSError as exc:
+        raise _as_option(exc, args) from None
+    if args.judged is not None and args.judged not in names[1:]:
+        raise VSPSError(f"--judged {args.judged}: expected one of the compared controllers "
+                        f"({', '.join(names[1:])})")
     with outputs:
         if not args.quiet:
+            titles = ", ".join(registry.get(n).title for n in names)
             print(f"validation set {args.set_name!r}: {len(SETS[args.set_name])} scenarios, "
-                  "FSPS, VIC, AMPC and both bounds each", file=sys.stderr)
+                  f"{titles} and both bounds each", file=sys.stderr)
         ex = _executor(args.workers)
         try:
             result = validate(args.set_name, executor=ex, progress=not args.quiet,
-                              store=args.store)
+                              store=args.store, controllers=names, judged=args.judged)
         finally:
             if ex is not None:
                 ex.shutdown()

@@ -1,5 +1,5 @@
 """Controllers on one contract (:class:`Controller`): the baseline governors, virtual inertia
-control and the adaptive MPC, the one registry of controllers (:func:`register`,
+control, the adaptive MPC and its nonlinear reference, the one registry of controllers (:func:`register`,
 :class:`ControllerSpec`; installed packages add theirs through the entry-point group
 ``vsps_toolbox.controllers``) and the catalogue of which a plant gets.
 
@@ -9,7 +9,7 @@ Names are loaded on first access (the controllers pull in CasADi, python-control
 import importlib
 
 _EXPORTS = {
-    "AMPC": ".ampc", "AMPCSettings": ".ampc",
+    "AMPC": ".ampc", "AMPCSettings": ".ampc", "NMPC": ".ampc.nmpc", "NMPCSettings": ".ampc.nmpc",
     "Controller": ".base", "SampledLTI": ".base",
     "CONTROLLERS": ".registry", "ControllerSpec": ".registry", "register": ".registry",
     "unregister": ".registry",

@@ -35,7 +35,8 @@ ENTRY_POINT_GROUP = "vsps_toolbox.controllers"
 
 #: The toolbox's own controller modules (each registers its entry on import).
 _BUILTIN_MODULES = ("vsps_toolbox.controllers.governor", "vsps_toolbox.controllers.vic",
-                    "vsps_toolbox.controllers.ampc.controller")
+                    "vsps_toolbox.controllers.ampc.controller",
+                    "vsps_toolbox.controllers.ampc.nmpc")
 
 _REGISTRY: dict[str, ControllerSpec] = {}
 _SEQUENCE: dict[str, int] = {}
@@ -112,6 +113,9 @@ class ControllerSpec:
         for small signals (the AMPC's: the unconstrained quadratic objective on a fixed
         model); the registry's check of every controller's linear equivalent against a
         small-signal simulation uses them. Default none: the defaults.
+    reference : bool, optional
+        A reference design rather than a contender (the nonlinear MPC): the validation set
+        shows its row, but the judged controller is not held to beat it. Default False.
 
     Raises
     ------
@@ -148,6 +152,7 @@ class ControllerSpec:
     paper_pct: Mapping[str, float] = field(default_factory=dict)
     case_study: bool = False
     small_signal: Mapping[str, Any] = field(default_factory=dict)
+    reference: bool = False
 
     def __post_init__(self) -> None:
         from .settings import Settings
@@ -382,7 +387,7 @@ def get(name: str) -> ControllerSpec:
     Traceback (most recent call last):
     ...
     vsps_toolbox.errors.ParameterError: controller = 'lqr' is not registered; registered: fsps,
-    governor, vic, ampc
+    governor, vic, ampc, nmpc
     """
     _load()
     spec = _REGISTRY.get(name)
@@ -410,9 +415,9 @@ def names(plant_kind: str | None = None) -> list[str]:
     --------
     >>> from vsps_toolbox.controllers import registry
     >>> registry.names()
-    ['fsps', 'governor', 'vic', 'ampc']
+    ['fsps', 'governor', 'vic', 'ampc', 'nmpc']
     >>> registry.names("vsps")
-    ['governor', 'vic', 'ampc']
+    ['governor', 'vic', 'ampc', 'nmpc']
     """
     return [n for n in _ordered() if plant_kind in (None, _REGISTRY[n].plant_kind)]
 

@@ -646,7 +646,10 @@ def _row(sc: Scenario, got: dict, names: Sequence[str], judged: str,
            "reserve_restored": ok and bool(a.get("reserve_restored")),
            "no_second_dip": ok and bool(a.get("no_second_dip"))}
     if material:
-        others = [dev[k] for k in names if k != judged]
+        from ..controllers import registry
+
+        others = [dev[k] for k in names
+                  if k != judged and not registry.get(k).reference]  # not the references
         bar["beats_the_others"] = ok and all(o is None or dev[judged] < o for o in others)
         share = row[f"share_{judged}"]
         bar["share"] = share is not None and share >= BAR["min_share"]
@@ -684,8 +687,9 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
         :func:`~vsps_toolbox.studies.case_study.study_controllers`; the fixed-speed reference
         first).
     judged : str, optional
-        The configuration held to :data:`BAR` (default the last compared one: the AMPC in the
-        paper's comparison).
+        The configuration held to :data:`BAR` (default the last compared one that is not a
+        reference design: the AMPC in the paper's comparison, also when the NMPC is
+        compared). It must beat the compared configurations but the references.
 
     Returns
     -------
@@ -727,12 +731,12 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
     from .case_study import study_controllers
 
     names = study_controllers(controllers)
-    judged = judged or names[-1]
+    from ..controllers import registry
+
+    judged = judged or [n for n in names if not registry.get(n).reference][-1]
     if judged not in names[1:]:
         raise ParameterError(f"judged = {judged!r}: expected one of the compared controllers "
                              f"({', '.join(names[1:])})", parameter="judged", value=judged)
-    from ..controllers import registry
-
     vsps = [n for n in names if registry.get(n).plant_kind == "vsps"]
     tasks, held = [], {}
     for sc in scenarios:
