@@ -488,6 +488,7 @@ def ampc_history(out: str) -> None:
 #: What each change of issue 19 is worth: the shipped AMPC with one change undone.
 ABLATION = (
     ("the shipped AMPC", {}),
+    ("the gate may close (no gate no-reverse bound)", {"gate_no_reverse": False}),
     ("moves held after Nc = 2 (no spread)", {"blocking": "hold", "Nc": 2}),
     ("8 moves spread instead of 20", {"Nc": 8}),
     ("no-reverse bound kept", {"no_reverse": True}),
@@ -498,12 +499,15 @@ ABLATION = (
     ("the former tracking objective (eq. 2, one-sided)", {
         "objective": "one_sided", "N": 40, "Nc": 2, "blocking": "hold", "p_i": 1e-4,
         "plan_weight": 300.0, "overshoot_weight": 0.01, "no_reverse": True,
-        "slack_linear": 1e4, "slack_quadratic": 1e4}),
+        "slack_linear": 1e4, "slack_quadratic": 1e4, "gate_no_reverse": False}),
 )
+#: The validation scenarios of the ablation: both variants, and the longer water column
+#: where the gate's no-reverse bound decides.
+ABLATION_SCENARIOS = ("stock", "calibrated", "tw2")
 
 
 def ampc_ablation(out: str) -> None:
-    """The ablation of :data:`ABLATION` on the stock and calibrated scenarios (two processes):
+    """The ablation of :data:`ABLATION` on :data:`ABLATION_SCENARIOS` (two processes):
     ``ampc_ablation.json`` and ``ampc_ablation.md`` in ``out``; the shares against the causal
     bounds of the validation record in ``out``."""
     import json
@@ -514,18 +518,19 @@ def ampc_ablation(out: str) -> None:
 
     scen = {s.name: s for s in SCENARIOS}
     tasks = [Task(f"{sc} {j}", _run_task, (scen[sc], "ampc", 30.0, over))
-             for j, (_, over) in enumerate(ABLATION) for sc in ("stock", "calibrated")]
+             for j, (_, over) in enumerate(ABLATION) for sc in ABLATION_SCENARIOS]
     with ProcessPoolExecutor(2) as ex:
         got = run(tasks, executor=ex, desc="ablation")
     val = json.loads(open(os.path.join(out, "validation.json"), encoding="utf-8").read())
     rows = {r["scenario"]: r for r in val["rows"]}
     record = []
-    lines = ["| AMPC | stock: max dev (Hz) | share | reserve | calibrated: max dev (Hz) | "
-             "share | reserve |", "|---|---|---|---|---|---|---|"]
+    head = " | ".join(f"{rows[sc]['label']}: max dev (Hz) | share | reserve"
+                      for sc in ABLATION_SCENARIOS)
+    lines = [f"| AMPC | {head} |", "|---|" + "---|" * (3 * len(ABLATION_SCENARIOS))]
     for j, (label, over) in enumerate(ABLATION):
         cells = []
         entry = {"label": label, "overrides": over}
-        for sc in ("stock", "calibrated"):
+        for sc in ABLATION_SCENARIOS:
             a = got[f"{sc} {j}"]
             entry[sc] = a
             if "error" in a:

@@ -107,3 +107,32 @@ def test_vic_speed_guard_keeps_the_rotor_out_of_its_stall():
             outcome[band] = None
     assert outcome[0.02] is not None and outcome[0.02] >= unit.dfim.speed_min - 1e-4
     assert outcome[0.0] is None or outcome[0.0] < unit.dfim.speed_min - 1e-3
+
+
+@pytest.mark.slow
+def test_the_gate_does_not_close_against_the_imbalance():
+    """T_w x 2, 30 s: without the gate's no-reverse bound, once the frequency is held at its
+    extreme the plan closes the gate for the water column's inverse response (a closing gate
+    first raises the turbine's power), the mechanical power is lost for good, the frequency
+    creeps below its first extreme until the run's end and the rotors stay parked at their
+    floor (measured: 0.786 Hz at 30 s, the gate at 0.65 against 0.74 before the step). With
+    it the gate stays at or above its pre-disturbance opening, the deviation's largest value
+    is its first extreme and the reserve is back (measured: 0.741 Hz at 0.76 s)."""
+    from vsps_toolbox.params import load_unit
+    from vsps_toolbox.studies.validation import BAR, assess_run
+
+    stock = load_unit("paper-250MW")
+    unit = stock.replace(t_w=2 * stock.hydraulics.t_w)
+    got = {}
+    for on in (True, False):
+        case = ieee24("vsps", "ampc", unit=unit, settings=AMPCSettings(gate_no_reverse=on))
+        res = simulate(case.plant, case.controllers, case.scenario, 30.0, progress=False)
+        g_set = case.plant.u0[case.plant.model.index("input", "G_ref[1]")]
+        got[on] = (assess_run(res, case), float(res["G_ref[1]"].min()) - g_set,
+                   float(np.argmax(1.0 - res["omega_pcc"]) / len(res.t)))
+    (a_on, g_on, at_on), (a_off, g_off, at_off) = got[True], got[False]
+    assert g_on >= -1e-6 and g_off < -0.05  # PIQP keeps a bound to its tolerance
+    assert a_on["reserve_restored"] and not a_off["reserve_restored"]
+    assert at_on < 0.1 and at_off > 0.95  # the peak early, against the peak at the end
+    assert a_on["max_deviation_hz"] < a_off["max_deviation_hz"] - 0.02
+    assert a_on["later_max_hz"] <= a_on["first_extreme_hz"] + BAR["dip_tolerance_hz"]

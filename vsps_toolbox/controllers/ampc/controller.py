@@ -433,6 +433,24 @@ class AMPC(Controller):
                 hi = np.minimum(hi, np.maximum(self.p_set, last))
         return lo, hi
 
+    def _gate_bounds(self, d_hat: float) -> tuple[np.ndarray, np.ndarray] | None:
+        """The gate commands' bounds of the gate's no-reverse constraint (None when off or
+        when the imbalance is below its threshold): with a load increase no command below
+        the lower of the pre-disturbance opening and the last command (the reverse for a
+        load decrease), so that the hard rate rows stay feasible."""
+        s = self.settings
+        if not s.gate_no_reverse or abs(d_hat) <= s.no_reverse_threshold:
+            return None
+        lo = np.array([lim.g_min for lim in self.limits])
+        hi = np.array([lim.g_max for lim in self.limits])
+        g_set = self.model_plant.u0[self._iu_ctrl[1::2]]
+        last = self.u_prev[1::2]  # within the rate's reach of the gate: feasible
+        if d_hat > 0:
+            lo = np.maximum(lo, np.minimum(g_set, last))
+        else:
+            hi = np.minimum(hi, np.maximum(g_set, last))
+        return lo, hi
+
     def _targets(self, d_hat: float) -> tuple[float, np.ndarray, np.ndarray]:
         """``domega*_PCC`` (eq. 1), each unit's power command at its share of ``d_hat`` and the
         optimal speed there (the hill chart's, at the static head)."""
@@ -517,7 +535,8 @@ class AMPC(Controller):
         floor = (1.0 - s.recovery_margin) * getattr(self, "peak_low" if sign > 0 else
                                                     "peak_high", 0.0)
         qp = self.problem.assemble(st, x_hat, u_lin, self.u_prev, dw, w_opt, *rows,
-                                   p_bounds=self._power_bounds(d_hat), u_plan=u_plan,
+                                   p_bounds=self._power_bounds(d_hat),
+                                   g_bounds=self._gate_bounds(d_hat), u_plan=u_plan,
                                    p_target=p_star, peak_floor=floor, peak_sign=sign)
         t2 = time.perf_counter()
         rec.update({"t_constraints_s": t1 - t0, "t_build_s": t2 - t1, "domega_target": dw})

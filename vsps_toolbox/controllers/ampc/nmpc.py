@@ -64,7 +64,8 @@ class NMPCSettings(AMPCSettings):
     Parameters
     ----------
     degree : int
-        Radau collocation points per sample, 1 to 5. Default 2.
+        Radau collocation points per sample, 1 to 5. Default 3 (2 leaves the plans' objective
+        about 8 % from the AMPC's exact ZOH on a 2 s horizon, 3 about 3 %).
     smoothing : float
         Width of the smoothed corners of the prediction model's limits, pu, in ``[0, 0.1)``
         (default 1e-4: IPOPT needs continuous derivatives; the plant stays exact).
@@ -84,7 +85,7 @@ class NMPCSettings(AMPCSettings):
     >>> from vsps_toolbox.controllers.ampc.nmpc import NMPCSettings
     >>> s = NMPCSettings()
     >>> s.steps, s.Nc, s.degree, s.objective
-    (60, 20, 2, 'peak')
+    (60, 20, 3, 'peak')
     >>> NMPCSettings(degree=9)
     Traceback (most recent call last):
     ...
@@ -92,12 +93,23 @@ class NMPCSettings(AMPCSettings):
     """
 
     degree: int = param(Spec("", "Radau collocation points per sample", 1, 5, low_open=False,
-                             high_open=False, kind=int), 2)
+                             high_open=False, kind=int), 3)
     smoothing: float = param(Spec("pu", "smoothed corner width of the model's limits", 0.0, 0.1,
                                   low_open=False), 1e-4)
     nlp_tol: float = param(Spec("", "IPOPT tolerance", 1e-12, 0.01), 1e-7)
     nlp_max_iter: int = param(Spec("", "IPOPT iteration limit per sample", 1, 10000,
                                    low_open=False, high_open=False, kind=int), 300)
+
+
+def _with_ampc_parameters(doc: str) -> str:
+    """``doc`` with the AMPC settings' parameter entries ahead of its own (one source)."""
+    base = AMPCSettings.__doc__ or ""
+    head = "    Parameters\n    ----------\n"
+    entries = base[base.index(head) + len(head):base.index("\n    Raises")]
+    return doc.replace(head, head + entries.rstrip("\n") + "\n", 1)
+
+
+NMPCSettings.__doc__ = _with_ampc_parameters(NMPCSettings.__doc__ or "")
 
 
 class NMPC(AMPC):
@@ -160,7 +172,15 @@ class NMPC(AMPC):
         self._warm: np.ndarray | None = None
 
     def reset(self, y0, u0) -> None:
-        """Start as the AMPC does (see :meth:`AMPC.reset`); the warm start is cleared."""
+        """Start as the AMPC does; the warm start is cleared.
+
+        Parameters
+        ----------
+        y0 : mapping of str to float
+            Steady-state measurements (as the AMPC's :meth:`AMPC.reset`).
+        u0 : mapping of str to float
+            The steady-state commands ``P_ref[i]``, ``G_ref[i]`` (pu).
+        """
         super().reset(y0, u0)
         self._warm = None
 
@@ -357,6 +377,10 @@ class NMPC(AMPC):
         iu = nX + nZ
         lbw[iu:iu + nU:2] = np.tile(pl, len(L.moves))
         ubw[iu:iu + nU:2] = np.tile(ph, len(L.moves))
+        gb = self._gate_bounds(d_hat)
+        if gb is not None:
+            lbw[iu + 1:iu + nU:2] = np.tile(gb[0], len(L.moves))
+            ubw[iu + 1:iu + nU:2] = np.tile(gb[1], len(L.moves))
         if nlp["peak"]:
             lbw[-1] = max(float(floor), 0.0)
         w0 = np.clip(self._initial(x_hat), lbw, ubw)

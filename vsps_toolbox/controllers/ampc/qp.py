@@ -33,6 +33,8 @@ Problem (PIQP: ``min 1/2 z'Pz + c'z`` s.t. ``Az = b``, ``h_l <= Gz <= h_u``, ``x
            rotor_voltage_dynamic (14):  min(lower, 0) <= K_P2Ur (P_ref,i,m - P_ref,i,m-1)
                                         <= max(upper, 0)
            converter_power: p_min <= P_ref,i,m <= p_max     (bounds)
+           gate no-reverse: G_ref,i,m >= min(G_ref,i,set, G_ref,i,last)  (bounds, with a load
+                            increase; <= max(...) with a decrease; AMPCSettings.gate_no_reverse)
 
 with ``d`` the move from the previous step (the first move from the applied command),
 ``u^prev`` the previous plan shifted one step (absent at the first step), ``P_ref,i*`` unit
@@ -512,6 +514,7 @@ class MPCProblem:
                  u_prev: np.ndarray, dw_target: float, wr_target: np.ndarray,
                  rows_A: np.ndarray, rows_lo: np.ndarray, rows_up: np.ndarray,
                  p_bounds: tuple[np.ndarray, np.ndarray] | None = None,
+                 g_bounds: tuple[np.ndarray, np.ndarray] | None = None,
                  u_plan: np.ndarray | None = None, p_target: np.ndarray | None = None,
                  peak_floor: float = 0.0, peak_sign: float = 1.0) -> dict:
         """The QP's data for this step.
@@ -537,6 +540,9 @@ class MPCProblem:
         p_bounds : tuple of ndarray, optional
             Each unit's bounds on its power command, tighter than the converter's range
             (the no-reverse constraint); default the converter's range.
+        g_bounds : tuple of ndarray, optional
+            Each unit's bounds on its gate command (the gate's no-reverse constraint);
+            default none (the gate's range bounds its position, softly).
         u_plan : ndarray, optional
             ``(N, nu)``: the previous plan's commands, shifted one step; with the weight
             ``plan_weight`` the plan is kept close to it (a proximal term).
@@ -652,6 +658,9 @@ class MPCProblem:
             pmin, pmax = p_bounds
         x_l[L.iu[:, None] + 2 * np.arange(n)] = pmin - ulc[0::2]
         x_u[L.iu[:, None] + 2 * np.arange(n)] = pmax - ulc[0::2]
+        if g_bounds is not None:
+            x_l[L.iu[:, None] + 2 * np.arange(n) + 1] = g_bounds[0] - ulc[1::2]
+            x_u[L.iu[:, None] + 2 * np.arange(n) + 1] = g_bounds[1] - ulc[1::2]
         # cost
         p, rho = w["p_pcc"], w["overshoot_weight"]  # rho: the overshoot weight
         cp = Cs[:, self.i_pcc, :]  # (S, nx)

@@ -103,6 +103,15 @@ class AMPCSettings(Settings):
         frequency's later fall (see the documentation). Default False: with the peak
         objective, cutting the power at first to store kinetic energy for the peak is what
         the bound does too.
+    gate_no_reverse : bool
+        Keep each unit's gate command from closing against the estimated imbalance: with a
+        load increase (``d_hat > no_reverse_threshold``) ``G_ref[i]`` stays at or above the
+        lower of its opening at the unit's share of the imbalance (the hill chart's at the
+        power of eq. (1): where the gate will stay) and its last command, and the reverse for
+        a load decrease. Without it, after the
+        arrest, with the frequency held at its past extreme, the plan may close the gate for
+        the water column's inverse response (a closing gate first raises the turbine's power)
+        and lose the mechanical power for good (see "Why the AMPC holds"). Default True.
     no_reverse_threshold : float
         The estimated imbalance (pu on 100 MVA) beyond which the no-reverse bound applies, in
         ``[0, 100]``. Default 0.05.
@@ -215,6 +224,7 @@ class AMPCSettings(Settings):
     overshoot_weight: float = param(_nonneg("", "weight above the frequency target / p_pcc",
                                             1.0), 1e-3)
     no_reverse: bool = False
+    gate_no_reverse: bool = True
     no_reverse_threshold: float = param(_nonneg("pu", "imbalance that triggers no-reverse",
                                                 100.0), 0.05)
     droop: float = param(Spec("pu/pu", "droop of the VSPS units in eq. (1)", 0.0, 1.0), 0.05)
@@ -262,9 +272,10 @@ class AMPCSettings(Settings):
             is not a non-empty sequence of names including ``omega_pcc``, or a measured
             signal has no finite standard deviation > 0 in ``measurement_std``.
         """
-        if not isinstance(self.no_reverse, bool):
-            raise ParameterError(f"[AMPCSettings] no_reverse = {self.no_reverse!r}: expected "
-                                 "True or False")
+        for name in ("no_reverse", "gate_no_reverse"):
+            if not isinstance(getattr(self, name), bool):
+                raise ParameterError(f"[AMPCSettings] {name} = {getattr(self, name)!r}: "
+                                     "expected True or False")
         if self.Nc > self.steps:
             raise ParameterError(f"[AMPCSettings] Nc = {self.Nc} must not exceed N = "
                                  f"{self.steps}" + ("" if self.N else
