@@ -126,6 +126,10 @@ def test_bad_sets_are_one_line_errors(tmp_path):
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "--workers 0" in p.stderr
     with pytest.raises(ParameterError, match="judged = 'fsps'"):
         validate("quick", judged="fsps")
+    p = run_cli("validate", "--controllers", "fsps,vic,ampc", "--judged", "nmpc")
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "--judged nmpc" in p.stderr
+    p = run_cli("validate", "--controllers", "fsps,lqr")
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "lqr" in p.stderr
 
 
 @pytest.mark.cli
