@@ -205,6 +205,7 @@ class AMPC(Controller):
         vsps_share = [u.unit.rated_power_mw / SYSTEM_BASE_MVA / s.droop for u in units]
         self.droop_sum = float(mp.grid.droop_sum + sum(vsps_share) + mp.grid.d_sys)
         self.p_set = np.array([mp.u0[k] for k in self._iu_ctrl[0::2]])
+        self.g_set = np.array([mp.u0[k] for k in self._iu_ctrl[1::2]])
         self.governors = [VSPSSpeedGovernor(u, i + 1, self.p_set[i], s.sample_time)
                           for i, u in enumerate(units)]
         self.measurement_cov = np.diag([s.measurement_std[split(y)[0]] ** 2
@@ -420,17 +421,23 @@ class AMPC(Controller):
         Ca = np.hstack([C[self._iy_meas], D[self._iy_meas, self._iu_load][:, None]])
         self.estimator.correct(y, h[self._iy_meas], Ca)
 
+    @staticmethod
+    def _no_reverse(lo: np.ndarray, hi: np.ndarray, ref: np.ndarray, last: np.ndarray,
+                    d_hat: float) -> tuple[np.ndarray, np.ndarray]:
+        """``[lo, hi]`` narrowed against the imbalance: with a load increase no command below
+        the lower of ``ref`` (the pre-disturbance command) and ``last`` (the last one), the
+        reverse for a load decrease; ``last`` keeps a rate-limited command feasible."""
+        if d_hat > 0:
+            return np.maximum(lo, np.minimum(ref, last)), hi
+        return lo, np.minimum(hi, np.maximum(ref, last))
+
     def _power_bounds(self, d_hat: float) -> tuple[np.ndarray, np.ndarray]:
         """The converter's range, narrowed by the no-reverse bound when it applies."""
         lo = np.array([lim.p_min for lim in self.limits])
         hi = np.array([lim.p_max for lim in self.limits])
         s = self.settings
         if s.no_reverse and abs(d_hat) > s.no_reverse_threshold:
-            last = self.u_prev[0::2]
-            if d_hat > 0:  # load increase: no power command below the dispatch (or the last)
-                lo = np.maximum(lo, np.minimum(self.p_set, last))
-            else:
-                hi = np.minimum(hi, np.maximum(self.p_set, last))
+            lo, hi = self._no_reverse(lo, hi, self.p_set, self.u_prev[0::2], d_hat)
         return lo, hi
 
     def _gate_bounds(self, d_hat: float) -> tuple[np.ndarray, np.ndarray] | None:
@@ -443,13 +450,7 @@ class AMPC(Controller):
             return None
         lo = np.array([lim.g_min for lim in self.limits])
         hi = np.array([lim.g_max for lim in self.limits])
-        g_set = self.model_plant.u0[self._iu_ctrl[1::2]]
-        last = self.u_prev[1::2]  # within the rate's reach of the gate: feasible
-        if d_hat > 0:
-            lo = np.maximum(lo, np.minimum(g_set, last))
-        else:
-            hi = np.minimum(hi, np.maximum(g_set, last))
-        return lo, hi
+        return self._no_reverse(lo, hi, self.g_set, self.u_prev[1::2], d_hat)
 
     def _targets(self, d_hat: float) -> tuple[float, np.ndarray, np.ndarray]:
         """``domega*_PCC`` (eq. 1), each unit's power command at its share of ``d_hat`` and the
