@@ -532,6 +532,50 @@ def test_the_rows_bound_the_exact_currents_of_the_plan(stock):
         assert peak(out, name, limit) == pytest.approx(1.0 - margin, abs=2e-3), name
 
 
+def _plan_defect(ampc, x, d, plan):
+    """The largest one-sample error of a plan's states against the nonlinear model
+    integrated (CVODES, tight) from each planned state with the planned commands, pu."""
+    import casadi as ca
+
+    m, mp = ampc.model_plant.model, ampc.model_plant
+    X, U = plan["x"], plan["u"]
+    xs = np.vstack([x[None], X])
+    u = np.tile(mp.u0, (len(U), 1))
+    u[:, ampc._iu_load] = d
+    u[:, ampc._iu_ctrl] = U
+    xv, uv = ca.MX.sym("x", len(x)), ca.MX.sym("u", len(mp.u0))
+    F = ca.integrator("F", "cvodes", {"x": xv, "p": uv, "ode": m.f(xv, uv, m.p0)}, 0.0,
+                      ampc.predictor.T, {"abstol": 1e-12, "reltol": 1e-10})
+    end = np.asarray(F.map(len(U))(x0=xs[:-1].T, p=u.T)["xf"]).T
+    return float(np.max(np.abs(end - xs[1:])))
+
+
+def test_sqp_iterations_bring_the_plan_to_the_nonlinear_model():
+    """A 300 MW imbalance from the steady state: the first plan, linearized at the steady
+    state, is off the nonlinear model by the grid governors' valve saturation and the water
+    column (measured 0.065 pu in a governor's valve over one sample); relinearized along its
+    own plan (sequential QPs at one instant) the error falls below a quarter of it (measured
+    0.0086 pu after three), and a step with ``sqp_iterations`` solves that many QPs."""
+    case = ieee24("vsps", "ampc")
+    errs = {}
+    for it in (1, 3):
+        ampc = AMPC(case.plant, AMPCSettings(plan_weight=0.0))
+        x = ampc.model_plant.x0.copy()
+        out = ampc.plan_for(x, 3.0, iterations=it)
+        assert out["status"] == "solved"
+        assert out["diagnostics"]["sqp_iterations"] == it
+        errs[it] = _plan_defect(ampc, x, 3.0, out["plan"])
+    assert errs[1] > 0.01
+    assert errs[3] < 0.25 * errs[1]
+    for prediction, n in (("ltv", 3), ("lti", 1)):  # the LTI prediction has nothing to iterate
+        s = AMPCSettings(sqp_iterations=3, prediction=prediction)
+        c = ieee24("vsps", "ampc", settings=s)
+        res = simulate(c.plant, c.controllers, c.scenario, 0.25, progress=False)
+        assert [r["sqp_iterations"] for r in res.diagnostics["ampc"]] == [n] * 3
+    with pytest.raises(ParameterError, match="sqp_iterations"):
+        AMPCSettings(sqp_iterations=0)
+
+
 def test_no_reverse_keeps_the_power_command_from_going_against_the_imbalance():
     """Without the proximal term the quadratic objective lowers the power command after the
     load step (banking rotor energy); the no-reverse bound keeps it at or above the dispatch."""

@@ -334,7 +334,7 @@ class AMPC(Controller):
         # 2-6. linearize, discretize, constraints, build, solve
         u_cmd, status = None, "not solved"
         try:
-            u_cmd, status = self._optimize(t, x_hat, d_hat, rec)
+            u_cmd, status = self._iterate(t, x_hat, d_hat, rec, self.settings.sqp_iterations)
         except (VSPSError, np.linalg.LinAlgError, ValueError, ArithmeticError) as exc:
             status = f"error: {type(exc).__name__}: {exc}"
         rec["status"] = status
@@ -399,18 +399,29 @@ class AMPC(Controller):
         if u_prev is not None:
             self.u_prev = np.asarray(u_prev, float).copy()
             self.u_full[self._iu_ctrl] = self.u_prev
-        x_hat = np.asarray(x_hat, float)
-        for k in range(max(int(iterations), 1)):
-            if k and self.plan is not None:  # a step reads the plan one step on: undo the shift
+        rec: dict = {}
+        u0, status = self._iterate(float(t), np.asarray(x_hat, float), float(d_hat), rec,
+                                   iterations)
+        return {"status": status, "u0": u0, "plan": self.plan if u0 is not None else None,
+                "diagnostics": rec}
+
+    def _iterate(self, t: float, x_hat: np.ndarray, d_hat: float, rec: dict,
+                 iterations: int):
+        """``iterations`` QPs at one instant, each (with ``"ltv"``) linearized along the plan
+        of the one before; the last one's first move and status (``rec`` holds its record,
+        with the number of QPs in ``sqp_iterations``)."""
+        n = max(int(iterations), 1) if self.settings.prediction == "ltv" else 1
+        u0, status = None, "not solved"
+        for k in range(n):
+            if k:  # a step reads the plan one step on: undo the shift
                 self.plan = {"t": self.plan["t"],
                              "x": np.vstack([x_hat[None], self.plan["x"][:-1]]),
                              "u": np.vstack([self.plan["u"][:1], self.plan["u"][:-1]])}
-            rec: dict = {}
-            u0, status = self._optimize(float(t), x_hat, float(d_hat), rec)
+            u0, status = self._optimize(t, x_hat, d_hat, rec)
             if u0 is None:
                 break
-        return {"status": status, "u0": u0, "plan": self.plan if u0 is not None else None,
-                "diagnostics": rec}
+        rec["sqp_iterations"] = k + 1
+        return u0, status
 
     # -- stages --------------------------------------------------------------------------
     def _estimate(self, y: np.ndarray) -> None:

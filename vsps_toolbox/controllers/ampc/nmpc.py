@@ -348,6 +348,11 @@ class NMPC(AMPC):
         rest = np.zeros(nS + 1 + (0 if self._nlp["peak"] else N))
         return np.concatenate([X, Z, U, rest])
 
+    def _iterate(self, t: float, x_hat: np.ndarray, d_hat: float, rec: dict,
+                 iterations: int):
+        # the NLP solves to convergence: one solve per sample whatever ``sqp_iterations``
+        return super()._iterate(t, x_hat, d_hat, rec, 1)
+
     def _optimize(self, t: float, x_hat: np.ndarray, d_hat: float, rec: dict):
         s, L = self.settings, self.layout
         t0 = time.perf_counter()

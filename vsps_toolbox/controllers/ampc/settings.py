@@ -136,6 +136,10 @@ class AMPCSettings(Settings):
         ``"lti"``: the paper's prediction, one linearization at the current estimate over the
         whole horizon. ``"ltv"`` (default): each step of the horizon linearized along the
         previous plan, shifted one step (the improvement the paper names as its open limit).
+    sqp_iterations : int
+        With ``"ltv"``, QPs solved per sample, each linearized along the plan of the one
+        before (a sequential QP at the same instant; 1, the default, is one QP along the
+        previous sample's plan: the real-time iteration). In ``[1, 20]``.
     measured : tuple of str
         The signals the Kalman filter reads: plant-wide names (``omega_pcc``) or per-unit
         base names (``omega_r``: every unit's); it must include ``omega_pcc``. The grid
@@ -235,6 +239,8 @@ class AMPCSettings(Settings):
                                         high_open=False), 1e5)
     prediction: str = param(Spec("", "prediction model", kind=str, choices=("lti", "ltv")),
                             "ltv")
+    sqp_iterations: int = param(Spec("", "QPs per sample along the last plan (ltv)", 1, 20,
+                                     low_open=False, high_open=False, kind=int), 1)
     measured: tuple = ("omega_pcc", "omega_r", "P_e", "G")
     measurement_std: dict = field(default_factory=lambda: dict(DEFAULT_MEASUREMENT_STD))
     process_std: float = param(Spec("pu", "process noise std per sample", 0.0, 1.0), 1e-5)
