@@ -41,10 +41,11 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     runs = {"startup": [], "derive": [], "analyze": [], "simulate": [],
-            "ampc": ["--horizons", "10,20,50", "--units", "1,2"]}
+            "ampc": ["--horizons", "10,20,50", "--units", "1,2"], "bound": []}
     if args.quick:
         runs.update(derive=["--points", "20"], analyze=["--points", "4"], simulate=["--duration", "5"],
-                    ampc=["--horizons", "10", "--units", "1", "--steps", "5", "--repeats", "5"])
+                    ampc=["--horizons", "10", "--units", "1", "--steps", "5", "--repeats", "5"],
+                    bound=["--horizon", "2"])
     for name, extra in runs.items():
         print(f"benchmarks/{name}.py {' '.join(extra)}", flush=True)
         subprocess.run([sys.executable, str(HERE / f"{name}.py"), *extra, "--json",

@@ -404,6 +404,19 @@ def benchmark_tables(out: str) -> None:
                          f"{r['bare_median_ms']:.2f} | {r['bare_iterations']} | "
                          f"{'-' if pc is None else f'{pc:.0f}'} | {'-' if dm is None else f'{dm:.1f}'} |")
         lines.append("")
+    b = load("bound")
+    if b:
+        lines += [f"**Performance bound** (`benchmarks/bound.py`: the stock case's causal bound, "
+                  f"{b['horizon_s']:g} s horizon, {b['hold_s']:g} s hold)", "",
+                  "| epigraph | wall | IPOPT iterations | per iteration | bound |",
+                  "|---|---|---|---|---|"]
+        for k in ("shared", "chained"):
+            r = b[k]
+            lines.append(f"| {k} | {r['wall_s']:.1f} s | {r['iterations']} | "
+                         f"{1e3 * r['s_per_iteration']:.0f} ms | {r['max_deviation_hz']:.6f} Hz |")
+        lines += ["", f"The chained epigraph solves {b['speedup']:.1f} times faster; the optima "
+                  f"differ by {b['optimum_difference_hz']:+.1e} Hz (each a local optimum of the "
+                  "non-convex problem).", ""]
     st = load("startup")
     if st:
         lines += ["**Start-up** (`benchmarks/startup.py`, median of 7 fresh interpreters)", "",
@@ -500,10 +513,11 @@ ABLATION = (
         "objective": "one_sided", "N": 40, "Nc": 2, "blocking": "hold", "p_i": 1e-4,
         "plan_weight": 300.0, "overshoot_weight": 0.01, "no_reverse": True,
         "slack_linear": 1e4, "slack_quadratic": 1e4, "gate_no_reverse": False}),
+    ("three QPs per sample (sqp_iterations = 3), not one", {"sqp_iterations": 3}),
 )
-#: The validation scenarios of the ablation: both variants, and the longer water column
-#: where the gate's no-reverse bound decides.
-ABLATION_SCENARIOS = ("stock", "calibrated", "tw2")
+#: The validation scenarios of the ablation: both variants, the longer water column where the
+#: gate's no-reverse bound decides, and the part load where the linearization does.
+ABLATION_SCENARIOS = ("stock", "calibrated", "tw2", "p150")
 
 
 def ampc_ablation(out: str) -> None:

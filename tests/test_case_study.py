@@ -407,6 +407,23 @@ def test_the_causal_bound_waits_for_the_first_informed_sample_and_is_above_the_b
     assert err < 1e-4  # the collocation's accuracy at 3 Radau points per 0.1 s
 
 
+def test_the_chained_and_the_shared_epigraph_are_the_same_problem():
+    """The peak as one variable per interval chained equal, or as one shared variable: the
+    same problem on a 2 s horizon: optima within 0.1 % (the solver's paths end in different
+    local optima of the non-convex problem: measured 2.3e-6 pu of 7.8e-3 pu apart)."""
+    from vsps_toolbox.errors import ParameterError
+    from vsps_toolbox.optimal.bound import BoundSettings, performance_bound
+
+    case = ieee24("vsps", "governor")
+    got = {e: performance_bound(case, BoundSettings(horizon_s=2.0, epigraph=e), progress=False)
+           for e in ("chained", "shared")}
+    assert got["chained"].max_deviation_pu == pytest.approx(got["shared"].max_deviation_pu,
+                                                            rel=1e-3)
+    assert got["chained"].status == got["shared"].status == "Solve_Succeeded"
+    with pytest.raises(ParameterError, match="epigraph"):
+        BoundSettings(epigraph="dense")
+
+
 def test_the_causal_bound_holds_the_whole_intervals_before_the_first_informed_sample():
     """floor((t_event + hold_s) / interval_s) intervals are held: a controller sampled every
     0.1 s with a 10 ms computation delay acts at 0.11 s, so the bound holds one interval of

@@ -98,6 +98,13 @@ class BoundSettings(Settings):
         tau`` the problem holds the whole intervals that end before then
         (``floor(hold_s / interval_s)`` of them), so the result stays a bound for that
         controller.
+    epigraph : {"chained", "shared"}, optional
+        How the peak ``z`` enters the problem: ``"chained"`` (default) one copy per interval,
+        constrained equal to the next, so every row couples neighbouring intervals only;
+        ``"shared"`` one variable in every epigraph row (a dense column of IPOPT's KKT
+        matrix). The same problem and optimum (to the solver's tolerance and the local
+        optimum it finds); the chained one solves faster (measured, with the ratio:
+        ``benchmarks/bound.py``).
 
     Raises
     ------
@@ -129,6 +136,8 @@ class BoundSettings(Settings):
                                   low_open=False), 1e-4)
     hold_s: float = param(Spec("s", "inputs held at their pre-disturbance values after the "
                                "first event", 0.0, 60.0, low_open=False), 0.0)
+    epigraph: str = param(Spec("", "the peak's variable: one per interval, or one shared",
+                               kind=str, choices=("chained", "shared")), "chained")
 
     def validate(self) -> None:
         """Check that the horizon is a whole number of intervals (called on creation).
@@ -363,7 +372,12 @@ def performance_bound(case: Case, settings: BoundSettings | None = None, *,
     X = ca.MX.sym("X", nx, K + 1)
     Z = ca.MX.sym("Z", nx, K * d)
     Uc = ca.MX.sym("U", len(ci), K)
-    zeta = ca.MX.sym("z")
+    # the peak: chained, one variable per interval constrained equal to the next (the
+    # epigraph's rows couple neighbouring intervals only), or one shared by every row (a
+    # dense column of the KKT matrix, whose fill-in took most of IPOPT's time)
+    nz = K if s.epigraph == "chained" else 1
+    zeta = ca.MX.sym("z", 1, nz)
+    zcol = ca.horzcat(*[ca.repmat(zeta[min(k, nz - 1)], 1, d) for k in range(K)])
     # full input matrix at every collocation point: the scenario's inputs, the controls
     sel = np.zeros((nu, len(ci)))
     sel[ci, range(len(ci))] = 1.0
@@ -384,16 +398,17 @@ def performance_bound(case: Case, settings: BoundSettings | None = None, *,
         cont.append(ca.mtimes(poly, D) - X[:, k + 1])
     # path constraints at every collocation point
     w_pcc = Z[m.index("state", "omega_pcc"), :]
-    path = [zeta - (w_pcc - 1.0), zeta + (w_pcc - 1.0)]
+    path = [zcol - (w_pcc - 1.0), zcol + (w_pcc - 1.0)]
+    chain = zeta[:, 1:] - zeta[:, :-1]
     lim_rows, lim_ub = [], []
     for i, u in enumerate(plant.units):
         dm = u.dfim
         for name, ub in (("I_r", dm.i_r_max), ("I_s", dm.i_s_max), ("U_r", dm.u_r_max)):
             lim_rows.append(yz[m.index("output", signal(name, i + 1)), :])
             lim_ub.append(ub)
-    g = ca.vertcat(*[ca.vec(v) for v in dyn], *[ca.vec(v) for v in cont],
+    g = ca.vertcat(*[ca.vec(v) for v in dyn], *[ca.vec(v) for v in cont], ca.vec(chain),
                    *[ca.vec(v) for v in path], *[ca.vec(v) for v in lim_rows])
-    n_eq = nx * K * d + nx * K
+    n_eq = nx * K * d + nx * K + nz - 1
     lbg = np.concatenate([np.zeros(n_eq), np.zeros(2 * K * d), np.full(len(lim_rows) * K * d,
                                                                         -np.inf)])
     ubg = np.concatenate([np.zeros(n_eq), np.full(2 * K * d, np.inf),
@@ -421,16 +436,17 @@ def performance_bound(case: Case, settings: BoundSettings | None = None, *,
     LX = np.tile(lx[:, None], (1, K + 1))
     UX = np.tile(ux[:, None], (1, K + 1))
     LX[:, 0] = UX[:, 0] = x0
-    w = ca.vertcat(ca.vec(X), ca.vec(Z), ca.vec(Uc), zeta)
-    lbw = np.concatenate([LX.ravel(order="F"), np.tile(lx, K * d), LU.ravel(order="F"), [0.0]])
+    w = ca.vertcat(ca.vec(X), ca.vec(Z), ca.vec(Uc), ca.vec(zeta))
+    lbw = np.concatenate([LX.ravel(order="F"), np.tile(lx, K * d), LU.ravel(order="F"),
+                          np.zeros(nz)])
     ubw = np.concatenate([UX.ravel(order="F"), np.tile(ux, K * d), UU.ravel(order="F"),
-                          [np.inf]])
+                          np.full(nz, np.inf)])
     u_prev = ca.horzcat(ca.DM(plant.u0[ci]), Uc[:, :-1])
     moves = ca.sumsqr(Uc - u_prev) / K
-    J = zeta + s.w_move * moves
+    J = zeta[0] + s.w_move * moves
     z0 = float(np.max(np.abs(Xr[:, m.index("state", "omega_pcc")] - 1.0)))
     w0 = np.concatenate([X0g.T.ravel(order="F"), Z0g.T.ravel(order="F"),
-                         U0g.T.ravel(order="F"), [z0]])
+                         U0g.T.ravel(order="F"), np.full(nz, z0)])
     w0 = np.clip(w0, lbw, ubw)
     solver = ca.nlpsol("bound", "ipopt", {"x": w, "f": J, "g": g},
                        {"expand": True,  # SX graph: the same problem, about 2x faster
@@ -448,7 +464,7 @@ def performance_bound(case: Case, settings: BoundSettings | None = None, *,
     wv = np.asarray(sol["x"]).ravel()
     Xs = wv[:nx * (K + 1)].reshape(K + 1, nx)
     Zs = wv[nx * (K + 1):nx * (K + 1) + nx * K * d].reshape(K * d, nx)
-    Us = wv[nx * (K + 1) + nx * K * d:-1].reshape(K, len(ci))
+    Us = wv[nx * (K + 1) + nx * K * d:-nz].reshape(K, len(ci))
     dev = Zs[:, m.index("state", "omega_pcc")] - 1.0
     k = int(np.argmax(np.abs(dev)))
     f0 = plant.frequency_hz
