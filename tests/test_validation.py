@@ -37,7 +37,7 @@ def test_the_full_set_has_every_scenario_the_issue_names_and_unique_names():
                    "0.2 s", "1 unit", "3 units", "4 units", "detailed DFIM plant",
                    "another unit"):  # 3 and 4 units: of 190 and 145 MW (bus 13 holds 591 MW)
         assert needed in labels, needed
-    assert SETS["quick"] == SCENARIOS[:1] and VERSION == "1"
+    assert SETS["quick"] == SCENARIOS[:1] and VERSION == "2"
     # every scenario's case can be built (an infeasible dispatch would fail here, not in a run)
     from vsps_toolbox.cases import ieee24
 
@@ -47,6 +47,28 @@ def test_the_full_set_has_every_scenario_the_issue_names_and_unique_names():
         assert case.plant.n_units == sc.units_online
     other = [s for s in SCENARIOS if s.unit_file][0].case_kwargs()["unit"]
     assert other.name == "validation-280MW" and other.dfim.speed_min == 0.87
+
+
+def test_scenarios_with_the_same_bound_problem_share_one_bound_task():
+    """The detailed plant's scenarios are judged against the reduced plant's bound and the
+    0.05 s sample time's causal bound is the free one: each such bound is solved once."""
+    from vsps_toolbox.studies.validation import _tasks
+
+    by = {s.name: s for s in SCENARIOS}
+    picked = [by[n] for n in ("stock", "calibrated", "detailed", "detailed_cal", "ts005",
+                              "ts02")]
+    tasks, held, bounds = _tasks(picked, ["fsps", "vic", "ampc"], 30.0, 10.0)
+    keys = [t.key for t in tasks]
+    assert len(set(keys)) == len(keys)
+    assert held["ts005"]["ampc"] == 0 and held["ts02"]["ampc"] == 2
+    assert held["stock"]["ampc"] == 1 and held["stock"]["vic"] == 0
+    assert bounds["detailed", 1] == bounds["stock", 1] == "stock bound1"
+    assert bounds["detailed_cal", 0] == bounds["calibrated", 0] == "calibrated bound0"
+    assert bounds["ts005", 0] == bounds["ts02", 0] == "stock bound0"
+    assert bounds["ts02", 2] == "ts02 bound2"
+    solved = [k for k in keys if " bound" in k]
+    assert sorted(solved) == sorted({"stock bound0", "stock bound1", "calibrated bound0",
+                                     "calibrated bound1", "ts02 bound2"})
 
 
 def test_the_quick_set_is_the_stock_case_study_and_the_ampc_meets_its_bar(quick):

@@ -45,7 +45,7 @@ __all__ = ["Scenario", "SCENARIOS", "SETS", "VERSION", "BAR", "Validation", "val
            "first_extreme", "assess_run", "OTHER_UNIT"]
 
 #: The validation set's version: it changes whenever a scenario or the bar does.
-VERSION = "1"
+VERSION = "2"
 #: The unit of other parameters than the stock one (shipped with the tests).
 OTHER_UNIT = "tests/data/units/validation-280MW.toml"
 #: The bar the AMPC must reach on every scenario (see the module docstring).
@@ -657,6 +657,32 @@ def _row(sc: Scenario, got: dict, names: Sequence[str], judged: str,
     return row
 
 
+def _tasks(scenarios, names, duration: float, bound_horizon: float):
+    """The study's tasks: every configuration's run on every scenario, then one bound per
+    distinct bound problem; with each scenario's held intervals per VSPS configuration and,
+    per ``(scenario, held intervals)``, the key of its bound's task (scenarios whose bound
+    problems are the same, as the detailed plant's and the reduced plant's, share one)."""
+    from ..controllers import registry
+    from .runner import Task
+
+    vsps = [n for n in names if registry.get(n).plant_kind == "vsps"]
+    tasks, held = [], {}
+    bounds: dict[tuple[str, int], str] = {}  # (scenario, held intervals) -> its bound's task
+    first: dict[str, str] = {}  # one task per distinct bound problem (the detailed plant's
+    for sc in scenarios:        # scenarios, a sample time's, share the reduced plant's)
+        for name in names:
+            tasks.append(Task(f"{sc.name} {name}", _run_task, (sc, name, duration)))
+        held[sc.name] = {n: _held(sc, n) for n in vsps}
+        for k in sorted({0, *held[sc.name].values()}):
+            problem = json.dumps([_study_kwargs(sc), k], sort_keys=True, default=repr)
+            if problem not in first:
+                first[problem] = f"{sc.name} bound{k}"
+                tasks.append(Task(first[problem], _bound_task,
+                                  (sc, k * _interval(), bound_horizon)))
+            bounds[sc.name, k] = first[problem]
+    return tasks, held, bounds
+
+
 def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = None,
              duration: float = 30.0, bound_horizon: float = 10.0,
              executor: Executor | None = None, progress: bool | None = None,
@@ -714,7 +740,7 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
     >>> result = validate("quick", progress=False)  # doctest: +SKIP
     >>> print(result.table())  # doctest: +SKIP
     """
-    from .runner import StudyStore, Task, run
+    from .runner import StudyStore, run
 
     if scenarios is None:
         if set_name not in SETS:
@@ -737,27 +763,20 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
     if judged not in names[1:]:
         raise ParameterError(f"judged = {judged!r}: expected one of the compared controllers "
                              f"({', '.join(names[1:])})", parameter="judged", value=judged)
-    vsps = [n for n in names if registry.get(n).plant_kind == "vsps"]
-    tasks, held = [], {}
-    for sc in scenarios:
-        for name in names:
-            tasks.append(Task(f"{sc.name} {name}", _run_task, (sc, name, duration)))
-        held[sc.name] = {n: _held(sc, n) for n in vsps}
-        for k in sorted({0, *held[sc.name].values()}):
-            tasks.append(Task(f"{sc.name} bound{k}", _bound_task,
-                              (sc, k * _interval(), bound_horizon)))
+    tasks, held, bounds = _tasks(scenarios, names, duration, bound_horizon)
     if store is not None:
         store = StudyStore(store, {"study": "validation", "set": set_name, "version": VERSION,
                                    "duration_s": duration, "bound_horizon_s": bound_horizon,
                                    "controllers": list(names), "judged": judged,
-                                   "scenarios": [asdict(s) for s in scenarios]})
+                                   "scenarios": [asdict(s) for s in scenarios],
+                                   "tasks": [t.key for t in tasks]})
     out = run(tasks, executor=executor, progress=progress, desc=f"validation ({set_name})",
               store=store)
     rows = []
     for sc in scenarios:
         got = {n: out[f"{sc.name} {n}"] for n in names}
         for k in {0, *held[sc.name].values()}:
-            got[f"bound{k}"] = out[f"{sc.name} bound{k}"]
+            got[f"bound{k}"] = out[bounds[sc.name, k]]
         got["bound"] = got["bound0"]
         got["causal_bound"] = got[f"bound{held[sc.name].get(judged, 0)}"]
         own = {n: f"bound{held[sc.name].get(n, 0)}" for n in names[1:]}
