@@ -439,7 +439,7 @@ def validation_outputs(record: str, out: str) -> None:
     from vsps_toolbox.studies.validation import BAR, Validation
 
     doc = json.loads(open(record, encoding="utf-8").read())
-    v = Validation(doc["rows"], doc["set"], doc["version"])
+    v = Validation(doc["rows"], doc["set"], doc["version"], doc.get("wall_time_s"))
     os.makedirs(out, exist_ok=True)
     if os.path.abspath(record) != os.path.abspath(os.path.join(out, "validation.json")):
         _write(os.path.join(out, "validation.json"), json.dumps(doc, indent=1))
@@ -452,23 +452,40 @@ def validation_outputs(record: str, out: str) -> None:
     def sh(x):
         return "-" if x is None else f"{x:.3f}"
 
-    lines = ["| scenario | FSPS (Hz) | VIC (Hz) | AMPC (Hz) | causal bound (Hz) | "
-             "perfect-foresight bound (Hz) | AMPC share | VIC share | AMPC misses |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    from vsps_toolbox.studies.case_study import _title
+
+    # one column per compared configuration (the record's, the reference first), one share
+    # column per configuration but the reference; a configuration a row did not run is "-"
+    names = list(dict.fromkeys(n for r in v.rows for n in r.get("controllers", ())))
+    judged = next((r["judged"] for r in v.rows if "judged" in r), names[-1])
+    short = {n: _title(n).split()[0] for n in names}
+
+    def cell(r, k):
+        return hz(r, k) if k in r else "-"
+
+    lines = ["| scenario | " + " | ".join(f"{short[n]} (Hz)" for n in names)
+             + " | causal bound (Hz) | perfect-foresight bound (Hz) | "
+             + " | ".join(f"{short[n]} share" for n in names[1:])
+             + f" | {short[judged]} misses |",
+             "|---|" + "---|" * (2 * len(names) + 2)]
     for r in v.rows:
         miss = [k.replace("_", " ") for k, ok in r["bar"].items() if ok is False]
-        lines.append(f"| {r['label']} | {hz(r, 'fsps')} | {hz(r, 'vic')} | {hz(r, 'ampc')} | "
-                     f"{hz(r, 'causal_bound')} | {hz(r, 'bound')} | {sh(r.get('share_ampc'))} | "
-                     f"{sh(r.get('share_vic'))} | {', '.join(miss) or 'none'} |")
+        lines.append(f"| {r['label']} | " + " | ".join(cell(r, n) for n in names)
+                     + f" | {hz(r, 'causal_bound')} | {hz(r, 'bound')} | "
+                     + " | ".join(sh(r.get(f"share_{n}")) for n in names[1:])
+                     + f" | {', '.join(miss) or 'none'} |")
     s = v.summary()
     med = s["median_share"]
-    lines += ["", f"Set `{v.set_name}`, version {v.version}: the AMPC meets every criterion on "
+    lines += ["", f"Set `{v.set_name}`, version {v.version}: the {_title(judged)} meets every "
+              f"criterion on "
               f"{s['passed']} of {s['scenarios']} scenarios; the median of its shares (over the "
               f"scenarios where the causal bound gains more than {BAR['material_pct']:g} %) is "
               + (f"{med:.3f}" if med is not None else "n/a")
               + f" (bar: at least {BAR['min_share']} each, {BAR['median_share']} median)."]
+    if v.wall_time_s is not None:
+        lines += ["", f"The run took {v.wall_time_s / 60:.1f} minutes (wall clock)."]
     errors = [f"{r['label']}, {k}: {r[k]['error']}" for r in v.rows
-              for k in ("fsps", "vic", "ampc", "bound", "causal_bound") if "error" in r[k]]
+              for k in (*names, "bound", "causal_bound") if "error" in r.get(k, {})]
     if errors:
         lines += ["", "Failed runs:", ""] + [f"- {e}" for e in errors]
     _write(os.path.join(out, "validation.md"), "\n".join(lines) + "\n")

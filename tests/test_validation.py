@@ -66,6 +66,8 @@ def test_scenarios_with_the_same_bound_problem_share_one_bound_task():
     assert bounds["detailed_cal", 0] == bounds["calibrated", 0] == "calibrated bound0"
     assert bounds["ts005", 0] == bounds["ts02", 0] == "stock bound0"
     assert bounds["ts02", 2] == "ts02 bound2"
+    n_bounds = sum(" bound" in k for k in keys)
+    assert all(" bound" in k for k in keys[:n_bounds])  # the longest tasks first
     solved = [k for k in keys if " bound" in k]
     assert sorted(solved) == sorted({"stock bound0", "stock bound1", "calibrated bound0",
                                      "calibrated bound1", "ts02 bound2"})
@@ -163,6 +165,7 @@ def test_vsps_validate_quick_writes_its_record_all_or_nothing(tmp_path, quick):
     assert "the stock case" in p.stdout and "meet the bar" in p.stdout  # exit 0: the bar met
     doc = json.loads(js.read_text())
     assert doc["set"] == "quick" and doc["version"] == VERSION and doc["bar"] == BAR
+    assert doc["wall_time_s"] > 0
     assert doc["rows"][0]["ampc"]["max_deviation_hz"] == pytest.approx(
         quick.rows[0]["ampc"]["max_deviation_hz"])
     assert sorted(f.name for f in out.iterdir()) == sorted(Validation.FILES)

@@ -408,18 +408,22 @@ class Validation:
         The set that ran.
     version : str, optional
         The set's version (default :data:`VERSION`).
+    wall_time_s : float, optional
+        Wall-clock time of the tasks the run computed (not those read from a store), s; in
+        the record when known.
 
     Examples
     --------
     >>> from vsps_toolbox.studies.validation import Validation
     >>> v = Validation([], "quick")
     >>> v.version, v.summary()["scenarios"]
-    ('1', 0)
+    ('2', 0)
     """
 
     rows: list[dict]
     set_name: str
     version: str = VERSION
+    wall_time_s: float | None = None
 
     def _names(self) -> tuple[list[str], str]:
         """The compared configurations (the reference first) and the judged one."""
@@ -551,11 +555,14 @@ class Validation:
         Returns
         -------
         dict
-            ``set``, ``version``, ``bar`` (:data:`BAR`), ``summary`` (:meth:`summary`) and
-            ``rows``.
+            ``set``, ``version``, ``bar`` (:data:`BAR`), ``summary`` (:meth:`summary`),
+            ``rows`` and, when known, ``wall_time_s``.
         """
-        return {"set": self.set_name, "version": self.version, "bar": BAR,
-                "summary": self.summary(), "rows": self.rows}
+        out = {"set": self.set_name, "version": self.version, "bar": BAR,
+               "summary": self.summary(), "rows": self.rows}
+        if self.wall_time_s is not None:
+            out["wall_time_s"] = self.wall_time_s
+        return out
 
     def write(self, out: str | os.PathLike[str] | None, *,
               json_file: str | os.PathLike[str] | None = None, overwrite: bool = False,
@@ -680,6 +687,8 @@ def _tasks(scenarios, names, duration: float, bound_horizon: float):
                 tasks.append(Task(first[problem], _bound_task,
                                   (sc, k * _interval(), bound_horizon)))
             bounds[sc.name, k] = first[problem]
+    # the bounds first: the longest tasks, started first, leave the short runs for the tail
+    tasks.sort(key=lambda t: t.fn is not _bound_task)
     return tasks, held, bounds
 
 
@@ -782,4 +791,4 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
         own = {n: f"bound{held[sc.name].get(n, 0)}" for n in names[1:]}
         row = _row(sc, got, names, judged, own)
         rows.append(row)
-    return Validation(rows, set_name)
+    return Validation(rows, set_name, wall_time_s=out.wall_time_s)
