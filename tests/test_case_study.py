@@ -407,6 +407,7 @@ def test_the_causal_bound_waits_for_the_first_informed_sample_and_is_above_the_b
     assert err < 1e-4  # the collocation's accuracy at 3 Radau points per 0.1 s
 
 
+@pytest.mark.slow
 def test_the_chained_and_the_shared_epigraph_are_the_same_problem():
     """The peak as one variable per interval chained equal, or as one shared variable: the
     same problem on a 2 s horizon: optima within 0.1 % (the solver's paths end in different
