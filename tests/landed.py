@@ -58,3 +58,39 @@ def jsonable(obj):
     """``obj`` through JSON, as the reports are written (numpy scalars as numbers)."""
     return json.loads(json.dumps(obj, default=lambda o: o.tolist() if hasattr(o, "tolist")
                                  else str(o)))
+
+
+def regenerate(which=("rts", "calibrated", "sensitivity"), workers: int = 2) -> dict:
+    """Write the landed records anew from the code as it is (only for an intended change of
+    numbers, said so in the commit that carries them): the case study's report per variant,
+    the sensitivity rows :data:`tests.test_landed.PICKS`, on ``workers`` processes as the
+    tests run them. Returns each case study's maximum deviations (Hz) by controller."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from tests.test_landed import PICKS
+    from vsps_toolbox.params.io import write_atomic
+    from vsps_toolbox.studies.case_study import case_study
+    from vsps_toolbox.studies.sensitivity import VARIATIONS, sensitivity
+
+    out = {}
+    with ProcessPoolExecutor(workers) as ex:
+        for system in ("rts", "calibrated"):
+            if system in which:
+                rep = jsonable(case_study(system=system, executor=ex, progress=False).report)
+                write_atomic(LANDED / f"case-study-{system}.json",
+                             (json.dumps(rep, indent=2) + "\n").encode(), overwrite=True)
+                out[system] = {k: v.get("max_deviation_hz")
+                               for k, v in rep["controllers"].items()}
+        if "sensitivity" in which:
+            rows = sensitivity([VARIATIONS[i] for i in PICKS], executor=ex,
+                               progress=False).rows
+            write_atomic(LANDED / "sensitivity.json",
+                         (json.dumps(jsonable(rows), indent=2) + "\n").encode(), overwrite=True)
+            out["sensitivity"] = len(rows)
+    return out
+
+
+if __name__ == "__main__":  # python -m tests.landed [rts] [calibrated] [sensitivity]
+    import sys
+
+    print(regenerate(tuple(sys.argv[1:]) or ("rts", "calibrated", "sensitivity")))
