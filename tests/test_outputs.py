@@ -315,4 +315,5 @@ def test_unknown_kind_and_system_are_errors_not_silent_defaults():
         tuned_settings("vic", "rst")
     from vsps_toolbox.controllers import AMPCSettings
 
-    assert tuned_settings("ampc", "calibrated") == AMPCSettings()  # no shipped set: the defaults
+    # the shipped set: the defaults with three QPs per sample
+    assert tuned_settings("ampc", "calibrated") == AMPCSettings(sqp_iterations=3)
