@@ -576,6 +576,37 @@ def test_sqp_iterations_bring_the_plan_to_the_nonlinear_model():
         AMPCSettings(sqp_iterations=0)
 
 
+def test_each_qp_is_linearized_at_the_right_step_of_the_plan():
+    """The next sample's QP linearizes its stage k at the last plan's step k + 1 (the plan
+    one step on: the real-time iteration); a further QP at the same instant at the plan's step
+    k (the shift undone). The misaligned order (the same instant's QP at step k + 1) lowers a
+    large imbalance's plan error by accident of a grid governor's valve saturating (measured
+    0.0013 pu against 0.0086 after three QPs; on the smooth states both 0.0015): this pins
+    the order the sequential QP means."""
+    case = ieee24("vsps", "ampc")
+    x = None
+    pts = {}
+    for it in (1, 2):
+        a = AMPC(case.plant, AMPCSettings(plan_weight=0.0))
+        x = a.model_plant.x0.copy()
+        if it == 1:
+            a.plan_for(x, 3.0)
+            first = {k: a.plan[k].copy() for k in ("x", "u")}
+            a.plan_for(x, 3.0)  # as the next sample would
+            pts["next"] = a._lin.xbar
+        else:
+            a.plan_for(x, 3.0, iterations=2)
+            pts["same"] = a._lin.xbar
+    N = len(first["x"])
+    assert N > 10
+    # stage 0 at the estimate, stage k at the plan's step k + 1 (next) or k (same instant)
+    np.testing.assert_array_equal(pts["next"][0], x)
+    np.testing.assert_array_equal(pts["same"][0], x)
+    np.testing.assert_allclose(pts["next"][1:N], first["x"][1:N], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(pts["same"][1:N], first["x"][:N - 1], rtol=0, atol=1e-12)
+    assert np.abs(first["x"][1:N] - first["x"][:N - 1]).max() > 1e-3  # the two differ
+
+
 def test_no_reverse_keeps_the_power_command_from_going_against_the_imbalance():
     """Without the proximal term the quadratic objective lowers the power command after the
     load step (banking rotor energy); the no-reverse bound keeps it at or above the dispatch."""

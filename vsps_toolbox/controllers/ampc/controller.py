@@ -408,12 +408,12 @@ class AMPC(Controller):
     def _iterate(self, t: float, x_hat: np.ndarray, d_hat: float, rec: dict,
                  iterations: int):
         """``iterations`` QPs at one instant, each (with ``"ltv"``) linearized along the plan
-        of the one before; the last one's first move and status (``rec`` holds its record,
-        with the number of QPs in ``sqp_iterations``)."""
+        of the one before, stage ``k`` at the plan's step ``k``; the last one's first move and
+        status (``rec`` holds its record, with the number of QPs in ``sqp_iterations``)."""
         n = max(int(iterations), 1) if self.settings.prediction == "ltv" else 1
         u0, status = None, "not solved"
         for k in range(n):
-            if k:  # a step reads the plan one step on: undo the shift
+            if k:  # a step reads the plan one step on (the next sample's): undo the shift
                 self.plan = {"t": self.plan["t"],
                              "x": np.vstack([x_hat[None], self.plan["x"][:-1]]),
                              "u": np.vstack([self.plan["u"][:1], self.plan["u"][:-1]])}
