@@ -530,7 +530,7 @@ ABLATION = (
         "objective": "one_sided", "N": 40, "Nc": 2, "blocking": "hold", "p_i": 1e-4,
         "plan_weight": 300.0, "overshoot_weight": 0.01, "no_reverse": True,
         "slack_linear": 1e4, "slack_quadratic": 1e4, "gate_no_reverse": False}),
-    ("three QPs per sample (sqp_iterations = 3), not one", {"sqp_iterations": 3}),
+    ("one QP per sample (the real-time iteration), not three", {"sqp_iterations": 1}),
 )
 #: The validation scenarios of the ablation: both variants, the longer water column where the
 #: gate's no-reverse bound decides, and the part load where the linearization does.
