@@ -584,19 +584,16 @@ def test_each_qp_is_linearized_at_the_right_step_of_the_plan():
     0.0013 pu against 0.0086 after three QPs; on the smooth states both 0.0015): this pins
     the order the sequential QP means."""
     case = ieee24("vsps", "ampc")
-    x = None
     pts = {}
-    for it in (1, 2):
-        a = AMPC(case.plant, AMPCSettings(plan_weight=0.0))
-        x = a.model_plant.x0.copy()
-        if it == 1:
-            a.plan_for(x, 3.0)
-            first = {k: a.plan[k].copy() for k in ("x", "u")}
-            a.plan_for(x, 3.0)  # as the next sample would
-            pts["next"] = a._lin.xbar
-        else:
-            a.plan_for(x, 3.0, iterations=2)
-            pts["same"] = a._lin.xbar
+    a = AMPC(case.plant, AMPCSettings(plan_weight=0.0))
+    x = a.model_plant.x0.copy()
+    a.plan_for(x, 3.0)
+    first = {k: a.plan[k].copy() for k in ("x", "u")}
+    a.plan_for(x, 3.0)  # as the next sample would
+    pts["next"] = a._lin.xbar
+    b = AMPC(case.plant, AMPCSettings(plan_weight=0.0))
+    b.plan_for(x, 3.0, iterations=2)
+    pts["same"] = b._lin.xbar
     N = len(first["x"])
     assert N > 10
     # stage 0 at the estimate, stage k at the plan's step k + 1 (next) or k (same instant)
