@@ -45,6 +45,7 @@ from ...symbolic import EquivalentConstraints
 from ..base import Controller
 from ..governor import VSPSSpeedGovernor
 from ..registry import ControllerSpec, register
+from .condensed import Condenser, prefer_condensed
 from .estimator import Estimator, KalmanFilter
 from .prediction import Predictor, StageModels
 from .qp import SLACKS, MPCLayout, MPCProblem, UnitLimits, spread_moves
@@ -197,10 +198,15 @@ class AMPC(Controller):
                                    columns=[*self._iu_ctrl, self._iu_load])
         N = s.steps
         moves = spread_moves(N, s.Nc) if s.blocking == "spread" else tuple(range(s.Nc))
-        self.layout = MPCLayout(N, s.Nc, nx, n, moves=moves, peak=s.objective == "peak")
+        self.layout = MPCLayout(N, s.Nc, nx, n, moves=moves, peak=s.objective == "peak",
+                                shared_slacks=s.slack_scope == "horizon")
         self.weights = self._weights(s)
         self.problem = MPCProblem(self.layout, out, c_pattern, self._iu_ctrl, limits,
                                   self.weights, self.has_dynamic)
+        #: the QP PIQP solves: "sparse" (multistage backend) or "condensed" (dense backend)
+        self.formulation = (s.formulation if s.formulation != "auto" else
+                            "condensed" if prefer_condensed(self.layout) else "sparse")
+        self.condenser = Condenser(self.layout) if self.formulation == "condensed" else None
         # eq. (1): domega* = -dP_imb / (sum_j S_j / delta_j + D_sys), S on the system base
         vsps_share = [u.unit.rated_power_mw / SYSTEM_BASE_MVA / s.droop for u in units]
         self.droop_sum = float(mp.grid.droop_sum + sum(vsps_share) + mp.grid.d_sys)
@@ -211,7 +217,7 @@ class AMPC(Controller):
         self.measurement_cov = np.diag([s.measurement_std[split(y)[0]] ** 2
                                         for y in self.measurements])
         self.process_cov = np.diag([s.process_std ** 2] * nx + [s.disturbance_std ** 2])
-        self._solver: piqp.SparseSolver | None = None
+        self._solver: piqp.SparseSolver | piqp.DenseSolver | None = None
         self._qp: dict | None = None
         self._z: np.ndarray | None = None
         self.plan: dict | None = None
@@ -581,13 +587,20 @@ class AMPC(Controller):
         return u_plan[0].copy(), status
 
     def _solve_qp(self, qp: dict) -> tuple[np.ndarray, str, int]:
-        """Solve with PIQP on the pattern fixed at the first step (``update`` afterwards).
+        """Solve with PIQP on the pattern fixed at the first step (``update`` afterwards), in
+        the AMPC's formulation: the sparse QP itself, or its condensed form
+        (:class:`~vsps_toolbox.controllers.ampc.condensed.Condenser`) on the dense backend,
+        whose solution is mapped back to the sparse problem's variables.
 
         An updated solver that fails is set up afresh and tried once more: its scaling, kept
         from the set-up, can go stale (seen once on 8 units, N = 100: "primal infeasible" on a
         QP that a fresh set-up, and Clarabel, solve in 17 iterations).
         """
-        data = {k: qp[k] for k in ("P", "c", "A", "b", "G", "h_l", "h_u", "x_l", "x_u")}
+        if self.condenser is not None:
+            dense, z0, Z = self.condenser.condense(qp)
+            data = {k: dense[k] for k in ("P", "c", "G", "h_l", "h_u", "x_l", "x_u")}
+        else:
+            data = {k: qp[k] for k in ("P", "c", "A", "b", "G", "h_l", "h_u", "x_l", "x_u")}
         fresh = self._solver is None
         if fresh:
             self._solver = self._new_solver(data)
@@ -604,14 +617,19 @@ class AMPC(Controller):
         ok = status == _STATUS_SOLVED
         if not ok:
             self._solver = None  # set up afresh at the next step
-        return np.array(res.x), ("solved" if ok else str(status).split(".")[-1]), iters
+        z = np.array(res.x)
+        if self.condenser is not None:
+            z = z0 + Z @ z
+        return z, ("solved" if ok else str(status).split(".")[-1]), iters
 
-    def _new_solver(self, data: dict) -> piqp.SparseSolver:
-        solver = piqp.SparseSolver()
+    def _new_solver(self, data: dict) -> piqp.SparseSolver | piqp.DenseSolver:
+        dense = self.condenser is not None
+        solver = piqp.DenseSolver() if dense else piqp.SparseSolver()
         st = solver.settings
         st.eps_abs, st.eps_rel = self.settings.eps_abs, self.settings.eps_rel
         st.max_iter = self.settings.max_iter
-        st.kkt_solver = getattr(piqp.KKTSolver, self.settings.kkt_solver)
+        if not dense:
+            st.kkt_solver = getattr(piqp.KKTSolver, self.settings.kkt_solver)
         # the cost's weights span 1e-1 .. 1e5: without cost scaling PIQP stalls on some steps
         # (duality gap stuck) that Clarabel solves in 20 iterations
         st.preconditioner_scale_cost = True

@@ -216,6 +216,11 @@ class MPCLayout:
     peak : bool, optional
         The peak objective's layout: ``t_m = t_{m+1}`` over the horizon (one epigraph
         variable of the deviation), ``N - 1`` more equalities. Default False.
+    shared_slacks : bool, optional
+        One set of slacks for the whole horizon (``s_m = s_{m+1}``, ``(N - 1) ns`` more
+        equalities): a slack then bounds the largest violation of its rows over the horizon,
+        and the condensed problem keeps ``ns`` slack variables instead of ``N ns``. Default
+        False (a slack per step).
 
     Attributes
     ----------
@@ -255,6 +260,7 @@ class MPCLayout:
     n: int
     moves: tuple = ()
     peak: bool = False
+    shared_slacks: bool = False
 
     def __post_init__(self) -> None:
         N, nx, n = self.N, self.nx, self.n
@@ -274,7 +280,8 @@ class MPCLayout:
         self.isl = self.it + 1
         self.iu = np.concatenate([[0], self.isl[:-1] + self.ns])
         self.nz = self.nu + (N - 1) * self.stage + nx + 1 + self.ns
-        self.n_eq = N * nx + len(self.blocked) * self.nu + (N - 1 if self.peak else 0)
+        self.n_eq = (N * nx + len(self.blocked) * self.nu + (N - 1 if self.peak else 0)
+                     + ((N - 1) * self.ns if self.shared_slacks else 0))
         self.rx = N_SOFT * n + 1  # soft rows and the tracking row, per state step
         self.ru = len(HARD_ROWS) * n  # hard rows per input step
         self.n_in = N * self.rx + N * self.ru
@@ -440,6 +447,12 @@ class MPCProblem:
             chain = N * nx + nb * nu + np.arange(N - 1)
             A.add("peak+", chain, L.it[:-1], 1.0)
             A.add("peak-", chain, L.it[1:], -1.0)
+        if L.shared_slacks:  # one set of slacks over the horizon, s_m = s_{m+1}
+            first = N * nx + nb * nu + (N - 1 if L.peak else 0)
+            js = np.arange(L.ns)
+            chain = first + np.arange(N - 1)[:, None] * L.ns + js
+            A.add("slack+", chain, L.isl[:-1, None] + js, 1.0)
+            A.add("slack-", chain, L.isl[1:, None] + js, -1.0)
         A.freeze()
         self.A = A
         # inequalities
@@ -473,8 +486,10 @@ class MPCProblem:
         P.add("tt", L.it, L.it, w["p_pcc"] / L.N if L.peak else
               w["p_pcc"] * (1.0 + w["overshoot_weight"]))
         P.add("tx", L.ix[:, None] + self._pcc_cols, L.it[:, None])
+        # shared slacks: one value over the horizon, its weight shared by the N stages
+        self._slack_share = 1.0 / N if L.shared_slacks else 1.0
         P.add("ss", L.isl[:, None] + np.arange(L.ns), L.isl[:, None] + np.arange(L.ns),
-              w["slack_quadratic"])
+              w["slack_quadratic"] * self._slack_share)
         P.add("uu", L.iu[:, None] + ju, L.iu[:, None] + ju)
         P.add("uu-", L.iu[:-1, None] + ju, L.iu[1:, None] + ju, -r)
         P.freeze()
@@ -559,7 +574,11 @@ class MPCProblem:
         -------
         dict
             ``P`` (upper triangle), ``c``, ``A``, ``b``, ``G``, ``h_l``, ``h_u``, ``x_l``,
-            ``x_u`` and ``const`` (the objective's constant term).
+            ``x_u``, ``const`` (the objective's constant term) and the stage models the
+            dynamics rows hold, ``Ad`` ``(N, nx, nx)`` and ``Bd`` ``(N, nx, nu)`` (step ``m``:
+            ``x_{m+1} = Ad[m] x_m + Bd[m] u_m + b_m``; what
+            :class:`~vsps_toolbox.controllers.ampc.condensed.Condenser` eliminates the states
+            with).
         """
         L, w = self.L, self.w
         N, n, nx = L.N, L.n, L.nx
@@ -686,7 +705,7 @@ class MPCProblem:
         c[L.ix[:, None] + np.arange(nx)] = cx
         if not L.peak:  # one-sided: p/2 (t^2 + rho (e + t)^2); peak: p/2 (t^2 + rho e^2)
             c[L.it] = p * rho * e0[out_pt]
-        c[L.isl[:, None] + np.arange(L.ns)] = w["slack_linear"]
+        c[L.isl[:, None] + np.arange(L.ns)] = w["slack_linear"] * self._slack_share
         c[L.iu[0] + np.arange(L.nu)] += r * (ulc - u_prev)
         const = float(0.5 * np.sum(p * rho * e0[out_pt] ** 2)
                       + 0.5 * w["p_i"] * np.sum(bw[out_pt] ** 2)
@@ -707,7 +726,7 @@ class MPCProblem:
                            "uu": uu})
 
         return {"P": P, "c": c, "A": A, "b": b, "G": G, "h_l": h_l, "h_u": h_u, "x_l": x_l,
-                "x_u": x_u, "const": const}
+                "x_u": x_u, "const": const, "Ad": Ad[dyn_pt], "Bd": Bd[dyn_pt]}
 
     def active(self, qp: dict, z: np.ndarray, tol: float = 1e-6) -> list[tuple[str, int, int]]:
         """The constraints at their bounds (or violated, for the soft ones) in solution ``z``,

@@ -176,6 +176,20 @@ class AMPCSettings(Settings):
     kkt_solver : {"sparse_multistage", "sparse_ldlt"}
         PIQP's KKT backend (the multistage one, the default, exploits the horizon's band
         structure).
+    slack_scope : {"step", "horizon"}
+        The softened constraints' slacks: one per unit, kind and step (``"step"``, the
+        default: the penalty weighs the violation summed over the horizon) or one per unit
+        and kind for the whole horizon (``"horizon"``: it weighs the largest violation).
+        Where every limit can be kept both give the same plan (the exact penalty); shared
+        slacks make the condensed problem small.
+    formulation : {"auto", "sparse", "condensed"}
+        The QP handed to PIQP: the sparse multistage one (states as variables, the
+        dynamics as equalities), the condensed one (states eliminated with the stage models;
+        PIQP's dense backend; :mod:`~vsps_toolbox.controllers.ampc.condensed`), or
+        ``"auto"`` (the default): the one the cost model of
+        :func:`~vsps_toolbox.controllers.ampc.condensed.prefer_condensed` expects faster
+        for the problem's sizes (fitted to ``benchmarks/ampc.py``'s measurements). Both give
+        the same plan.
 
     Raises
     ------
@@ -259,6 +273,10 @@ class AMPCSettings(Settings):
     kkt_solver: str = param(Spec("", "PIQP KKT backend", kind=str,
                                  choices=("sparse_multistage", "sparse_ldlt")),
                             "sparse_multistage")
+    slack_scope: str = param(Spec("", "slacks per step or per horizon", kind=str,
+                                  choices=("step", "horizon")), "step")
+    formulation: str = param(Spec("", "QP formulation", kind=str,
+                                  choices=("auto", "sparse", "condensed")), "auto")
 
     @property
     def steps(self) -> int:
