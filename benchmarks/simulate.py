@@ -48,23 +48,32 @@ def scipy_baseline(case, duration: float, dt: float = 0.01) -> tuple[float, np.n
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=20.0)
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="runs of each configuration (the median is kept, the spread reported)")
     ap.add_argument("--json")
     args = ap.parse_args()
     out = {}
     for units, plant in (("fsps", "reduced"), ("vsps", "reduced"), ("vsps", "detailed")):
-        case = ieee24(units, plant=plant)
-        res = simulate(case.plant, case.controllers, case.scenario, args.duration,
-                       progress=False)
-        wall = res.meta["wall_time_s"]
+        walls = []
+        for _ in range(max(1, args.repeats)):
+            case = ieee24(units, plant=plant)
+            res = simulate(case.plant, case.controllers, case.scenario, args.duration,
+                           progress=False)
+            walls.append(res.meta["wall_time_s"])
+        wall = float(np.median(walls))
         case = ieee24(units, plant=plant)  # fresh controllers for the baseline
         base_wall, x_end = scipy_baseline(case, args.duration)
         x_ours = np.array([res[n][-1] for n in case.plant.model.states])
         key = f"{units}-{plant}"
         out[key] = {"realtime_factor": args.duration / wall,
+                    "realtime_factor_min": args.duration / max(walls),
+                    "realtime_factor_max": args.duration / min(walls),
+                    "repeats": len(walls),
                     "scipy_bdf_realtime_factor": args.duration / base_wall,
                     "speedup_vs_scipy_bdf": base_wall / wall,
                     "final_state_max_diff": float(np.max(np.abs(x_end - x_ours)))}
-        print(f"{key:16s} real-time factor {args.duration / wall:7.1f}   SciPy BDF "
+        print(f"{key:16s} real-time factor {args.duration / wall:7.1f} "
+              f"({out[key]['realtime_factor_min']:.1f}-{out[key]['realtime_factor_max']:.1f})   SciPy BDF "
               f"{args.duration / base_wall:6.1f}   ratio {base_wall / wall:5.1f} x   "
               f"(final states agree to {out[key]['final_state_max_diff']:.1e})")
     if args.json:

@@ -370,10 +370,14 @@ def benchmark_tables(out: str) -> None:
     s = load("simulate")
     if s:
         lines += ["**Simulation** (`benchmarks/simulate.py`, the 300 MW step, 20 s)", "",
-                  "| plant | real-time factor | SciPy BDF, same model | ratio | final states differ by |",
-                  "|---|---|---|---|---|"]
+                  "| plant | real-time factor (median) | its spread | SciPy BDF, same model | ratio "
+                  "| final states differ by |",
+                  "|---|---|---|---|---|---|"]
         for k, v in s.items():
-            lines.append(f"| {k} | {v['realtime_factor']:.1f} | {v['scipy_bdf_realtime_factor']:.2f} | "
+            spread = (f"{v['realtime_factor_min']:.1f}-{v['realtime_factor_max']:.1f} "
+                      f"({v['repeats']} runs)" if "repeats" in v else "-")
+            lines.append(f"| {k} | {v['realtime_factor']:.1f} | {spread} | "
+                         f"{v['scipy_bdf_realtime_factor']:.2f} | "
                          f"{v['speedup_vs_scipy_bdf']:.1f} x | {v['final_state_max_diff']:.1e} pu |")
         lines.append("")
     a = load("analyze")
@@ -394,15 +398,22 @@ def benchmark_tables(out: str) -> None:
                   f"({a['sweep_points'] / a['sweep_wall_s']:.0f} points/s) |", ""]
     c = load("ampc")
     if c:
-        lines += ["**AMPC step** (`benchmarks/ampc.py`; medians, ms)", "",
-                  "| N | units | full step | p99 | bare PIQP solve | PIQP iterations | python-control MPC "
-                  "| do-mpc |", "|---|---|---|---|---|---|---|---|"]
+        def ms(v, fmt=".2f"):
+            return "-" if v is None else format(v, fmt)
+
+        scope = {r.get("slack_scope") for r in c["rows"]} - {None}
+        lines += ["**AMPC step** (`benchmarks/ampc.py`; medians, ms"
+                  + (f"; slacks per {', '.join(sorted(scope))}" if scope else "") + ")", "",
+                  "| N | units | full step | p99 | formulation | bare solve: sparse | condensed "
+                  "| DAQP, condensed | PIQP iterations (sparse) | python-control MPC | do-mpc |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in c["rows"]:
-            pc = r.get("python_control_median_ms")
-            dm = r.get("do_mpc_median_ms")
-            lines.append(f"| {r['N']} | {r['units']} | {r['full_median_ms']:.1f} | {r['full_p99_ms']:.1f} | "
-                         f"{r['bare_median_ms']:.2f} | {r['bare_iterations']} | "
-                         f"{'-' if pc is None else f'{pc:.0f}'} | {'-' if dm is None else f'{dm:.1f}'} |")
+            lines.append(f"| {r['N']} | {r['units']} | {r['full_median_ms']:.1f} | "
+                         f"{r['full_p99_ms']:.1f} | {r.get('formulation', 'sparse')} | "
+                         f"{r['bare_median_ms']:.2f} | {ms(r.get('condensed_median_ms'))} | "
+                         f"{ms(r.get('daqp_median_ms'))} | {r['bare_iterations']} | "
+                         f"{ms(r.get('python_control_median_ms'), '.0f')} | "
+                         f"{ms(r.get('do_mpc_median_ms'), '.1f')} |")
         lines.append("")
     b = load("bound")
     if b:

@@ -554,3 +554,28 @@ def test_a_cached_model_at_a_new_point_equals_a_fresh_build(stock, kind):
     cached.model.p0[:] = 0.0
     again = build_plant(grid, [stock, stock], [210.0, 190.0], kind)
     assert np.array_equal(again.model.p0, fresh.model.p0)
+
+
+def test_recording_does_not_perturb_the_run():
+    """Recording instants between breakpoints come from CVODES in the same call (it stops at
+    each, without a restart): the states at the controllers' samples are the same for any
+    recording interval to the integrator's tolerance, and so are the instants between them
+    recorded at 1 ms and at 5 ms."""
+    case = ieee24("vsps", "vic", plant="detailed")
+    runs = {dt: simulate(case.plant, case.controllers, case.scenario, 0.5, progress=False,
+                         record_dt=dt) for dt in (0.001, 0.005, 0.01)}
+    names = case.plant.model.states
+    X = {dt: np.array([r[n] for n in names]).T for dt, r in runs.items()}
+    # every 10 ms, a controller sample: there the three runs hold the same state
+    on = {dt: np.isclose(np.round(r.t / 0.01), r.t / 0.01, rtol=0, atol=1e-9)
+          for dt, r in runs.items()}
+    tol = 1e-6  # pu: the states' size times rtol = 1e-7, with margin for 50 samples
+    np.testing.assert_allclose(X[0.001][on[0.001]], X[0.01][on[0.01]], rtol=0, atol=tol)
+    np.testing.assert_allclose(X[0.005][on[0.005]], X[0.01][on[0.01]], rtol=0, atol=tol)
+    # between samples: the 5 ms instants, interpolated in both runs, agree to the tolerance
+    assert len(runs[0.001].t) == 501 and len(runs[0.005].t) == 101
+    mid = np.isclose(np.round(runs[0.001].t / 0.005), runs[0.001].t / 0.005, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(X[0.001][mid], X[0.005], rtol=0, atol=tol)
+    # and the inputs recorded between samples are the held ones
+    u = runs[0.001]["P_ref[1]"]
+    assert np.all(u[1:10] == u[0]) and np.all(u[11:20] == u[10])

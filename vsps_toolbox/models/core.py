@@ -452,6 +452,75 @@ class Model:
         return dict(zip(self.outputs, y.tolist(), strict=True))
 
 
+class BufferedFunction:
+    """A CasADi function called on numpy vectors through its buffer interface.
+
+    A call by keywords converts every argument and result to CasADi matrices (about 0.15 ms
+    a call from Python, as much as a short integration); through ``Function.buffer()`` the
+    function reads and writes numpy arrays in place (about a microsecond). Only the named
+    arguments are passed (the others are zero) and only the named results are computed.
+
+    Parameters
+    ----------
+    fn : casadi.Function
+        The function; the arguments and results used must be dense.
+    args : sequence of str
+        The arguments passed, in the order of :meth:`__call__`'s.
+    results : sequence of str
+        The results returned, in order.
+
+    Raises
+    ------
+    ParameterError
+        If an argument or result is not one of ``fn``'s, or is not dense.
+
+    Examples
+    --------
+    >>> import casadi as ca, numpy as np
+    >>> from vsps_toolbox.models.core import BufferedFunction
+    >>> x = ca.SX.sym("x", 2)
+    >>> f = ca.Function("f", [x], [2 * x, ca.sumsqr(x)], ["x"], ["y", "n"])
+    >>> BufferedFunction(f, ["x"], ["n", "y"])(np.array([1.0, 2.0]))
+    [array([5.]), array([2., 4.])]
+    """
+
+    def __init__(self, fn, args, results) -> None:
+        self._buf, self._run = fn.buffer()
+        self._args, self._res = [], []
+        for names, index, sparsity, store, setter in (
+                (args, fn.index_in, fn.sparsity_in, self._args, self._buf.set_arg),
+                (results, fn.index_out, fn.sparsity_out, self._res, self._buf.set_res)):
+            for name in names:
+                try:
+                    i = index(name)
+                except RuntimeError:
+                    raise ParameterError(f"BufferedFunction: {fn.name()} has no {name!r}") from None
+                sp_ = sparsity(i)
+                if not sp_.is_dense():
+                    raise ParameterError(f"BufferedFunction: {fn.name()}'s {name!r} is not dense")
+                a = np.zeros(sp_.numel())
+                setter(i, memoryview(a))
+                store.append(a)
+
+    def __call__(self, *values) -> list[np.ndarray]:
+        """Evaluate at ``values`` (one array per argument, in order).
+
+        Parameters
+        ----------
+        *values : array_like
+            The arguments' values (flattened in CasADi's column-major order).
+
+        Returns
+        -------
+        list of ndarray
+            The results (copies), in order.
+        """
+        for a, v in zip(self._args, values, strict=True):
+            a[...] = np.ravel(v, order="F")
+        self._run()
+        return [r.copy() for r in self._res]
+
+
 class TaylorEvaluator:
     """:attr:`Model.taylor` at ``S`` points per call through CasADi's buffer interface (no
     conversion of CasADi matrices: about a microsecond of call overhead).

@@ -18,6 +18,7 @@ from tqdm.auto import tqdm
 
 from ..controllers.base import Controller
 from ..errors import ParameterError, VSPSError
+from ..models.core import BufferedFunction
 from ..models.plant import Plant
 from .events import Scenario
 from .results import SimulationResult
@@ -102,13 +103,36 @@ class Noise:
         return out
 
 
-def _integrator(plant: Plant, rtol: float, atol: float) -> ca.Function:
+def _integrator(plant: Plant, rtol: float, atol: float,
+                grid: tuple[float, ...] = (1.0,)) -> ca.Function:
+    """CVODES on the time-scaled model over ``s in [0, 1]``, its state returned at ``grid``
+    (fractions of the interval, the last 1): the interval's length is the last parameter.
+    Inside one call CVODES does not restart at the grid's points: it interpolates its own
+    dense output there."""
     m = plant.model
     T = ca.SX.sym("T")
     dae = {"x": m.x, "u": m.u, "p": ca.vertcat(m.p, T), "ode": T * m.xdot}
-    return ca.integrator("plant", "cvodes", dae, 0.0, 1.0,
+    return ca.integrator("plant", "cvodes", dae, 0.0, list(grid),
                          {"abstol": atol, "reltol": rtol, "max_num_steps": 100000,
+                          # a sparse LU of the Newton matrix: the same steps, 0.8 of the time
+                          "linear_solver": "csparse",
                           "disable_internal_warnings": True})
+
+
+class _Integrators:
+    """One buffered integrator per pattern of recording instants inside an interval."""
+
+    def __init__(self, plant: Plant, rtol: float, atol: float) -> None:
+        self.plant, self.rtol, self.atol = plant, rtol, atol
+        self._cache: dict[tuple[float, ...], BufferedFunction] = {}
+
+    def __call__(self, grid: tuple[float, ...]) -> BufferedFunction:
+        F = self._cache.get(grid)
+        if F is None:
+            F = BufferedFunction(_integrator(self.plant, self.rtol, self.atol, grid),
+                                 ("x0", "u", "p"), ("xf",))
+            self._cache[grid] = F
+        return F
 
 
 def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario,
@@ -221,16 +245,26 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
                              f"{duration:g}] s")
     dt_rec = record_dt or min([c.sample_time for c in controllers] + [0.01]
                               + ([plant.record_dt] if plant.record_dt else []))
-    # breakpoints
-    pts = [np.arange(0.0, duration + 1e-12, dt_rec)]
+    # breakpoints: where the inputs may change (controller samples and their delayed outputs,
+    # events, the end); the recording instants between them come from the integrator's
+    # dense output, without a restart
+    pts = [np.array([0.0])]
     for c in controllers:
         k = np.arange(0.0, duration + 1e-12, c.sample_time)
         pts += [k, k + c.delay]
     pts.append(np.array(scenario.times + [duration]))
     grid = np.unique(np.round(np.concatenate(pts), 9))
     grid = grid[(grid >= 0) & (grid <= duration + 1e-12)]
+    records = np.unique(np.round(np.concatenate([np.arange(0.0, duration + 1e-12, dt_rec),
+                                                 [duration]]), 9))
+    records = records[records <= duration + 1e-12]
+    is_record = np.isin(grid, records)
 
-    F = _integrator(plant, rtol, atol)
+    # the integrator and the outputs through CasADi's buffer interface: a call by keywords
+    # costs as much as a 10 ms integration in conversions
+    integrators = _Integrators(plant, rtol, atol)
+    H = BufferedFunction(m.h, m.h.name_in()[:3], m.h.name_out()[:1])
+    p_int = np.concatenate([m.p0, [0.0]])  # the model's parameters and the interval length
     x = plant.x0.copy()
     u = dict(zip(m.inputs, plant.u0.tolist(), strict=True))
     y0 = plant.outputs_at(x, plant.u0)
@@ -255,7 +289,7 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
         for c in controllers:
             if t + 1e-9 >= n_samples[id(c)] * c.sample_time:
                 if y is None:
-                    y = plant.outputs_at(x, uvec)
+                    y = dict(zip(m.outputs, H(x, uvec, m.p0)[0].tolist(), strict=True))
                     y = noise(y) if noise else y
                 out = c.step(float(t), {k: y[k] for k in c.measurements})
                 if not out.keys() <= set(c.outputs):
@@ -271,21 +305,31 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
         for _, out in due:
             u.update(out)
         uvec = np.array([u[n] for n in m.inputs])
-        if abs(t / dt_rec - round(t / dt_rec)) < 1e-6 or k + 1 == len(grid):
+        if is_record[k] or k + 1 == len(grid):
             rec_t.append(float(t))
             rec_x.append(x.copy())
             rec_u.append(uvec.copy())
         if k + 1 < len(grid):
             h = float(grid[k + 1] - t)
+            p_int[-1] = h
+            lo, hi = np.searchsorted(records, [t + 1e-9, grid[k + 1] - 1e-9])
+            inside = records[lo:hi]  # recording instants strictly inside the interval
+            frac = tuple(np.round((inside - t) / h, 12).tolist()) + (1.0,)
             try:
-                res = F(x0=x, u=uvec, p=np.concatenate([m.p0, [h]]))
+                # the inputs held over every piece of the interval
+                xs = integrators(frac)(x, np.tile(uvec, len(frac)), p_int)[0].reshape(
+                    len(frac), -1)
+                x = xs[-1].copy()
             except RuntimeError as exc:
                 bar.close()
                 raise SimulationError(
                     f"the integrator failed between t = {t:.6g} and {t + h:.6g} s "
                     f"({str(exc).splitlines()[-1].strip()}); the closed loop is probably "
                     "unstable or a limit chatters", t=float(t)) from None
-            x = np.asarray(res["xf"]).ravel()
+            for tr, xr in zip(inside, xs[:-1], strict=True):
+                rec_t.append(float(tr))
+                rec_x.append(xr.copy())
+                rec_u.append(uvec.copy())
             bar.update(h)
     bar.close()
     wall = time.perf_counter() - wall0

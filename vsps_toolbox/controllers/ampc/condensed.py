@@ -180,6 +180,16 @@ class Condenser:
         # Z, preallocated: the selection rows set here, the states' rows at each condense
         self._Z = np.zeros((L.nz, self.ny))
         self._Z[self._sel, col[self._sel]] = 1.0
+        self._r: np.ndarray | None = None
+        self._r_pattern = -1
+
+    def _cost_rows(self, Pu: sp.csc_matrix) -> np.ndarray:
+        """The variables the cost touches (its pattern is fixed: found once)."""
+        if self._r is None or self._r_pattern != Pu.nnz:
+            cols = np.repeat(np.arange(Pu.shape[1]), np.diff(Pu.indptr))
+            self._r = np.unique(np.concatenate([Pu.indices, cols]))
+            self._r_pattern = Pu.nnz
+        return self._r
 
     @staticmethod
     def free_count(layout: MPCLayout) -> int:
@@ -225,11 +235,12 @@ class Condenser:
         x = np.zeros(nx)
         Xm = np.zeros((nx, self.ny))
         for m in range(N):  # the recursion is sequential: one small product per stage
+            c = self.move_of[m] * nu
             if m:
                 x = Ad[m] @ x
-                Xm = Ad[m] @ Xm
+                # only the moves made so far act on x_m: the other columns stay zero
+                Xm[:, :c + nu] = Ad[m] @ Xm[:, :c + nu]
             x = x + b[m]
-            c = self.move_of[m] * nu
             Xm[:, c:c + nu] += Bd[m]
             X[m], x0[m] = Xm, x
         return x0, X
@@ -271,12 +282,17 @@ class Condenser:
         z0[xr] = x0.ravel()
         Z = self._Z
         Z[xr] = X.reshape(L.N * L.nx, self.ny)
+        # the cost: only the variables P touches (the tracked outputs' states, t, s, u)
         Pu = qp["P"]
-        Pf = (Pu + sp.triu(Pu, k=1).T).tocsr()
-        PZ = Pf @ Z
-        Pc = Z.T @ PZ
-        Pz0 = Pf @ z0
-        cc = np.asarray(Z.T @ (Pz0 + qp["c"])).ravel()
+        r = self._cost_rows(Pu)
+        Pr = Pu[r][:, r]  # the upper triangle on those variables
+        Zr = Z[r]
+        W = Zr.T @ (Pr @ Zr)  # Z' U Z, U the upper triangle: Z'PZ = W + W' - Z'diag(P)Z
+        Pc = W + W.T - (Zr.T * Pr.diagonal()) @ Zr
+        zr = z0[r]
+        Pz0 = np.zeros(L.nz)
+        Pz0[r] = Pr @ zr + Pr.T @ zr - Pr.diagonal() * zr
+        cc = Z.T @ (Pz0 + qp["c"])
         const = float(qp["const"] + 0.5 * z0 @ Pz0 + qp["c"] @ z0)
         Gc = qp["G"] @ Z
         g0 = qp["G"] @ z0
