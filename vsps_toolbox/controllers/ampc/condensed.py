@@ -36,9 +36,10 @@ from .qp import MPCLayout
 __all__ = ["Condenser", "dense_cost", "sparse_cost", "prefer_condensed", "SPEED_RATIO"]
 
 #: How much faster PIQP's dense backend runs a multiply-add of its cost model than the sparse
-#: multistage backend one of its own, fitted to benchmarks/ampc.py on two units (N = 20: 3.1;
-#: N = 60: 4.5 to 8.8), taken at the low end: the condensed form is chosen only where it wins
-#: clearly.
+#: multistage backend one of its own, measured by benchmarks/ampc.py (per iteration): 1.7 to
+#: 3.4 at N = 10-50 with 10 moves on one and two units, 3.5 to 4.8 at the shipped sizes
+#: (N = 60, 20 moves, two units, shared slacks). Every size measured with a cost ratio below
+#: 4 solved faster condensed (or as fast); with a slack per step the ratio is about 47.
 SPEED_RATIO = 4.0
 
 
