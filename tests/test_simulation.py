@@ -579,3 +579,15 @@ def test_recording_does_not_perturb_the_run():
     # and the inputs recorded between samples are the held ones
     u = runs[0.001]["P_ref[1]"]
     assert np.all(u[1:10] == u[0]) and np.all(u[11:20] == u[10])
+    # the instants inside an interval are the trajectory from its start with the inputs held
+    # (SciPy's BDF from the recorded state, an independent integration)
+    from scipy.integrate import solve_ivp
+
+    m, r = case.plant.model, runs[0.001]
+    k0 = int(np.argmin(np.abs(r.t - 0.05)))
+    U = np.array([r[n][k0] for n in m.inputs])
+    sol = solve_ivp(lambda _t, x: np.asarray(m.f(x, U, m.p0)).ravel(), (0.0, 0.01),
+                    X[0.001][k0], method="BDF", rtol=1e-10, atol=1e-12,
+                    jac=lambda _t, x: m.linearization(x, U)[2],
+                    t_eval=np.arange(1, 10) * 1e-3)
+    np.testing.assert_allclose(X[0.001][k0 + 1:k0 + 10], sol.y.T, rtol=0, atol=tol)
