@@ -162,7 +162,7 @@ class Condenser:
         ju, js = np.arange(nu), np.arange(ns)
         nt = 1 if L.peak else N
         nsl = 1 if L.shared_slacks else N
-        self.ny = nmv * nu + nt + nsl * ns
+        self.ny = self.free_count(L)
         self._yt = nmv * nu  # first t column
         self._ys = self._yt + nt  # first slack column
         #: the move each input step takes its command from
