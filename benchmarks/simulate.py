@@ -5,6 +5,11 @@ Baseline: the same plant, controllers and breakpoints integrated by SciPy's ``so
 with the same CasADi right-hand side and exact Jacobian, so the ratio isolates the integrator
 (CasADi's CVODES against SciPy's BDF), not the model.
 
+Each configuration runs twice: with the governors sampled at 100 Hz (the default), and with
+their linear laws integrated with the plant (``laws="continuous"``), whose baseline is SciPy's
+BDF on the same continuous closed loop in one call per interval between events; the
+difference between the two runs' grid frequency is recorded (``continuous_max_diff_hz``).
+
 Run: python benchmarks/simulate.py [--duration 20] [--json FILE]
 """
 
@@ -17,8 +22,11 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
+import casadi as ca
+
 from vsps_toolbox.cases import ieee24
 from vsps_toolbox.simulation import simulate
+from vsps_toolbox.simulation.engine import _Integrated
 
 
 def scipy_baseline(case, duration: float, dt: float = 0.01) -> tuple[float, np.ndarray]:
@@ -43,6 +51,35 @@ def scipy_baseline(case, duration: float, dt: float = 0.01) -> tuple[float, np.n
                         jac=lambda _t, xx, uu=uvec: m.linearization(xx, uu)[2])
         x = sol.y[:, -1]
     return time.perf_counter() - t0, x
+
+
+def scipy_continuous_baseline(case, duration: float) -> tuple[float, np.ndarray]:
+    """Wall time and final plant state of the continuous closed loop (the governors' laws
+    integrated with the plant) by solve_ivp (BDF), the system's exact Jacobian from CasADi."""
+    plant = case.plant
+    m = plant.model
+    u = dict(zip(m.inputs, plant.u0.tolist(), strict=True))
+    y0 = plant.outputs_at(plant.x0, plant.u0)
+    for c in case.controllers:
+        c.reset({k: y0[k] for k in c.measurements}, {k: u[k] for k in c.outputs})
+    folded = [(c, c.continuous_law()) for c in case.controllers]
+    system = _Integrated(plant, folded)
+    f = ca.Function("f", [system.x, system.u, system.p],
+                    [system.xdot, ca.jacobian(system.xdot, system.x)])
+    x = np.concatenate([plant.x0, *[law.x0 for _, law in folded]])
+    times = sorted({e.t for e in case.scenario.events} | {0.0, duration})
+    events = sorted(case.scenario.events, key=lambda e: e.t)
+    t0 = time.perf_counter()
+    for a, b in zip(times[:-1], times[1:], strict=True):
+        for e in events:
+            if abs(e.t - a) < 1e-12:
+                e.apply(u)
+        uvec = np.array([u[n] for n in m.inputs])
+        sol = solve_ivp(lambda _t, xx, uu=uvec: np.asarray(f(xx, uu, m.p0)[0]).ravel(),
+                        (a, b), x, method="BDF", rtol=1e-7, atol=1e-9,
+                        jac=lambda _t, xx, uu=uvec: np.asarray(f(xx, uu, m.p0)[1]))
+        x = sol.y[:, -1]
+    return time.perf_counter() - t0, x[:len(m.states)]
 
 
 def main() -> None:
@@ -72,10 +109,39 @@ def main() -> None:
                     "scipy_bdf_realtime_factor": args.duration / base_wall,
                     "speedup_vs_scipy_bdf": base_wall / wall,
                     "final_state_max_diff": float(np.max(np.abs(x_end - x_ours)))}
+        # the governors' laws integrated with the plant
+        walls_c = []
+        for _ in range(max(1, args.repeats)):
+            case = ieee24(units, plant=plant)
+            res_c = simulate(case.plant, case.controllers, case.scenario, args.duration,
+                             progress=False, laws="continuous")
+            walls_c.append(res_c.meta["wall_time_s"])
+        wall_c = float(np.median(walls_c))
+        case = ieee24(units, plant=plant)
+        base_c, x_end_c = scipy_continuous_baseline(case, args.duration)
+        x_c = np.array([res_c[n][-1] for n in case.plant.model.states])
+        f_hz = res.meta["frequency_hz"]
+        out[key].update({
+            "continuous_laws": res_c.meta["continuous_laws"],
+            "continuous_realtime_factor": args.duration / wall_c,
+            "continuous_realtime_factor_min": args.duration / max(walls_c),
+            "continuous_realtime_factor_max": args.duration / min(walls_c),
+            "continuous_scipy_bdf_realtime_factor": args.duration / base_c,
+            "continuous_speedup_vs_scipy_bdf": base_c / wall_c,
+            "continuous_speedup_vs_sampled_scipy_bdf": base_wall / wall_c,
+            "continuous_final_state_max_diff": float(np.max(np.abs(x_end_c - x_c))),
+            "continuous_max_diff_hz": float(f_hz * np.max(np.abs(res["omega_pcc"]
+                                                                 - res_c["omega_pcc"]))),
+            "continuous_nadir_diff_hz": float(f_hz * abs(res["omega_pcc"].min()
+                                                         - res_c["omega_pcc"].min()))})
         print(f"{key:16s} real-time factor {args.duration / wall:7.1f} "
               f"({out[key]['realtime_factor_min']:.1f}-{out[key]['realtime_factor_max']:.1f})   SciPy BDF "
               f"{args.duration / base_wall:6.1f}   ratio {base_wall / wall:5.1f} x   "
               f"(final states agree to {out[key]['final_state_max_diff']:.1e})")
+        print(f"{'  continuous':16s} real-time factor {args.duration / wall_c:7.1f}   SciPy BDF "
+              f"{args.duration / base_c:6.1f}   ratio {base_c / wall_c:5.1f} x   (final states "
+              f"agree to {out[key]['continuous_final_state_max_diff']:.1e}; the frequency "
+              f"differs from the sampled run's by {out[key]['continuous_max_diff_hz']:.1e} Hz)")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(out, fh, indent=2)

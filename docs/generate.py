@@ -380,6 +380,28 @@ def benchmark_tables(out: str) -> None:
                          f"{v['scipy_bdf_realtime_factor']:.2f} | "
                          f"{v['speedup_vs_scipy_bdf']:.1f} x | {v['final_state_max_diff']:.1e} pu |")
         lines.append("")
+        cont = {k: v for k, v in s.items() if "continuous_realtime_factor" in v}
+        if cont:
+            lines += ["With the governors' linear laws integrated with the plant "
+                      "(`simulate(..., laws=\"continuous\")`, `vsps simulate --laws continuous`) "
+                      "instead of sampled at 100 Hz; the baseline is SciPy's BDF on the same "
+                      "continuous loop:", "",
+                      "| plant | real-time factor (median) | its spread | SciPy BDF, same loop "
+                      "| ratio | ratio to the sampled loop's SciPy BDF | final states differ by "
+                      "| frequency differs from the sampled run's by |",
+                      "|---|---|---|---|---|---|---|---|"]
+            for k, v in cont.items():
+                lines.append(
+                    f"| {k} | {v['continuous_realtime_factor']:.0f} | "
+                    f"{v['continuous_realtime_factor_min']:.0f}-"
+                    f"{v['continuous_realtime_factor_max']:.0f} | "
+                    f"{v['continuous_scipy_bdf_realtime_factor']:.1f} | "
+                    f"{v['continuous_speedup_vs_scipy_bdf']:.1f} x | "
+                    f"{v['continuous_speedup_vs_sampled_scipy_bdf']:.0f} x | "
+                    f"{v['continuous_final_state_max_diff']:.1e} pu | "
+                    f"{v['continuous_max_diff_hz']:.1e} Hz (nadir "
+                    f"{v['continuous_nadir_diff_hz']:.1e} Hz) |")
+            lines.append("")
     a = load("analyze")
     if a:
         rel = a["max_relative_margin_difference"]

@@ -77,7 +77,8 @@ class CaseRun:
             (:func:`~vsps_toolbox.simulation.metrics.frequency_metrics`), ``limits``
             (:func:`~vsps_toolbox.simulation.metrics.limit_utilization`), ``diagnostics``
             (:func:`~vsps_toolbox.simulation.metrics.controller_summary`), ``wall_time_s``,
-            ``realtime_factor`` and, for a controller with settings, ``settings``.
+            ``realtime_factor``, ``continuous_laws`` and, for a controller with settings,
+            ``settings``.
         """
         from ..simulation.metrics import controller_summary, frequency_metrics, limit_utilization
 
@@ -90,7 +91,9 @@ class CaseRun:
                "unit_parameters": info.get("unit", ""), "plant": info.get("plant", "reduced"),
                "controller": info.get("controller", "governor") if kind == "vsps"
                else "governor",
-               "controllers": res.meta["controllers"], "duration_s": self.duration,
+               "controllers": res.meta["controllers"],
+               "continuous_laws": res.meta.get("continuous_laws", []),
+               "duration_s": self.duration,
                "dispatch_mw": info.get("dispatch_mw"),
                "speed_limited": [op.speed_limited for op in plant.unit_ops],
                "scenario": self.case.scenario.name,
@@ -216,7 +219,8 @@ class CaseRun:
 
 
 def run_case(case: Case, duration: float = 20.0, *, record_dt: float | None = None,
-             progress: bool | None = None, info: dict | None = None) -> CaseRun:
+             progress: bool | None = None, info: dict | None = None,
+             laws: str = "sampled") -> CaseRun:
     """Simulate ``case`` in closed loop and keep what is reported of it.
 
     Parameters
@@ -232,6 +236,9 @@ def run_case(case: Case, duration: float = 20.0, *, record_dt: float | None = No
         A progress bar (default None: on a terminal).
     info : dict, optional
         What the case was built from, for the report (:class:`CaseRun`).
+    laws : {"sampled", "continuous"}, optional
+        Sampled controllers (default), or the linear laws integrated with the plant (see
+        :func:`~vsps_toolbox.simulation.simulate`).
 
     Returns
     -------
@@ -257,6 +264,6 @@ def run_case(case: Case, duration: float = 20.0, *, record_dt: float | None = No
     from ..simulation import simulate
 
     res = simulate(case.plant, case.controllers, case.scenario, duration, progress=progress,
-                   record_dt=record_dt)
+                   record_dt=record_dt, laws=laws)
     res.meta["title"] = case.title
     return CaseRun(case, res, duration, dict(info or {}))

@@ -52,6 +52,10 @@ def add_simulate(sub) -> None:
                      help="recording interval, s (default: the smallest controller sample "
                      "time, at most 0.01 s; 0.001 s with --plant detailed, whose 59 Hz "
                      "stator-flux mode aliases into chatter at 0.01 s)")
+    sim.add_argument("--laws", choices=["sampled", "continuous"], default="sampled",
+                     help="sampled: every controller at its sample time; continuous: the "
+                     "governors' linear laws integrated with the plant (faster; VIC and the "
+                     "AMPC stay sampled)")
     sim.add_argument("--out", metavar="DIR", help="write the result (.npz + .json) and a plot")
     sim.add_argument("--json", metavar="FILE", help="write the report (metrics, limits, "
                      "diagnostics) as JSON; its schema: vsps_toolbox.simulation.metrics."
@@ -110,11 +114,12 @@ def _simulate(args: argparse.Namespace) -> int:
         if any(op.speed_limited for op in case.plant.unit_ops):
             print(f"part load: the optimizer's speed for {args.dispatch:g} MW lies outside the "
                   "speed range; the units run at its end, with the hill chart's efficiency there")
-        run = run_case(case, args.duration, record_dt=args.record_dt,
+        run = run_case(case, args.duration, record_dt=args.record_dt, laws=args.laws,
                        progress=False if args.quiet else None,
                        info={"case": args.case, "system": args.system, "kind": args.kind,
                              "unit": unit.name, "plant": args.plant,
                              "controller": args.controller, "dispatch_mw": args.dispatch,
+                             "laws": args.laws,
                              "settings": settings.to_dict() if settings is not None else None})
         run.write(args.out, stem, json_file=args.json, outputs=outputs)
     print(run.table())

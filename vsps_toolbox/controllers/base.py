@@ -30,19 +30,25 @@ Contract
 ``diagnostics`` : dict
     The record of the last :meth:`step` (flat: numbers, strings, booleans), empty if the
     controller has nothing to report.
+:meth:`continuous_law` ``() -> ContinuousLaw | None``
+    Optional: the law as continuous-time dynamics from the state :meth:`reset` left, which
+    :func:`vsps_toolbox.simulation.simulate` integrates with the plant when asked
+    (``laws="continuous"``) instead of sampling it; ``None`` (the default) keeps it sampled.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
+from dataclasses import dataclass
 
+import casadi as ca
 import control
 import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["Controller", "SampledLTI", "steady_input"]
+__all__ = ["Controller", "ContinuousLaw", "SampledLTI", "steady_input"]
 
 
 class Controller(ABC):
@@ -164,6 +170,22 @@ class Controller(ABC):
             ``dt = 0`` for a continuous law, ``dt = sample_time`` for a discrete one.
         """
 
+    def continuous_law(self) -> ContinuousLaw | None:
+        """The law as continuous-time dynamics, from the state :meth:`reset` (and any steps
+        since) left; ``None`` if it has no continuous form (the default).
+
+        :func:`vsps_toolbox.simulation.simulate` with ``laws="continuous"`` integrates the
+        returned law together with the plant instead of sampling the controller: a linear
+        law sampled at 100 Hz by Tustin's rule and its continuous original give the same
+        run to within the sampling's own effect (measured in ``benchmarks/simulate.py``),
+        and the integrator no longer restarts at every sample.
+
+        Returns
+        -------
+        ContinuousLaw or None
+        """
+        return None
+
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(name={self.name!r}, sample_time={self.sample_time:g}, "
                 f"delay={self.delay:g})")
@@ -206,6 +228,99 @@ def steady_input(plant, name: str) -> float:
         raise ParameterError(f"input = {name!r}: the plant has no such input",
                              parameter="input", value=name) from None
     return float(plant.u0[k])
+
+
+@dataclass(frozen=True)
+class ContinuousLaw:
+    """A controller's linear law in continuous time, around its operating point.
+
+    ``dxi/dt = A xi + B (y - y_ref)``, ``u = u_ref + C xi + D (y - y_ref)``, with ``y`` the
+    controller's ``measurements`` and ``u`` its ``outputs`` (in their order) and
+    ``A, B, C, D`` those of ``sys``.
+
+    Parameters
+    ----------
+    sys : control.StateSpace
+        The continuous law (``dt = 0``) in deviations: one input per measurement, one output
+        per written input.
+    y_ref : ndarray
+        The measurements' operating point, pu (the origin of the law's inputs).
+    u_ref : ndarray
+        The outputs' operating point, pu.
+    x0 : ndarray
+        The law's state at the start of the integration.
+
+    Raises
+    ------
+    ParameterError
+        If ``sys`` is discrete, or a size does not match it.
+
+    Examples
+    --------
+    >>> import control, numpy as np
+    >>> from vsps_toolbox.controllers import ContinuousLaw
+    >>> pi = control.ss([[0.0]], [[1.0]], [[2.0]], [[0.5]])  # 0.5 + 2/s
+    >>> law = ContinuousLaw(pi, np.array([1.0]), np.array([0.7]), np.zeros(1))
+    >>> law.output(np.zeros(1), np.array([0.9]))  # 0.7 + 0.5 (0.9 - 1.0)
+    array([0.65])
+    """
+
+    sys: control.StateSpace
+    y_ref: np.ndarray
+    u_ref: np.ndarray
+    x0: np.ndarray
+
+    def __post_init__(self) -> None:
+        s = self.sys
+        if control.isdtime(s, strict=True):
+            raise ParameterError(f"ContinuousLaw: sys has dt = {s.dt!r}; a continuous law "
+                                 "(dt = 0) is needed")
+        for name, v, n in (("y_ref", self.y_ref, s.ninputs), ("u_ref", self.u_ref, s.noutputs),
+                           ("x0", self.x0, s.nstates)):
+            if np.shape(v) != (n,):
+                raise ParameterError(f"ContinuousLaw: {name} has shape {np.shape(v)}, "
+                                     f"expected ({n},)")
+
+    def output(self, xi: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The law's outputs ``u_ref + C xi + D (y - y_ref)`` (works on CasADi symbols too).
+
+        Parameters
+        ----------
+        xi : array_like or casadi.SX
+            The law's state.
+        y : array_like or casadi.SX
+            The measurements, pu.
+
+        Returns
+        -------
+        ndarray or casadi.SX
+            The outputs, pu.
+        """
+        C, D = np.asarray(self.sys.C, float), np.asarray(self.sys.D, float)
+        if isinstance(xi, ca.SX | ca.MX) or isinstance(y, ca.SX | ca.MX):
+            return (ca.DM(self.u_ref) + ca.mtimes(ca.DM(C), xi)
+                    + ca.mtimes(ca.DM(D), y - ca.DM(self.y_ref)))
+        return self.u_ref + C @ np.asarray(xi, float) + D @ (np.asarray(y, float) - self.y_ref)
+
+    def derivative(self, xi: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The law's state derivative ``A xi + B (y - y_ref)`` (works on CasADi symbols too).
+
+        Parameters
+        ----------
+        xi : array_like or casadi.SX
+            The law's state.
+        y : array_like or casadi.SX
+            The measurements, pu.
+
+        Returns
+        -------
+        ndarray or casadi.SX
+            ``d xi / dt``.
+        """
+        A, B = np.asarray(self.sys.A, float), np.asarray(self.sys.B, float)
+        if isinstance(xi, ca.SX | ca.MX) or isinstance(y, ca.SX | ca.MX):
+            return ca.mtimes(ca.DM(A), xi) + ca.mtimes(ca.DM(B), y - ca.DM(self.y_ref))
+        return A @ np.asarray(xi, float) + B @ (np.asarray(y, float) - self.y_ref)
 
 
 class SampledLTI:
@@ -289,6 +404,24 @@ class SampledLTI:
             The new state (default zero).
         """
         self.x = np.zeros(self.sys.nstates) if x0 is None else np.asarray(x0, float).copy()
+
+    def continuous_state(self) -> np.ndarray:
+        """The continuous law's state that gives the discrete state's output at zero input.
+
+        Tustin's rule gives ``C_d = C (I - A T/2)^-1``: the continuous state
+        ``(I - A T/2)^-1 x`` has the output ``C_d x`` of the discrete state ``x``. What a
+        run that integrates the continuous law (:class:`ContinuousLaw`) starts from after a
+        :meth:`reset`.
+
+        Returns
+        -------
+        ndarray
+            The continuous state.
+        """
+        A = np.asarray(self.sys.A, float)
+        if A.size == 0:
+            return np.zeros(0)
+        return np.linalg.solve(np.eye(A.shape[0]) - 0.5 * self.sample_time * A, self.x)
 
     def step(self, u: np.ndarray) -> np.ndarray:
         """Output for the input ``u`` at this sample, then advance the state one sample.

@@ -16,7 +16,7 @@ from ..linear.loops import fsps_governor, vsps_speed_governor
 from ..models.signals import signal
 from ..models.turbine import unit_optimum
 from ..params import UnitParameters
-from .base import Controller, SampledLTI, steady_input
+from .base import ContinuousLaw, Controller, SampledLTI, steady_input
 from .registry import ControllerSpec, register
 
 __all__ = ["FSPSGovernor", "VSPSSpeedGovernor", "FSPS_SPEC", "GOVERNOR_SPEC"]
@@ -129,6 +129,18 @@ class FSPSGovernor(Controller):
         w, g = (y[n] for n in self.measurements)
         dg = self.law.step(np.array([w - 1.0, g - self.g0]))[0]
         return {self.outputs[0]: self.g0 + dg}
+
+    def continuous_law(self) -> ContinuousLaw:
+        """The PI with droop in continuous time, from the state the last step left.
+
+        Returns
+        -------
+        ContinuousLaw
+            The law :func:`vsps_toolbox.linear.fsps_governor` around synchronous speed and
+            the steady gate command ``G_0``.
+        """
+        return ContinuousLaw(self.law.sys, np.array([1.0, self.g0]), np.array([self.g0]),
+                             self.law.continuous_state())
 
 
 class VSPSSpeedGovernor(Controller):
@@ -310,6 +322,19 @@ class VSPSSpeedGovernor(Controller):
             ``{"G_ref[i]": gate command, pu}``.
         """
         return {self.outputs[0]: self.command(y)[self.outputs[0]]}
+
+    def continuous_law(self) -> ContinuousLaw:
+        """The PI on the speed in continuous time at the dispatch ``P_set`` (the optimizer's
+        speed and gate at ``P_set`` are constants then), from the state the last step left.
+
+        Returns
+        -------
+        ContinuousLaw
+            ``G_ref = G*(P_set) + PI(omega_r - omega_r*(P_set))``.
+        """
+        w_opt, g_ff = self.optimum(self.power_command())
+        return ContinuousLaw(self.law.sys, np.array([w_opt]), np.array([g_ff]),
+                             self.law.continuous_state())
 
     def linear_equivalent(self, plant=None, x=None, u=None) -> control.StateSpace:
         """The continuous PI on the speed (``dt = 0``); the power command is constant.

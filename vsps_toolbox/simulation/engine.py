@@ -103,15 +103,58 @@ class Noise:
         return out
 
 
-def _integrator(plant: Plant, rtol: float, atol: float,
+class _Integrated:
+    """The system CVODES integrates: the plant, and the continuous laws of the controllers
+    folded into it (:meth:`~vsps_toolbox.controllers.Controller.continuous_law`).
+
+    Its state is the plant's followed by the laws' states; its input vector is the plant's,
+    of which the entries a folded law writes are replaced by the law's output
+    (``u_eff``). Without folded laws it is the plant's model itself.
+    """
+
+    def __init__(self, plant: Plant, folded: Sequence[tuple[Controller, object]]) -> None:
+        m = plant.model
+        self.plant, self.n = plant, len(m.states)
+        self.x, self.u, self.p, self.xdot, self.y = m.x, m.u, m.p, m.xdot, m.y
+        self.u_eff = m.u
+        self.names = [c.name for c, _ in folded]
+        if not folded:
+            return
+        written = ca.vertcat(*[m.u[m.index("input", n)] for c, _ in folded for n in c.outputs])
+        subs: dict[int, ca.SX] = {}
+        states, rates = [], []
+        for c, law in folded:
+            yc = ca.vertcat(*[m.y[m.outputs.index(n)] for n in c.measurements])
+            if ca.depends_on(yc, written):
+                raise ParameterError(
+                    f"laws = 'continuous': controller {c.name} reads a signal that depends on an "
+                    "input a folded law writes (an algebraic loop); use laws = 'sampled'")
+            xi = ca.SX.sym(f"xi_{c.name}", law.sys.nstates)
+            states.append(xi)
+            rates.append(law.derivative(xi, yc))
+            out = law.output(xi, yc)
+            for k, n in enumerate(c.outputs):
+                subs[m.index("input", n)] = out[k]
+        self.u_eff = ca.vertcat(*[subs.get(i, m.u[i]) for i in range(m.u.numel())])
+        self.x = ca.vertcat(m.x, *states)
+        self.xdot = ca.vertcat(ca.substitute(m.xdot, m.u, self.u_eff), *rates)
+        self.y = ca.substitute(m.y, m.u, self.u_eff)
+
+    def functions(self) -> tuple[ca.Function, ca.Function]:
+        """``h(x, u, p) -> y`` and ``u_eff(x, u, p)`` on the integrated state."""
+        return (ca.Function("h", [self.x, self.u, self.p], [self.y], ["x", "u", "p"], ["y"]),
+                ca.Function("u_eff", [self.x, self.u, self.p], [self.u_eff],
+                            ["x", "u", "p"], ["u_eff"]))
+
+
+def _integrator(system: _Integrated, rtol: float, atol: float,
                 grid: tuple[float, ...] = (1.0,)) -> ca.Function:
     """CVODES on the time-scaled model over ``s in [0, 1]``, its state returned at ``grid``
     (fractions of the interval, the last 1): the interval's length is the last parameter.
     Inside one call CVODES does not restart at the grid's points: it interpolates its own
     dense output there."""
-    m = plant.model
     T = ca.SX.sym("T")
-    dae = {"x": m.x, "u": m.u, "p": ca.vertcat(m.p, T), "ode": T * m.xdot}
+    dae = {"x": system.x, "u": system.u, "p": ca.vertcat(system.p, T), "ode": T * system.xdot}
     return ca.integrator("plant", "cvodes", dae, 0.0, list(grid),
                          {"abstol": atol, "reltol": rtol, "max_num_steps": 100000,
                           # a sparse LU of the Newton matrix: the same steps, 0.8 of the time
@@ -122,14 +165,14 @@ def _integrator(plant: Plant, rtol: float, atol: float,
 class _Integrators:
     """One buffered integrator per pattern of recording instants inside an interval."""
 
-    def __init__(self, plant: Plant, rtol: float, atol: float) -> None:
-        self.plant, self.rtol, self.atol = plant, rtol, atol
+    def __init__(self, system: _Integrated, rtol: float, atol: float) -> None:
+        self.system, self.rtol, self.atol = system, rtol, atol
         self._cache: dict[tuple[float, ...], BufferedFunction] = {}
 
     def __call__(self, grid: tuple[float, ...]) -> BufferedFunction:
         F = self._cache.get(grid)
         if F is None:
-            F = BufferedFunction(_integrator(self.plant, self.rtol, self.atol, grid),
+            F = BufferedFunction(_integrator(self.system, self.rtol, self.atol, grid),
                                  ("x0", "u", "p"), ("xf",))
             self._cache[grid] = F
         return F
@@ -138,7 +181,7 @@ class _Integrators:
 def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario,
              duration: float, *, noise: Noise | None = None, progress: bool | None = None,
              rtol: float = 1e-7, atol: float = 1e-9, record_dt: float | None = None,
-             ) -> SimulationResult:
+             laws: str = "sampled") -> SimulationResult:
     """Simulate ``plant`` in closed loop with ``controllers`` under ``scenario``.
 
     The plant starts at its steady state (``plant.x0``, ``plant.u0``); every controller is
@@ -176,6 +219,15 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
         sample times, 0.01 s and the plant's :attr:`~vsps_toolbox.models.Plant.record_dt` (the
         detailed DFIM's 1 ms, which resolves its stator-flux mode near the grid frequency
         instead of aliasing it into sample-to-sample chatter).
+    laws : {"sampled", "continuous"}, optional
+        ``"sampled"`` (default): every controller runs at its sample instants, as on a
+        digital controller. ``"continuous"``: the controllers that have a continuous form
+        (:meth:`~vsps_toolbox.controllers.Controller.continuous_law`: the FSPS governor and
+        the speed governor at constant power; not VIC, whose clip, speed guard and optimizer
+        stay sampled, nor the AMPC) and no computation delay are integrated with the plant
+        instead, so CVODES no longer restarts at their samples; the others stay sampled.
+        Their 100 Hz Tustin law and the continuous one give nadirs within about 1e-4 Hz of
+        each other on the case study (``benchmarks/simulate.py`` records the difference).
 
     Returns
     -------
@@ -185,7 +237,8 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
         of the controllers that report any; ``meta`` with the keys ``model``, ``scenario``,
         ``kind`` (``"vsps"`` or ``"fsps"``), ``plant`` (``"reduced"`` or ``"detailed"``),
         ``controllers`` (names), ``duration_s``, ``wall_time_s``, ``realtime_factor``
-        (simulated s per wall-clock s), ``units`` (unit parameter names),
+        (simulated s per wall-clock s), ``continuous_laws`` (the controllers integrated in
+        continuous time, empty unless ``laws="continuous"``), ``units`` (unit parameter names),
         ``unit_bases_mva`` (each unit's machine base) and ``frequency_hz`` (the rated
         frequency).
 
@@ -200,6 +253,10 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
     SimulationError
         If the integrator fails (an unstable closed loop, a chattering limit, a stalled
         rotor); its ``t`` is the start of the failed interval, s.
+    ParameterError
+        Also if ``laws`` is not one of the two, or a folded law reads a signal with
+        measurement noise (white noise on a continuous law is not what a sampled one sees)
+        or one that depends on an input a folded law writes.
 
     Examples
     --------
@@ -243,13 +300,33 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
     if record_dt is not None and not (np.isfinite(record_dt) and 0 < record_dt <= duration):
         raise ParameterError(f"record_dt = {record_dt!r}: valid range (0, duration = "
                              f"{duration:g}] s")
+    if laws not in ("sampled", "continuous"):
+        raise ParameterError(f"laws = {laws!r}: valid 'sampled' or 'continuous'")
     dt_rec = record_dt or min([c.sample_time for c in controllers] + [0.01]
                               + ([plant.record_dt] if plant.record_dt else []))
     # breakpoints: where the inputs may change (controller samples and their delayed outputs,
     # events, the end); the recording instants between them come from the integrator's
     # dense output, without a restart
-    pts = [np.array([0.0])]
+    x = plant.x0.copy()
+    u = dict(zip(m.inputs, plant.u0.tolist(), strict=True))
+    y0 = plant.outputs_at(x, plant.u0)
     for c in controllers:
+        c.reset({k: y0[k] for k in c.measurements}, {k: u[k] for k in c.outputs})
+    folded = []  # (controller, its continuous law) integrated with the plant
+    if laws == "continuous":
+        for c in controllers:
+            law = c.continuous_law() if c.delay == 0 else None
+            if law is None:
+                continue
+            noisy = [k for k in c.measurements if noise and k in noise.std]
+            if noisy:
+                raise ParameterError(
+                    f"laws = 'continuous': controller {c.name} reads {noisy} with measurement "
+                    "noise, which a continuous law cannot sample; use laws = 'sampled'")
+            folded.append((c, law))
+    sampled = [c for c in controllers if all(c is not f for f, _ in folded)]
+    pts = [np.array([0.0])]
+    for c in sampled:
         k = np.arange(0.0, duration + 1e-12, c.sample_time)
         pts += [k, k + c.delay]
     pts.append(np.array(scenario.times + [duration]))
@@ -262,18 +339,16 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
 
     # the integrator and the outputs through CasADi's buffer interface: a call by keywords
     # costs as much as a 10 ms integration in conversions
-    integrators = _Integrators(plant, rtol, atol)
-    H = BufferedFunction(m.h, m.h.name_in()[:3], m.h.name_out()[:1])
+    system = _Integrated(plant, folded)
+    integrators = _Integrators(system, rtol, atol)
+    h_sys, u_eff = system.functions() if folded else (m.h, None)
+    H = BufferedFunction(h_sys, ("x", "u", "p"), ("y",))
     p_int = np.concatenate([m.p0, [0.0]])  # the model's parameters and the interval length
-    x = plant.x0.copy()
-    u = dict(zip(m.inputs, plant.u0.tolist(), strict=True))
-    y0 = plant.outputs_at(x, plant.u0)
-    for c in controllers:
-        c.reset({k: y0[k] for k in c.measurements}, {k: u[k] for k in c.outputs})
+    x = np.concatenate([x, *[law.x0 for _, law in folded]])
     diagnostics: dict[str, list[dict]] = {c.name: [] for c in controllers}
     events = sorted(scenario.events, key=lambda e: e.t)
     pending: list[tuple[float, dict[str, float]]] = []
-    n_samples = {id(c): 0 for c in controllers}  # integer counts: no drift in long runs
+    n_samples = {id(c): 0 for c in sampled}  # integer counts: no drift in long runs
     rec_t, rec_x, rec_u = [], [], []
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=float(duration), disable=not show, unit="s", desc=f"simulate {m.name}",
@@ -286,7 +361,7 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
             ie += 1
         uvec = np.array([u[n] for n in m.inputs])
         y = None  # the measured outputs, once per instant at which any controller samples
-        for c in controllers:
+        for c in sampled:
             if t + 1e-9 >= n_samples[id(c)] * c.sample_time:
                 if y is None:
                     y = dict(zip(m.outputs, H(x, uvec, m.p0)[0].tolist(), strict=True))
@@ -334,12 +409,16 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
     bar.close()
     wall = time.perf_counter() - wall0
     X, U = np.array(rec_x), np.array(rec_u)
+    if folded:  # the inputs the laws wrote, and the plant's own states
+        U = np.asarray(u_eff.map(len(rec_t))(X.T, U.T, np.tile(m.p0[:, None], len(rec_t)))).T
+        X = X[:, :system.n]
     Y = np.asarray(m.h.map(len(rec_t))(X.T, U.T, np.tile(m.p0[:, None], len(rec_t)))).T
     return SimulationResult.from_arrays(
         np.array(rec_t), m.states, X, m.inputs, U, m.outputs, Y,
         diagnostics={k: v for k, v in diagnostics.items() if v},
         meta={"model": m.name, "scenario": scenario.name, "kind": plant.kind,
               "plant": plant.level, "controllers": [c.name for c in controllers],
+              "continuous_laws": system.names,
               "duration_s": float(duration), "wall_time_s": wall,
               "realtime_factor": float(duration) / wall if wall > 0 else float("inf"),
               "units": [u_.name for u_ in plant.units],
