@@ -87,6 +87,8 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=20.0)
     ap.add_argument("--repeats", type=int, default=5,
                     help="runs of each configuration (the median is kept, the spread reported)")
+    ap.add_argument("--ampc-duration", type=float, default=30.0,
+                    help="the closed-loop AMPC run on the reduced plant, s (0: skipped)")
     ap.add_argument("--json")
     args = ap.parse_args()
     out = {}
@@ -142,6 +144,23 @@ def main() -> None:
               f"{args.duration / base_c:6.1f}   ratio {base_c / wall_c:5.1f} x   (final states "
               f"agree to {out[key]['continuous_final_state_max_diff']:.1e}; the frequency "
               f"differs from the sampled run's by {out[key]['continuous_max_diff_hz']:.1e} Hz)")
+    if args.ampc_duration > 0:
+        # the stock AMPC in closed loop on the reduced plant: the whole run against real time
+        case = ieee24("vsps", "ampc")
+        res = simulate(case.plant, case.controllers, case.scenario, args.ampc_duration,
+                       progress=False)
+        steps = [1e3 * d["t_step_s"] for d in res.diagnostics.get("ampc", [])
+                 if "t_step_s" in d]
+        out["closed_loop_ampc"] = {
+            "duration_s": args.ampc_duration, "wall_time_s": res.meta["wall_time_s"],
+            "realtime_factor": res.meta["realtime_factor"],
+            "sample_time_s": case.controllers[0].sample_time,
+            "step_median_ms": float(np.median(steps)) if steps else None,
+            "max_deviation_hz": float(res.meta["frequency_hz"]
+                                      * (1.0 - res["omega_pcc"].min()))}
+        c = out["closed_loop_ampc"]
+        print(f"AMPC closed loop {args.ampc_duration:g} s: {c['wall_time_s']:.1f} s wall, "
+              f"{c['realtime_factor']:.2f} x real time, step median {c['step_median_ms']:.1f} ms")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(out, fh, indent=2)

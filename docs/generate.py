@@ -373,14 +373,15 @@ def benchmark_tables(out: str) -> None:
                   "| plant | real-time factor (median) | its spread | SciPy BDF, same model | ratio "
                   "| final states differ by |",
                   "|---|---|---|---|---|---|"]
-        for k, v in s.items():
+        plants = {k: v for k, v in s.items() if "scipy_bdf_realtime_factor" in v}
+        for k, v in plants.items():
             spread = (f"{v['realtime_factor_min']:.1f}-{v['realtime_factor_max']:.1f} "
                       f"({v['repeats']} runs)" if "repeats" in v else "-")
             lines.append(f"| {k} | {v['realtime_factor']:.1f} | {spread} | "
                          f"{v['scipy_bdf_realtime_factor']:.2f} | "
                          f"{v['speedup_vs_scipy_bdf']:.1f} x | {v['final_state_max_diff']:.1e} pu |")
         lines.append("")
-        cont = {k: v for k, v in s.items() if "continuous_realtime_factor" in v}
+        cont = {k: v for k, v in plants.items() if "continuous_realtime_factor" in v}
         if cont:
             lines += ["With the governors' linear laws integrated with the plant "
                       "(`simulate(..., laws=\"continuous\")`, `vsps simulate --laws continuous`) "
@@ -402,6 +403,12 @@ def benchmark_tables(out: str) -> None:
                     f"{v['continuous_max_diff_hz']:.1e} Hz (nadir "
                     f"{v['continuous_nadir_diff_hz']:.1e} Hz) |")
             lines.append("")
+        ca_ = s.get("closed_loop_ampc")
+        if ca_:
+            lines += [f"The stock AMPC in closed loop on the reduced plant ({ca_['duration_s']:g} s, "
+                      f"sampled every {ca_['sample_time_s']:g} s): {ca_['wall_time_s']:.1f} s wall, "
+                      f"{ca_['realtime_factor']:.2f} times real time, its step "
+                      f"{ca_['step_median_ms']:.0f} ms (median).", ""]
     a = load("analyze")
     if a:
         rel = a["max_relative_margin_difference"]

@@ -183,6 +183,7 @@ class Controller(ABC):
         Returns
         -------
         ContinuousLaw or None
+            The law around its operating point, or ``None``: the controller stays sampled.
         """
         return None
 
