@@ -129,3 +129,25 @@ def test_folded_laws_keep_what_cannot_be_folded_sampled_and_reject_what_is_wrong
     with pytest.raises(ParameterError, match="y_ref has shape"):
         ContinuousLaw(control.ss([[0.5]], [[1.0]], [[1.0]], [[0.0]]),
                       np.zeros(2), np.zeros(1), np.zeros(1))
+
+
+def test_cli_simulate_with_continuous_laws(tmp_path):
+    """`vsps simulate --laws continuous` runs the folded governors and says so in its report;
+    a bad value is a one-line error."""
+    import json
+
+    from tests.cli_run import run as run_in_process
+
+    f = tmp_path / "r.json"
+    p = run_in_process("simulate", "ieee24", "--kind", "fsps", "--duration", "3", "--laws",
+                       "continuous", "--json", str(f), "--quiet")
+    assert p.returncode == 0, p.stderr
+    doc = json.loads(f.read_text())
+    assert doc["continuous_laws"] == ["fsps_governor[1]", "fsps_governor[2]"]
+    import jsonschema
+
+    from vsps_toolbox.simulation.metrics import report_schema
+
+    jsonschema.validate(doc, report_schema())
+    bad = run_in_process("simulate", "ieee24", "--laws", "smooth")
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
