@@ -286,6 +286,8 @@ class AMPC(Controller):
         self.retries = 0
         self.mode = "mpc"
         self._solver = None
+        self._working = None  # the condensed QP's screened rows (settings.screening)
+        self.screen_stats: dict = {}
         self._z = None
         self._lin = None
         self.diagnostics = {}
@@ -563,6 +565,9 @@ class AMPC(Controller):
         t3 = time.perf_counter()
         rec["t_solve_s"] = t3 - t2
         rec["iterations"] = iters
+        if self.screen_stats:
+            rec["qp_rows"], rec["qp_solves"] = (self.screen_stats["rows"],
+                                                self.screen_stats["solves"])
         if status != "solved":
             return None, status
         if not np.all(np.isfinite(z)):
@@ -598,6 +603,9 @@ class AMPC(Controller):
         """
         if self.condenser is not None:
             dense, z0, Z = self.condenser.condense(qp)
+            if self.settings.screening > 0:
+                y, status, iters = self._solve_screened(dense)
+                return (z0 + Z @ y if y is not None else np.full(len(z0), np.nan)), status, iters
             data = {k: dense[k] for k in ("P", "c", "G", "h_l", "h_u", "x_l", "x_u")}
         else:
             data = {k: qp[k] for k in ("P", "c", "A", "b", "G", "h_l", "h_u", "x_l", "x_u")}
@@ -621,6 +629,51 @@ class AMPC(Controller):
         if self.condenser is not None:
             z = z0 + Z @ z
         return z, ("solved" if ok else str(status).split(".")[-1]), iters
+
+    def _solve_screened(self, dense: dict) -> tuple[np.ndarray | None, str, int]:
+        """The condensed QP solved on a working set of its rows (``settings.screening``).
+
+        The working set is the rows within the band of their bound at the last accepted
+        solution (every row at the first QP, or when the row count changed); after each
+        solve every row is checked, and the rows violated beyond the tolerance, or within the
+        band, are added and the QP solved again, until the solution keeps every row: then it
+        is the full QP's solution (a relaxation's optimum feasible for the full problem).
+        """
+        s = self.settings
+        G, hl, hu = dense["G"], dense["h_l"], dense["h_u"]
+        norm = np.linalg.norm(G, axis=1)
+        norm[norm == 0.0] = 1.0
+        # a row's violation tolerated: PIQP's own feasibility tolerance on its scale
+        tol = 10.0 * (s.eps_abs + s.eps_rel * np.maximum(np.abs(hl), np.abs(hu)).clip(max=1e3))
+        tol = np.where(np.isfinite(tol), tol, 10.0 * s.eps_abs)
+        work = self._working
+        if work is None or len(work) != len(hl):
+            work = np.ones(len(hl), bool)
+        iters, solves = 0, 0
+        while True:
+            data = {k: dense[k] for k in ("P", "c", "x_l", "x_u")}
+            data.update(G=G[work], h_l=hl[work], h_u=hu[work])
+            self._solver = self._new_solver(data)
+            status = self._solver.solve()
+            iters += int(self._solver.result.info.iter)
+            solves += 1
+            if status != _STATUS_SOLVED:
+                self._working = None
+                self._solver = None
+                self.screen_stats = {"rows": int(work.sum()), "solves": solves}
+                return None, str(status).split(".")[-1], iters
+            y = np.array(self._solver.result.x)
+            g = G @ y
+            viol = np.maximum(g - hu, hl - g)
+            with np.errstate(invalid="ignore"):
+                margin = np.minimum((hu - g) / norm, (g - hl) / norm)
+            near = margin < s.screening
+            missing = ~work & (viol > tol)
+            if not missing.any():
+                self._working = near | (viol > tol)
+                self.screen_stats = {"rows": int(work.sum()), "solves": solves}
+                return y, "solved", iters
+            work = work | near | missing
 
     def _new_solver(self, data: dict) -> piqp.SparseSolver | piqp.DenseSolver:
         dense = self.condenser is not None

@@ -190,6 +190,15 @@ class AMPCSettings(Settings):
         :func:`~vsps_toolbox.controllers.ampc.condensed.prefer_condensed` expects faster
         for the problem's sizes (fitted to ``benchmarks/ampc.py``'s measurements). Both give
         the same plan.
+    screening : float
+        Row screening of the condensed QP, a band in the free variables' units (pu), in
+        ``[0, 10]``: PIQP is handed only the inequality rows within this distance of their
+        bound at the last accepted solution (the working set); the solution is then checked
+        against every row, and the rows it violates or comes within the band of are added
+        and the QP solved again, until none is violated. For a convex QP this is the same
+        solution (a relaxation's optimum that keeps every row is the full problem's) on a
+        fraction of the rows. 0 (the default) hands PIQP every row; the sparse formulation
+        always does.
 
     Raises
     ------
@@ -277,6 +286,8 @@ class AMPCSettings(Settings):
                                   choices=("step", "horizon")), "step")
     formulation: str = param(Spec("", "QP formulation", kind=str,
                                   choices=("auto", "sparse", "condensed")), "auto")
+    screening: float = param(Spec("pu", "row screening band of the condensed QP (0: every row)",
+                                  0.0, 10.0, low_open=False, high_open=False), 0.0)
 
     @property
     def steps(self) -> int:
