@@ -90,7 +90,8 @@ def test_the_ampc_condensed_in_closed_loop_equals_the_sparse_one():
     runs = {}
     for form in ("sparse", "condensed"):
         case = ieee24("vsps", "ampc")
-        s = case.controllers[0].settings.replace(slack_scope="horizon", formulation=form)
+        s = case.controllers[0].settings.replace(slack_scope="horizon", formulation=form,
+                                                 screening=0.0)
         ampc = AMPC(case.plant, s)
         assert ampc.formulation == form
         res = simulate(case.plant, [ampc], case.scenario, 2.0, progress=False)
@@ -123,11 +124,13 @@ def test_shared_slacks_are_one_value_over_the_horizon_weighed_once():
 def test_the_formulation_follows_the_cost_model_and_the_setting():
     case = ieee24("vsps", "ampc")
     s = case.controllers[0].settings
-    assert AMPC(case.plant, s.replace(formulation="auto")).formulation == "sparse"
+    per_step = s.replace(slack_scope="step")
+    assert AMPC(case.plant, per_step.replace(formulation="auto")).formulation == "sparse"
     shared = AMPC(case.plant, s.replace(slack_scope="horizon"))
     assert shared.formulation == ("condensed" if prefer_condensed(shared.layout) else "sparse")
-    assert dense_cost(shared.layout) < dense_cost(AMPC(case.plant, s).layout)
-    assert sparse_cost(shared.layout) == sparse_cost(AMPC(case.plant, s).layout)
+    assert shared.formulation == "condensed"  # the shipped sizes, shared slacks (the default)
+    assert dense_cost(shared.layout) < dense_cost(AMPC(case.plant, per_step).layout)
+    assert sparse_cost(shared.layout) == sparse_cost(AMPC(case.plant, per_step).layout)
     forced = AMPC(case.plant, s.replace(formulation="condensed"))
     assert forced.formulation == "condensed" and forced.condenser is not None
     with pytest.raises(ValueError, match="formulation"):

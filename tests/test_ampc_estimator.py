@@ -146,8 +146,9 @@ def _law_by_differences(ampc, st, x_op, u_lin, h=1e-6):
         qp = lit.assemble(st, x_hat, ul, u_prev, dw, w_opt, *rows, p_target=p_star)
         P = MPCProblem.full_P(qp["P"])[keep][:, keep]
         A = qp["A"][:, keep]
-        kkt = sp.bmat([[P, A.T], [A, None]], format="csc")
-        return spla.spsolve(kkt, np.concatenate([-qp["c"][keep], qp["b"]]))[iu0]
+        on = A.getnnz(axis=1) > 0  # the equalities of the variables kept (not the slacks')
+        kkt = sp.bmat([[P, A[on].T], [A[on], None]], format="csc")
+        return spla.spsolve(kkt, np.concatenate([-qp["c"][keep], qp["b"][on]]))[iu0]
 
     nz = ampc.nx + 1
     d0, u0 = float(u_lin[ampc._iu_load]), u_lin[ampc._iu_ctrl]

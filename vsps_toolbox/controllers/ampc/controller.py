@@ -132,7 +132,7 @@ class AMPC(Controller):
     ('solved', 0.003)
     >>> qp = ampc.last_qp
     >>> qp["P"].shape, qp["A"].shape, qp["G"].shape  # variables, equalities, inequalities
-    ((1860, 1860), (1539, 1860), (1260, 1860))
+    ((1860, 1860), (1775, 1860), (1260, 1860))
     """
 
     def __init__(self, plant: Plant, settings: AMPCSettings | None = None,

@@ -379,7 +379,7 @@ class MPCProblem:
     >>> ampc = ieee24("vsps", "ampc").controllers[0]
     >>> prob = ampc.problem
     >>> prob.A.shape, prob.G.shape, prob.P.shape
-    ((1539, 1860), (1260, 1860), (1860, 1860))
+    ((1775, 1860), (1260, 1860), (1860, 1860))
     >>> ampc.plan_for(ampc.model_plant.x0, d_hat=3.0)["status"]
     'solved'
     >>> qp = ampc.last_qp

@@ -176,10 +176,10 @@ class AMPCSettings(Settings):
     kkt_solver : {"sparse_multistage", "sparse_ldlt"}
         PIQP's KKT backend (the multistage one, the default, exploits the horizon's band
         structure).
-    slack_scope : {"step", "horizon"}
-        The softened constraints' slacks: one per unit, kind and step (``"step"``, the
-        default: the penalty weighs the violation summed over the horizon) or one per unit
-        and kind for the whole horizon (``"horizon"``: it weighs the largest violation).
+    slack_scope : {"horizon", "step"}
+        The softened constraints' slacks: one per unit and kind for the whole horizon
+        (``"horizon"``, the default: the penalty weighs the largest violation) or one per
+        unit, kind and step (``"step"``: it weighs the violation summed over the horizon).
         Where every limit can be kept both give the same plan (the exact penalty); shared
         slacks make the condensed problem small.
     formulation : {"auto", "sparse", "condensed"}
@@ -197,8 +197,9 @@ class AMPCSettings(Settings):
         against every row, and the rows it violates or comes within the band of are added
         and the QP solved again, until none is violated. For a convex QP this is the same
         solution (a relaxation's optimum that keeps every row is the full problem's) on a
-        fraction of the rows. 0 (the default) hands PIQP every row; the sparse formulation
-        always does.
+        fraction of the rows. Default 0.02 (on the validation set's transients about a
+        fifth of the rows, and no second solve); 0 hands PIQP every row, as the sparse
+        formulation always does.
 
     Raises
     ------
@@ -283,11 +284,11 @@ class AMPCSettings(Settings):
                                  choices=("sparse_multistage", "sparse_ldlt")),
                             "sparse_multistage")
     slack_scope: str = param(Spec("", "slacks per step or per horizon", kind=str,
-                                  choices=("step", "horizon")), "step")
+                                  choices=("horizon", "step")), "horizon")
     formulation: str = param(Spec("", "QP formulation", kind=str,
                                   choices=("auto", "sparse", "condensed")), "auto")
     screening: float = param(Spec("pu", "row screening band of the condensed QP (0: every row)",
-                                  0.0, 10.0, low_open=False, high_open=False), 0.0)
+                                  0.0, 10.0, low_open=False, high_open=False), 0.02)
 
     @property
     def steps(self) -> int:
