@@ -226,8 +226,9 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
         the speed governor at constant power; not VIC, whose clip, speed guard and optimizer
         stay sampled, nor the AMPC) and no computation delay are integrated with the plant
         instead, so CVODES no longer restarts at their samples; the others stay sampled.
-        Their 100 Hz Tustin law and the continuous one give nadirs within about 1e-4 Hz of
-        each other on the case study (``benchmarks/simulate.py`` records the difference).
+        The difference from the sampled run is the sampling's own effect
+        (``benchmarks/simulate.py`` records it). An event on an input a folded law writes
+        has no effect (a sampled law overwrites it at its next sample).
 
     Returns
     -------
