@@ -11,7 +11,9 @@ For each horizon ``N`` and number of units ``n``, in one run:
   on PIQP's dense backend (``condensed_median_ms``; the condensing itself,
   ``condense_median_ms``), and DAQP, a dense active-set solver, on the condensed QP
   (``daqp_median_ms``, if it imports: ``pip install daqp``; a reference, not the AMPC's
-  solver); ``formulation``, the one the AMPC chose for these sizes (``auto``);
+  solver); the condensed form on the working set of rows the AMPC's screening kept at its
+  last step (``screened_median_ms``, ``screened_rows`` of ``rows``; ``AMPCSettings.screening``);
+  ``formulation``, the one the AMPC chose for these sizes (``auto``);
 * **python-control**: ``control.optimal.create_mpc_iosystem`` on the same linear problem
   (the AMPC's discrete model at the operating point, the same weights on the frequency and the
   speeds, the power and gate commands within their ranges; its own solver: SciPy's SLSQP over
@@ -87,6 +89,22 @@ def full_and_bare(n: int, N: int, steps: int, repeats: int, slack_scope: str = "
     out["condensed_iterations"] = int(ds.result.info.iter)
     z_cond = z0 + Z @ np.array(ds.result.x)
     out["condense"] = condense
+    # the screened condensed solve: the working set of rows the AMPC kept at its last step
+    work = getattr(ampc, "_working", None)
+    out["screened"], out["screened_rows"] = None, None
+    if work is not None and len(work) == len(data["h_l"]):
+        sd = piqp.DenseSolver()
+        sd.settings.eps_abs, sd.settings.eps_rel = ampc.settings.eps_abs, ampc.settings.eps_rel
+        sd.settings.max_iter = ampc.settings.max_iter
+        sd.settings.preconditioner_scale_cost = True
+        sd.setup(**{**data, "G": data["G"][work], "h_l": data["h_l"][work],
+                    "h_u": data["h_u"][work]})
+        out["screened"] = _timed(sd.solve, repeats)
+        if sd.solve() == piqp.PIQP_SOLVED:
+            z_scr = z0 + Z @ np.array(sd.result.x)
+            out["screened_rows"] = int(work.sum())
+            out["screened_first_move_difference"] = float(
+                np.abs(ampc.layout.u(z_scr)[0] - ampc.layout.u(z_sparse)[0]).max())
     L = ampc.layout
     out["first_move_difference"] = float(np.abs(L.u(z_cond)[0] - L.u(z_sparse)[0]).max())
     out["daqp"] = None
@@ -225,7 +243,13 @@ def main() -> None:
                    "first_move_difference": bare["first_move_difference"],
                    "daqp_median_ms": (None if bare["daqp"] is None else
                                       float(np.median(bare["daqp"]) * 1e3)),
-                   "daqp_first_move_difference": bare.get("daqp_first_move_difference")}
+                   "daqp_first_move_difference": bare.get("daqp_first_move_difference"),
+                   "screened_median_ms": (None if bare["screened"] is None else
+                                          float(np.median(bare["screened"]) * 1e3)),
+                   "screened_rows": bare["screened_rows"],
+                   "rows": int(ampc.layout.n_in),
+                   "screened_first_move_difference": bare.get(
+                       "screened_first_move_difference")}
             rows.append(row)
             fmt = (lambda v: "-" if v is None else f"{v:.1f}")  # noqa: E731
             print(f"{N:>4} {n:>2} {row['full_median_ms']:>11.2f} {row['full_p99_ms']:>9.2f} "

@@ -434,12 +434,17 @@ def benchmark_tables(out: str) -> None:
         lines += ["**AMPC step** (`benchmarks/ampc.py`; medians, ms"
                   + (f"; slacks per {', '.join(sorted(scope))}" if scope else "") + ")", "",
                   "| N | units | full step | p99 | formulation | bare solve: sparse | condensed "
-                  "| DAQP, condensed | PIQP iterations (sparse) | python-control MPC | do-mpc |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "| condensed, screened (rows) | DAQP, condensed | PIQP iterations (sparse) "
+                  "| python-control MPC | do-mpc |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in c["rows"]:
+            scr = ms(r.get("screened_median_ms"))
+            if r.get("screened_rows") is not None:
+                scr += f" ({r['screened_rows']} of {r['rows']})"
             lines.append(f"| {r['N']} | {r['units']} | {r['full_median_ms']:.1f} | "
                          f"{r['full_p99_ms']:.1f} | {r.get('formulation', 'sparse')} | "
                          f"{r['bare_median_ms']:.2f} | {ms(r.get('condensed_median_ms'))} | "
+                         f"{scr} | "
                          f"{ms(r.get('daqp_median_ms'))} | {r['bare_iterations']} | "
                          f"{ms(r.get('python_control_median_ms'), '.0f')} | "
                          f"{ms(r.get('do_mpc_median_ms'), '.1f')} |")
