@@ -305,9 +305,6 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
         raise ParameterError(f"laws = {laws!r}: valid 'sampled' or 'continuous'")
     dt_rec = record_dt or min([c.sample_time for c in controllers] + [0.01]
                               + ([plant.record_dt] if plant.record_dt else []))
-    # breakpoints: where the inputs may change (controller samples and their delayed outputs,
-    # events, the end); the recording instants between them come from the integrator's
-    # dense output, without a restart
     x = plant.x0.copy()
     u = dict(zip(m.inputs, plant.u0.tolist(), strict=True))
     y0 = plant.outputs_at(x, plant.u0)
@@ -326,6 +323,9 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
                     "noise, which a continuous law cannot sample; use laws = 'sampled'")
             folded.append((c, law))
     sampled = [c for c in controllers if all(c is not f for f, _ in folded)]
+    # breakpoints: where the inputs may change (the sampled controllers' samples and their
+    # delayed outputs, events, the end); the recording instants between them come from the
+    # integrator's dense output, without a restart
     pts = [np.array([0.0])]
     for c in sampled:
         k = np.arange(0.0, duration + 1e-12, c.sample_time)
