@@ -145,7 +145,8 @@ def main() -> None:
               f"agree to {out[key]['continuous_final_state_max_diff']:.1e}; the frequency "
               f"differs from the sampled run's by {out[key]['continuous_max_diff_hz']:.1e} Hz)")
     if args.ampc_duration > 0:
-        # the stock AMPC in closed loop on the reduced plant: the whole run against real time
+        # the AMPC (the AMPCSettings defaults) in closed loop on the stock case's reduced
+        # plant: the whole run against real time
         case = ieee24("vsps", "ampc")
         res = simulate(case.plant, case.controllers, case.scenario, args.ampc_duration,
                        progress=False)

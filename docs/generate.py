@@ -405,7 +405,8 @@ def benchmark_tables(out: str) -> None:
             lines.append("")
         ca_ = s.get("closed_loop_ampc")
         if ca_:
-            lines += [f"The stock AMPC in closed loop on the reduced plant ({ca_['duration_s']:g} s, "
+            lines += [f"The AMPC with the `AMPCSettings` defaults (one QP per sample) in closed loop "
+                      f"on the stock case's reduced plant ({ca_['duration_s']:g} s, "
                       f"sampled every {ca_['sample_time_s']:g} s): {ca_['wall_time_s']:.1f} s wall, "
                       f"{ca_['realtime_factor']:.2f} times real time, its step "
                       f"{ca_['step_median_ms']:.0f} ms (median).", ""]
