@@ -142,6 +142,7 @@ def test_cli_simulate_with_continuous_laws(tmp_path):
     p = run_in_process("simulate", "ieee24", "--kind", "fsps", "--duration", "3", "--laws",
                        "continuous", "--json", str(f), "--quiet")
     assert p.returncode == 0, p.stderr
+    assert "integrated in continuous time: fsps_governor[1], fsps_governor[2]" in p.stdout
     doc = json.loads(f.read_text())
     assert doc["continuous_laws"] == ["fsps_governor[1]", "fsps_governor[2]"]
     import jsonschema

@@ -122,5 +122,9 @@ def _simulate(args: argparse.Namespace) -> int:
                              "laws": args.laws,
                              "settings": settings.to_dict() if settings is not None else None})
         run.write(args.out, stem, json_file=args.json, outputs=outputs)
+    if args.laws == "continuous":
+        names = run.result.meta.get("continuous_laws", [])
+        print("integrated in continuous time: " + (", ".join(names) if names else
+              "none (no controller of this run has a continuous form; all sampled)"))
     print(run.table())
     return 0
