@@ -5,8 +5,10 @@ Baseline: the same plant, controllers and breakpoints integrated by SciPy's ``so
 with the same CasADi right-hand side and exact Jacobian, so the ratio isolates the integrator
 (CasADi's CVODES against SciPy's BDF), not the model.
 
-Each configuration runs twice: with the governors sampled at 100 Hz (the default), and with
-their linear laws integrated with the plant (``laws="continuous"``), whose baseline is SciPy's
+Configurations: FSPS units, VSPS units on the reduced and on the detailed plant with their
+governors, VSPS units on the reduced plant with VIC. Each runs twice: with its controllers
+sampled at 100 Hz (the default), and with their laws integrated with the plant
+(``laws="continuous"``), whose baseline is SciPy's
 BDF on the same continuous closed loop in one call per interval between events; the
 difference between the two runs' grid frequency is recorded (``continuous_max_diff_hz``).
 
@@ -92,18 +94,19 @@ def main() -> None:
     ap.add_argument("--json")
     args = ap.parse_args()
     out = {}
-    for units, plant in (("fsps", "reduced"), ("vsps", "reduced"), ("vsps", "detailed")):
+    for units, plant, ctl in (("fsps", "reduced", "governor"), ("vsps", "reduced", "governor"),
+                              ("vsps", "detailed", "governor"), ("vsps", "reduced", "vic")):
         walls = []
         for _ in range(max(1, args.repeats)):
-            case = ieee24(units, plant=plant)
+            case = ieee24(units, ctl, plant=plant)
             res = simulate(case.plant, case.controllers, case.scenario, args.duration,
                            progress=False)
             walls.append(res.meta["wall_time_s"])
         wall = float(np.median(walls))
-        case = ieee24(units, plant=plant)  # fresh controllers for the baseline
+        case = ieee24(units, ctl, plant=plant)  # fresh controllers for the baseline
         base_wall, x_end = scipy_baseline(case, args.duration)
         x_ours = np.array([res[n][-1] for n in case.plant.model.states])
-        key = f"{units}-{plant}"
+        key = f"{units}-{plant}" + ("-vic" if ctl == "vic" else "")
         out[key] = {"realtime_factor": args.duration / wall,
                     "realtime_factor_min": args.duration / max(walls),
                     "realtime_factor_max": args.duration / min(walls),
@@ -114,12 +117,12 @@ def main() -> None:
         # the governors' laws integrated with the plant
         walls_c = []
         for _ in range(max(1, args.repeats)):
-            case = ieee24(units, plant=plant)
+            case = ieee24(units, ctl, plant=plant)
             res_c = simulate(case.plant, case.controllers, case.scenario, args.duration,
                              progress=False, laws="continuous")
             walls_c.append(res_c.meta["wall_time_s"])
         wall_c = float(np.median(walls_c))
-        case = ieee24(units, plant=plant)
+        case = ieee24(units, ctl, plant=plant)
         base_c, x_end_c = scipy_continuous_baseline(case, args.duration)
         x_c = np.array([res_c[n][-1] for n in case.plant.model.states])
         f_hz = res.meta["frequency_hz"]

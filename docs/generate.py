@@ -383,7 +383,7 @@ def benchmark_tables(out: str) -> None:
         lines.append("")
         cont = {k: v for k, v in plants.items() if "continuous_realtime_factor" in v}
         if cont:
-            lines += ["With the governors' linear laws integrated with the plant "
+            lines += ["With the controllers' laws (the governors', VIC's) integrated with the plant "
                       "(`simulate(..., laws=\"continuous\")`, `vsps simulate --laws continuous`) "
                       "instead of sampled at 100 Hz; the baseline is SciPy's BDF on the same "
                       "continuous loop:", "",

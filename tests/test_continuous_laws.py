@@ -110,11 +110,12 @@ def test_the_continuous_state_gives_the_tustin_output():
 
 
 def test_folded_laws_keep_what_cannot_be_folded_sampled_and_reject_what_is_wrong():
-    case = ieee24("vsps", "vic")
-    a = simulate(case.plant, case.controllers, case.scenario, 1.0, progress=False)
-    b = simulate(case.plant, case.controllers, case.scenario, 1.0, progress=False,
+    case = ieee24("vsps", "ampc")
+    a = simulate(case.plant, case.controllers, case.scenario, 0.5, progress=False)
+    case = ieee24("vsps", "ampc")
+    b = simulate(case.plant, case.controllers, case.scenario, 0.5, progress=False,
                  laws="continuous")
-    assert b.meta["continuous_laws"] == []  # VIC has no continuous form: it stays sampled
+    assert b.meta["continuous_laws"] == []  # the AMPC has no continuous form: sampled
     np.testing.assert_array_equal(a["omega_pcc"], b["omega_pcc"])
 
     case = ieee24("fsps", "fsps")
@@ -152,3 +153,114 @@ def test_cli_simulate_with_continuous_laws(tmp_path):
     jsonschema.validate(doc, report_schema())
     bad = run_in_process("simulate", "ieee24", "--laws", "smooth")
     assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1
+
+
+def _vic_blocks(vic, xi, y):
+    """The VIC's outputs and state derivatives from its sampled blocks in Python (the guard,
+    the clip, the optimizer itself, the continuous matrices): what its continuous law must
+    equal, up to the optimizer's table."""
+    sv, sg = vic.law.sys, vic.governor.law.sys
+    nv = sv.nstates
+    xv, xg = xi[:nv], xi[nv:]
+    dw = np.array([y[0] - 1.0])
+    dp = float((np.asarray(sv.C) @ xv + np.asarray(sv.D) @ dw)[0])
+    dp *= vic.guard(y[1], dp)
+    p_cmd = vic.governor.power_command(dp)
+    w_opt, g_ff = vic.governor.optimum(p_cmd)
+    e = np.array([y[1] - w_opt])
+    g_ref = float(g_ff + (np.asarray(sg.C) @ xg + np.asarray(sg.D) @ e)[0])
+    rates = np.concatenate([np.asarray(sv.A) @ xv + np.asarray(sv.B) @ dw,
+                            np.asarray(sg.A) @ xg + np.asarray(sg.B) @ e])
+    return rates, np.array([p_cmd, g_ref])
+
+
+def test_the_vic_law_in_continuous_time_is_its_sampled_blocks():
+    """At random states and measurements, among them a rotor inside the speed guard's band
+    and commands the converter's range clips, the continuous VIC's CasADi expressions equal
+    its Python blocks (1e-6 pu: the optimizer's table)."""
+    import casadi as ca
+
+    case = ieee24("vsps", "vic")
+    vic = case.controllers[0]
+    plant, m = case.plant, case.plant.model
+    y0 = plant.outputs_at(plant.x0, plant.u0)
+    u0 = dict(zip(m.inputs, plant.u0.tolist(), strict=True))
+    vic.reset({k: y0[k] for k in vic.measurements}, {k: u0[k] for k in vic.outputs})
+    law = vic.continuous_law()
+    assert law.nstates == 2 and law.x0.shape == (2,)
+    xi, y = ca.SX.sym("xi", 2), ca.SX.sym("y", 2)
+    F = ca.Function("law", [xi, y], [law.derivative(xi, y), law.output(xi, y)])
+    rng = np.random.default_rng(5)
+    floor = vic.unit.dfim.speed_min
+    points = [(rng.normal(0, 0.02, 2), [1.0 + rng.normal(0, 0.004), rng.uniform(0.85, 1.0)])
+              for _ in range(40)]
+    points += [(np.array([0.0, 0.0]), [0.99, floor + 0.005]),   # inside the guard band
+               (np.array([0.0, 0.0]), [0.97, 0.95]),            # the clip at p_max
+               (np.array([0.0, 0.0]), [1.03, 0.95])]            # the clip at p_min
+    hits = {"guard": 0, "clip": 0}
+    for x_, y_ in points:
+        rates, out = (np.asarray(v).ravel() for v in F(x_, y_))
+        ref_rates, ref_out = _vic_blocks(vic, x_, y_)
+        np.testing.assert_allclose(out, ref_out, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(rates, ref_rates, rtol=0, atol=1e-6)
+        c = vic.unit.converter
+        hits["clip"] += ref_out[0] in (c.p_min, c.p_max)
+        hits["guard"] += 0.0 < vic.guard(y_[1], 1.0) < 1.0
+    assert hits["clip"] >= 2 and hits["guard"] >= 1
+
+
+def test_the_optimizer_table_interpolates_the_optimizer_with_its_kinks():
+    case = ieee24("vsps", "vic")
+    gov = case.controllers[0].governor
+    p, w, g = gov.optimum_table()
+    assert np.all(np.diff(p) > 0)
+    q = np.random.default_rng(2).uniform(p[0], p[-1], 400)
+    for x in q:
+        wo, go = gov.optimum(float(x))
+        assert np.interp(x, p, w) == pytest.approx(wo, abs=2e-6)
+        assert np.interp(x, p, g) == pytest.approx(go, abs=2e-6)
+
+
+def test_continuous_vic_gives_the_sampled_run_and_an_independent_integration():
+    """The VIC loop with its continuous law: within the sampling's effect of the 100 Hz run
+    (the frequency within 5e-5 pu, measured 2.3e-5, of a 1.4e-2 pu dip), and equal to
+    SciPy's Radau on the loop built from the VIC's Python blocks and the exact optimizer
+    (1e-5 pu after 2 s)."""
+    runs = {}
+    for laws in ("sampled", "continuous"):
+        case = ieee24("vsps", "vic")
+        runs[laws] = simulate(case.plant, case.controllers, case.scenario, 8.0,
+                              progress=False, laws=laws)
+    a, b = runs["sampled"], runs["continuous"]
+    assert b.meta["continuous_laws"] == ["vic[1]", "vic[2]"]
+    assert np.max(np.abs(a["omega_pcc"] - b["omega_pcc"])) < 5e-5
+    assert np.ptp(a["omega_pcc"]) > 1e-2
+
+    case = ieee24("vsps", "vic")
+    plant, m = case.plant, case.plant.model
+    T = 2.0
+    res = simulate(plant, case.controllers, case.scenario, T, progress=False,
+                   laws="continuous", rtol=1e-9, atol=1e-11)
+    u = dict(zip(m.inputs, plant.u0.tolist(), strict=True))
+    for e in case.scenario.events:
+        e.apply(u)
+    u_held = np.array([u[n] for n in m.inputs])
+    vics = case.controllers
+    n = len(m.states)
+    idx = [[m.outputs.index(s) for s in c.measurements] for c in vics]
+    iu = [[m.index("input", s) for s in c.outputs] for c in vics]
+
+    def rhs(_t, z):
+        x = z[:n]
+        y = np.asarray(m.h(x, u_held, m.p0)).ravel()
+        uu, dz = u_held.copy(), []
+        for k, c in enumerate(vics):
+            rates, out = _vic_blocks(c, z[n + 2 * k:n + 2 * k + 2], y[idx[k]])
+            uu[iu[k]] = out
+            dz.append(rates)
+        return np.concatenate([np.asarray(m.f(x, uu, m.p0)).ravel(), *dz])
+
+    z0 = np.concatenate([plant.x0] + [c.continuous_law().x0 for c in vics])
+    sol = solve_ivp(rhs, (0.0, T), z0, method="Radau", rtol=1e-9, atol=1e-11)
+    x_ours = np.array([res[s][-1] for s in m.states])
+    assert np.max(np.abs(x_ours - sol.y[:n, -1])) < 1e-5

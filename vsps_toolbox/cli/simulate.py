@@ -54,8 +54,8 @@ def add_simulate(sub) -> None:
                      "stator-flux mode aliases into chatter at 0.01 s)")
     sim.add_argument("--laws", choices=["sampled", "continuous"], default="sampled",
                      help="sampled: every controller at its sample time; continuous: the "
-                     "governors' linear laws integrated with the plant (faster; VIC and the "
-                     "AMPC stay sampled)")
+                     "governors' and VIC's laws integrated with the plant (faster; the AMPC "
+                     "stays sampled)")
     sim.add_argument("--out", metavar="DIR", help="write the result (.npz + .json) and a plot")
     sim.add_argument("--json", metavar="FILE", help="write the report (metrics, limits, "
                      "diagnostics) as JSON; its schema: vsps_toolbox.simulation.metrics."

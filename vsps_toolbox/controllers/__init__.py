@@ -10,7 +10,7 @@ import importlib
 
 _EXPORTS = {
     "AMPC": ".ampc", "AMPCSettings": ".ampc", "NMPC": ".ampc.nmpc", "NMPCSettings": ".ampc.nmpc",
-    "Controller": ".base", "ContinuousLaw": ".base", "SampledLTI": ".base",
+    "Controller": ".base", "ContinuousLaw": ".base", "NonlinearLaw": ".base", "SampledLTI": ".base",
     "CONTROLLERS": ".registry", "ControllerSpec": ".registry", "register": ".registry",
     "unregister": ".registry",
     "analysis_controllers": ".catalog", "for_plant": ".catalog", "resolve": ".catalog",

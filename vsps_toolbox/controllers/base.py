@@ -39,7 +39,7 @@ Contract
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import casadi as ca
@@ -48,7 +48,7 @@ import numpy as np
 
 from ..errors import ParameterError
 
-__all__ = ["Controller", "ContinuousLaw", "SampledLTI", "steady_input"]
+__all__ = ["Controller", "ContinuousLaw", "NonlinearLaw", "SampledLTI", "steady_input"]
 
 
 class Controller(ABC):
@@ -170,7 +170,7 @@ class Controller(ABC):
             ``dt = 0`` for a continuous law, ``dt = sample_time`` for a discrete one.
         """
 
-    def continuous_law(self) -> ContinuousLaw | None:
+    def continuous_law(self) -> ContinuousLaw | NonlinearLaw | None:
         """The law as continuous-time dynamics, from the state :meth:`reset` (and any steps
         since) left; ``None`` if it has no continuous form (the default).
 
@@ -182,8 +182,9 @@ class Controller(ABC):
 
         Returns
         -------
-        ContinuousLaw or None
-            The law around its operating point, or ``None``: the controller stays sampled.
+        ContinuousLaw or NonlinearLaw or None
+            The law (linear around its operating point, or as CasADi expressions), or
+            ``None``: the controller stays sampled.
         """
         return None
 
@@ -282,6 +283,11 @@ class ContinuousLaw:
                 raise ParameterError(f"ContinuousLaw: {name} has shape {np.shape(v)}, "
                                      f"expected ({n},)")
 
+    @property
+    def nstates(self) -> int:
+        """The number of the law's states."""
+        return int(self.sys.nstates)
+
     def output(self, xi: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The law's outputs ``u_ref + C xi + D (y - y_ref)`` (works on CasADi symbols too).
 
@@ -322,6 +328,81 @@ class ContinuousLaw:
         if isinstance(xi, ca.SX | ca.MX) or isinstance(y, ca.SX | ca.MX):
             return ca.mtimes(ca.DM(A), xi) + ca.mtimes(ca.DM(B), y - ca.DM(self.y_ref))
         return A @ np.asarray(xi, float) + B @ (np.asarray(y, float) - self.y_ref)
+
+
+@dataclass(frozen=True)
+class NonlinearLaw:
+    """A controller's law in continuous time as CasADi expressions (clips, guards, tables).
+
+    Parameters
+    ----------
+    nstates : int
+        The number of the law's states (>= 0).
+    x0 : ndarray
+        The law's state at the start of the integration, ``(nstates,)``.
+    equations : callable
+        ``equations(xi, y) -> (xi_dot, u)``: for CasADi column vectors of the law's states
+        and of the controller's ``measurements`` (in their order), the states' derivatives
+        and the controller's ``outputs`` (in their order), as CasADi expressions.
+
+    Raises
+    ------
+    ParameterError
+        If ``nstates`` is negative or ``x0`` does not have ``nstates`` entries.
+
+    Examples
+    --------
+    A proportional law with a clip, ``u = clip(0.5 + 2 (1 - y), 0, 1)``, no state:
+
+    >>> import casadi as ca, numpy as np
+    >>> from vsps_toolbox.controllers import NonlinearLaw
+    >>> law = NonlinearLaw(0, np.zeros(0), lambda xi, y: (
+    ...     ca.SX(0, 1), ca.fmin(ca.fmax(0.5 + 2 * (1 - y[0]), 0), 1)))
+    >>> y = ca.SX.sym("y", 1)
+    >>> float(ca.Function("u", [y], [law.output(ca.SX(0, 1), y)])(0.9))
+    0.7
+    """
+
+    nstates: int
+    x0: np.ndarray
+    equations: Callable
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.nstates, int) and self.nstates >= 0):
+            raise ParameterError(f"NonlinearLaw: nstates = {self.nstates!r} must be an int >= 0")
+        if np.shape(self.x0) != (self.nstates,):
+            raise ParameterError(f"NonlinearLaw: x0 has shape {np.shape(self.x0)}, expected "
+                                 f"({self.nstates},)")
+
+    def derivative(self, xi, y):
+        """The states' derivatives (CasADi).
+
+        Parameters
+        ----------
+        xi, y : casadi.SX
+            The law's states and the measurements.
+
+        Returns
+        -------
+        casadi.SX
+            ``d xi / dt``.
+        """
+        return self.equations(xi, y)[0]
+
+    def output(self, xi, y):
+        """The controller's outputs (CasADi).
+
+        Parameters
+        ----------
+        xi, y : casadi.SX
+            The law's states and the measurements.
+
+        Returns
+        -------
+        casadi.SX
+            The outputs, pu.
+        """
+        return self.equations(xi, y)[1]
 
 
 class SampledLTI:

@@ -7,6 +7,7 @@ Each runs the Tustin discretization of its linear law from :mod:`vsps_toolbox.li
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 
 import control
@@ -240,6 +241,32 @@ class VSPSSpeedGovernor(Controller):
             last = self._last_optimum = (key, self.unit, (o.omega_r, o.gate))
         return last[2]
 
+    def optimum_table(self, points: int = 401, tol: float = 1e-6
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The optimizer tabulated over the converter's power range, for a continuous law.
+
+        :meth:`optimum` at ``points`` commands spread evenly over ``[p_min, p_max]`` and at
+        the commands where the optimal speed reaches the speed range's ends (found by
+        bisection), then halved wherever the piecewise-linear interpolation misses the
+        optimizer at an interval's middle by more than ``tol`` (its steep sections and jumps
+        beyond the turbine's range); kept per unit, head and
+        arguments after the first call (about a second).
+
+        Parameters
+        ----------
+        points : int, optional
+            Evenly spread commands to start from (default 401; >= 2).
+        tol : float, optional
+            The interpolation's tolerance at the intervals' middles, pu (default 1e-6).
+
+        Returns
+        -------
+        tuple of ndarray
+            The commands (pu of the machine base, increasing), the optimal speeds (pu) and
+            the feedforward gate openings (pu).
+        """
+        return _optimum_table(self.unit, float(self.h_s), int(points), float(tol))
+
     def reset(self, y0: Mapping[str, float], u0: Mapping[str, float]) -> None:
         """Start bumplessly at the steady-state gate command and the dispatch ``P_set``.
 
@@ -353,6 +380,50 @@ class VSPSSpeedGovernor(Controller):
         """
         return self.law.sys
 
+
+
+@functools.lru_cache(maxsize=32)
+def _optimum_table(unit: UnitParameters, head: float, points: int, tol: float):
+    """:meth:`VSPSSpeedGovernor.optimum_table`'s table (see there), for a unit and head."""
+    c = unit.converter
+
+    def opt(p):
+        o = unit_optimum(unit, float(p), head)
+        return (o.omega_r, o.gate)
+
+    def limited(p):
+        return unit_optimum(unit, float(p), head).speed_limited
+
+    grid = list(np.linspace(c.p_min, c.p_max, max(2, points)))
+    flags = [limited(p) for p in grid]
+    for a, b, fa, fb in zip(grid[:-1], grid[1:], flags[:-1], flags[1:], strict=True):
+        if fa == fb:
+            continue
+        lo, hi = a, b  # the speed range's end lies between: bisect to it
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if limited(mid) == fa:
+                lo = mid
+            else:
+                hi = mid
+        grid += [lo, hi]
+    # halved where the linear interpolation misses the optimizer at an interval's middle by
+    # more than tol (steep sections, and the jumps beyond the turbine's range)
+    pts = {float(v): opt(v) for v in np.unique(np.asarray(grid))}
+    keys = sorted(pts)
+    check = list(zip(keys[:-1], keys[1:], strict=True))
+    while check and len(pts) < 20000:
+        a, b = check.pop()
+        if b - a < 1e-9:  # a jump: kept as a step this narrow
+            continue
+        m = 0.5 * (a + b)
+        om = opt(m)
+        if max(abs(om[k] - 0.5 * (pts[a][k] + pts[b][k])) for k in (0, 1)) > tol:
+            pts[m] = om
+            check += [(a, m), (m, b)]
+    p = np.array(sorted(pts))
+    values = np.array([pts[v] for v in p])
+    return p, values[:, 0].copy(), values[:, 1].copy()
 
 def _build_fsps(plant, settings, sample_time: float, unit: int) -> FSPSGovernor:
     """One unit's FSPS governor (the registry's builder)."""

@@ -21,6 +21,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from importlib import resources
 
+import casadi as ca
 import control
 import numpy as np
 
@@ -30,7 +31,7 @@ from ..models.signals import signal, tag
 from ..params import UnitParameters
 from ..params.specs import Spec, param
 from ..search import Dimension
-from .base import Controller, SampledLTI, steady_input
+from .base import Controller, NonlinearLaw, SampledLTI, steady_input
 from .governor import VSPSSpeedGovernor
 from .registry import ControllerSpec, register
 from .settings import Settings
@@ -259,6 +260,49 @@ class VIC(Controller):
                             "P_star_clipped": bool(abs(p_cmd - self.governor.p_set - dp)
                                                    > 1e-12)}
         return out
+
+    def continuous_law(self) -> NonlinearLaw:
+        """The VIC and its speed governor in continuous time, from the states the last step
+        left (each sampled law's state mapped to its continuous one).
+
+        The same blocks as :meth:`step`, as CasADi expressions: the filtered VIC law, the
+        speed guard (:meth:`guard`), the clip to the converter's range
+        (:meth:`VSPSSpeedGovernor.power_command`), the optimizer's speed and gate
+        (:meth:`VSPSSpeedGovernor.optimum`, interpolated piecewise-linearly in
+        :meth:`VSPSSpeedGovernor.optimum_table`, its kinks at the speed range's ends
+        exact) and the PI on the speed error.
+
+        Returns
+        -------
+        NonlinearLaw
+            Two states (the VIC's filter, the PI's integrator); measurements
+            ``omega_pcc``, ``omega_r[i]``; outputs ``P_ref[i]``, ``G_ref[i]``.
+        """
+        gov, d, c = self.governor, self.unit.dfim, self.unit.converter
+        band = self.settings.guard_band
+        p_tab, w_tab, g_tab = gov.optimum_table()
+        w_of = ca.interpolant(f"w_opt_{self.index}", "linear", [p_tab], w_tab)
+        g_of = ca.interpolant(f"g_ff_{self.index}", "linear", [p_tab], g_tab)
+        mats = [tuple(ca.DM(np.asarray(M, float)) for M in (s.A, s.B, s.C, s.D))
+                for s in (self.law.sys, gov.law.sys)]
+        nv = self.law.sys.nstates
+
+        def equations(xi, y):
+            (Av, Bv, Cv, Dv), (Ag, Bg, Cg, Dg) = mats
+            w_pcc, w_r = y[0], y[1]
+            xv, xg = xi[:nv], xi[nv:]
+            dp = Cv @ xv + Dv @ (w_pcc - 1.0)
+            if band > 0.0:
+                room = ca.if_else(dp > 0, w_r - d.speed_min, d.speed_max - w_r)
+                dp = dp * ca.fmin(ca.fmax(room / band, 0.0), 1.0)
+            p_cmd = ca.fmin(ca.fmax(gov.p_set + dp, c.p_min), c.p_max)
+            e = w_r - w_of(p_cmd)
+            g_ref = g_of(p_cmd) + Cg @ xg + Dg @ e
+            rates = ca.vertcat(Av @ xv + Bv @ (w_pcc - 1.0), Ag @ xg + Bg @ e)
+            return rates, ca.vertcat(p_cmd, g_ref)
+
+        x0 = np.concatenate([self.law.continuous_state(), gov.law.continuous_state()])
+        return NonlinearLaw(len(x0), x0, equations)
 
     def guard(self, omega_r: float, dp: float) -> float:
         """The speed guard's factor on the VIC's power command ``dp`` at rotor speed

@@ -129,7 +129,7 @@ class _Integrated:
                 raise ParameterError(
                     f"laws = 'continuous': controller {c.name} reads a signal that depends on an "
                     "input a folded law writes (an algebraic loop); use laws = 'sampled'")
-            xi = ca.SX.sym(f"xi_{c.name}", law.sys.nstates)
+            xi = ca.SX.sym(f"xi_{c.name}", law.nstates)
             states.append(xi)
             rates.append(law.derivative(xi, yc))
             out = law.output(xi, yc)
@@ -222,9 +222,9 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
     laws : {"sampled", "continuous"}, optional
         ``"sampled"`` (default): every controller runs at its sample instants, as on a
         digital controller. ``"continuous"``: the controllers that have a continuous form
-        (:meth:`~vsps_toolbox.controllers.Controller.continuous_law`: the FSPS governor and
-        the speed governor at constant power; not VIC, whose clip, speed guard and optimizer
-        stay sampled, nor the AMPC) and no computation delay are integrated with the plant
+        (:meth:`~vsps_toolbox.controllers.Controller.continuous_law`: the FSPS governor,
+        the speed governor at constant power and VIC with its speed guard, clip and
+        tabulated optimizer; not the AMPC) and no computation delay are integrated with the plant
         instead, so CVODES no longer restarts at their samples; the others stay sampled.
         The difference from the sampled run is the sampling's own effect
         (``benchmarks/simulate.py`` records it). An event on an input a folded law writes
