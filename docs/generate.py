@@ -575,8 +575,14 @@ ABLATION = (
     ("the former tracking objective (eq. 2, one-sided)", {
         "objective": "one_sided", "N": 40, "Nc": 2, "blocking": "hold", "p_i": 1e-4,
         "plan_weight": 300.0, "overshoot_weight": 0.01, "no_reverse": True,
-        "slack_linear": 1e4, "slack_quadratic": 1e4, "gate_no_reverse": False}),
+        "slack_linear": 1e4, "slack_quadratic": 1e4, "gate_no_reverse": False,
+        "slack_scope": "step"}),
     ("one QP per sample (the real-time iteration), not three", {"sqp_iterations": 1}),
+    ("slacks per step (sparse QP, every row), not shared", {"slack_scope": "step"}),
+    ("the former tracking objective with shared slacks", {
+        "objective": "one_sided", "N": 40, "Nc": 2, "blocking": "hold", "p_i": 1e-4,
+        "plan_weight": 300.0, "overshoot_weight": 0.01, "no_reverse": True,
+        "slack_linear": 1e4, "slack_quadratic": 1e4, "gate_no_reverse": False}),
 )
 #: The validation scenarios of the ablation: both variants, the longer water column where the
 #: gate's no-reverse bound decides, and the part load where the linearization does.
