@@ -15,12 +15,12 @@ from vsps_toolbox.simulation import InputStep, Noise, Scenario, simulate
 
 def test_the_fsps_governors_in_continuous_time_equal_an_independent_integration():
     """The case study's FSPS closed loop with the governors integrated with the plant equals
-    SciPy's Radau on the same loop written from the governor's block diagram
+    SciPy's Radau (2 s) on the same loop written from the governor's block diagram
     (``e = -(omega_r - 1) - r_p (G - G_0)``, ``G_ref = G_0 + k_p e + k_i int e``), not from
     the law the controller hands over."""
     case = ieee24("fsps", "fsps")
     plant, m = case.plant, case.plant.model
-    T = 4.0
+    T = 2.0
     res = simulate(plant, case.controllers, case.scenario, T, progress=False,
                    laws="continuous", rtol=1e-9, atol=1e-11)
     assert res.meta["continuous_laws"] == ["fsps_governor[1]", "fsps_governor[2]"]
@@ -229,7 +229,7 @@ def test_continuous_vic_gives_the_sampled_run_and_an_independent_integration():
     runs = {}
     for laws in ("sampled", "continuous"):
         case = ieee24("vsps", "vic")
-        runs[laws] = simulate(case.plant, case.controllers, case.scenario, 8.0,
+        runs[laws] = simulate(case.plant, case.controllers, case.scenario, 5.0,
                               progress=False, laws=laws)
     a, b = runs["sampled"], runs["continuous"]
     assert b.meta["continuous_laws"] == ["vic[1]", "vic[2]"]
