@@ -303,11 +303,7 @@ class ContinuousLaw:
         ndarray or casadi.SX
             The outputs, pu.
         """
-        C, D = np.asarray(self.sys.C, float), np.asarray(self.sys.D, float)
-        if isinstance(xi, ca.SX | ca.MX) or isinstance(y, ca.SX | ca.MX):
-            return (ca.DM(self.u_ref) + ca.mtimes(ca.DM(C), xi)
-                    + ca.mtimes(ca.DM(D), y - ca.DM(self.y_ref)))
-        return self.u_ref + C @ np.asarray(xi, float) + D @ (np.asarray(y, float) - self.y_ref)
+        return self._affine(self.sys.C, self.sys.D, xi, y, self.u_ref)
 
     def derivative(self, xi: np.ndarray, y: np.ndarray) -> np.ndarray:
         """The law's state derivative ``A xi + B (y - y_ref)`` (works on CasADi symbols too).
@@ -324,10 +320,15 @@ class ContinuousLaw:
         ndarray or casadi.SX
             ``d xi / dt``.
         """
-        A, B = np.asarray(self.sys.A, float), np.asarray(self.sys.B, float)
+        return self._affine(self.sys.A, self.sys.B, xi, y)
+
+    def _affine(self, M, N, xi, y, offset=0.0):
+        """``offset + M xi + N (y - y_ref)`` on numpy arrays or CasADi symbols."""
+        M, N = np.asarray(M, float), np.asarray(N, float)
         if isinstance(xi, ca.SX | ca.MX) or isinstance(y, ca.SX | ca.MX):
-            return ca.mtimes(ca.DM(A), xi) + ca.mtimes(ca.DM(B), y - ca.DM(self.y_ref))
-        return A @ np.asarray(xi, float) + B @ (np.asarray(y, float) - self.y_ref)
+            return (ca.DM(offset) + ca.mtimes(ca.DM(M), xi)
+                    + ca.mtimes(ca.DM(N), y - ca.DM(self.y_ref)))
+        return offset + M @ np.asarray(xi, float) + N @ (np.asarray(y, float) - self.y_ref)
 
 
 @dataclass(frozen=True)
