@@ -591,3 +591,31 @@ def test_recording_does_not_perturb_the_run():
                     jac=lambda _t, x: m.linearization(x, U)[2],
                     t_eval=np.arange(1, 10) * 1e-3)
     np.testing.assert_allclose(X[0.001][k0 + 1:k0 + 10], sol.y.T, rtol=0, atol=tol)
+
+
+def test_a_run_uses_one_blas_thread_and_restores_the_callers_setting():
+    """The plant's and the controllers' matrices are small: BLAS runs on one thread while a
+    run lasts (the tuned AMPC's step took 215 ms with OpenBLAS on two threads, 85 ms on
+    one), seen by a controller's step; afterwards the caller's setting is back."""
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from vsps_toolbox.cases import ieee24
+
+    def blas_threads():
+        return sorted({i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"})
+
+    case = ieee24("vsps", "vic")
+    seen = []
+    step = case.controllers[0].step
+
+    def watched(t, y):
+        if not seen:
+            seen.append(blas_threads())
+        return step(t, y)
+
+    case.controllers[0].step = watched
+    with threadpool_limits(2, user_api="blas"):
+        before = blas_threads()
+        simulate(case.plant, case.controllers, case.scenario, 0.05, progress=False)
+        assert seen == [[1]]
+        assert blas_threads() == before

@@ -272,6 +272,20 @@ def simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario
     >>> round(float(res["omega_pcc"].min()), 4)  # pu of the rated frequency
     0.9863
     """
+    from ..linear.sweep import _one_blas_thread
+
+    # the plant's and the controllers' matrices are small (tens of states): BLAS threads
+    # only synchronize (measured: the tuned AMPC's step took 215 ms with OpenBLAS on two
+    # threads, 85 ms on one); the caller's own setting is restored afterwards
+    with _one_blas_thread():
+        return _simulate(plant, controllers, scenario, duration, noise=noise,
+                         progress=progress, rtol=rtol, atol=atol, record_dt=record_dt,
+                         laws=laws)
+
+
+def _simulate(plant: Plant, controllers: Sequence[Controller], scenario: Scenario,
+              duration: float, *, noise: Noise | None, progress: bool | None, rtol: float,
+              atol: float, record_dt: float | None, laws: str) -> SimulationResult:
     if not duration > 0:
         raise ParameterError(f"duration = {duration!r} must be > 0 s")
     m = plant.model
