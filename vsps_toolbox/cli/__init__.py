@@ -15,7 +15,7 @@ from collections.abc import Sequence
 
 from .. import __version__
 from ..errors import VSPSError
-from . import analyze, derive, grid, simulate, study, units, validate
+from . import analyze, derive, grid, robustness, simulate, study, units, validate
 from .common import EXIT_USAGE, _Help, _Parser, _with_negative_ranges
 
 __all__ = ["main"]
@@ -28,6 +28,7 @@ COMMANDS = {
     "case-study": (study.add_case_study, study._case_study),
     "tune": (study.add_tune, study._tune),
     "validate": (validate.add_validate, validate._validate),
+    "robustness": (robustness.add_robustness, robustness._robustness),
     "controllers": (units.add_controllers, units._controllers),
     "units": (units.add_units, units._units),
     "grid": (grid.add_grid, grid._grid),
