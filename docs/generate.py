@@ -537,6 +537,67 @@ def validation_outputs(record: str, out: str) -> None:
     _write(os.path.join(out, "validation.md"), "\n".join(lines) + "\n")
 
 
+def robustness_outputs(record: str, out: str) -> None:
+    """A robustness study's record (``vsps robustness --json``) as the docs' tables, figure
+    and findings: ``robustness.md``, ``robustness.png`` and the record in ``out``."""
+    import json
+
+    from vsps_toolbox.studies.robustness import LIMITS, Robustness, RobustnessStudy
+
+    doc = json.loads(open(record, encoding="utf-8").read())
+    r = Robustness(RobustnessStudy.from_dict(doc["study"]), doc["controllers"], doc["seed"],
+                   doc["rows"], doc.get("wall_time_s"))
+    os.makedirs(out, exist_ok=True)
+    if os.path.abspath(record) != os.path.abspath(os.path.join(out, "robustness.json")):
+        _write(os.path.join(out, "robustness.json"), json.dumps(doc, indent=1))
+    fig = r.figure()
+    save_figure(fig, os.path.join(out, "robustness.png"), overwrite=True, dpi=150)
+    rep = r.report()
+    pct = (lambda x: "-" if x is None else f"{100 * x:.1f} %")  # noqa: E731
+    hz = (lambda x: "-" if x is None else f"{x:.4f}")  # noqa: E731
+    lines = ["| controller | success | errors | fallbacks | median (Hz) | p5 (Hz) | p95 (Hz) | "
+             "worst (Hz) | " + " | ".join(f"{k} violated" for k in LIMITS) + " |",
+             "|---|" + "---|" * (7 + len(LIMITS))]
+    for c, x in rep["controllers"].items():
+        m = x["max_deviation_hz"]
+        lines.append(f"| {c} | {pct(x['success_rate'])} | {pct(x['error_rate'])} | "
+                     f"{pct(x['fallback_rate'])} | {hz(m['median'])} | {hz(m['p5'])} | "
+                     f"{hz(m['p95'])} | {hz(m['worst'])} | "
+                     + " | ".join(pct(x["violation_rate"][k]) for k in LIMITS) + " |")
+    lines += ["", "| paired improvement | median | p5 | better in |", "|---|---|---|---|"]
+    for c, x in rep["controllers"].items():
+        for ref, v in x["improvement_over"].items():
+            lines.append(f"| {c} over {ref} | "
+                         + ("-" if v["median"] is None else f"{v['median']:.1f} %") + " | "
+                         + ("-" if v["p5"] is None else f"{v['p5']:.1f} %") + " | "
+                         + f"{pct(v['better_share'])} of the samples |")
+    last = doc["controllers"][-1]
+    sens = rep["controllers"][last]["sensitivity"]
+    top = [k for k in sens if sens[k]["deviation"] is not None][:5]
+    lines += ["", f"Rank correlation (Spearman) of the {last}'s maximum deviation and of its "
+              f"improvement over {doc['controllers'][0]} with each uncertain quantity, the "
+              "strongest first:", "", "| quantity | deviation | improvement |", "|---|---|---|"]
+    for k in sens:
+        d, i = sens[k]["deviation"], sens[k]["improvement"]
+        lines.append(f"| `{k}` | " + ("-" if d is None else f"{d:+.2f}") + " | "
+                     + ("-" if i is None else f"{i:+.2f}") + " |")
+    worst = rep["controllers"][last]["worst_samples"]
+    lines += ["", f"{rep['samples']} samples of the study `{r.study.name}` (seed {r.seed}, "
+              f"{r.study.sampling}, {r.study.duration_s:g} s runs); the {last}'s worst samples: "
+              + ", ".join(f"`sample-{i}.toml`" for i in worst)
+              + (f"; the quantity most related to its deviation: `{top[0]}`" if top else "")
+              + "."]
+    if r.wall_time_s is not None:
+        n = rep["samples"]
+        lines += ["", f"The run took {r.wall_time_s / 60:.1f} minutes (wall clock, two worker "
+                  f"processes): {r.wall_time_s / n:.2f} s per sample of "
+                  f"{len(doc['controllers'])} runs."]
+    errors = sorted({v["error"] for row in r.rows for v in row["runs"].values() if "error" in v})
+    if errors:
+        lines += ["", "Errors:", ""] + [f"- {e}" for e in errors[:10]]
+    _write(os.path.join(out, "robustness.md"), "\n".join(lines) + "\n")
+
+
 def ampc_history(out: str) -> None:
     """The case study's AMPC before issue 19 and now, from the two records (docs/study/before
     and tests/data/landed), as ``ampc_history.md`` in ``out``."""
@@ -643,6 +704,9 @@ if __name__ == "__main__":
         here = os.path.join(os.path.dirname(os.path.abspath(__file__)), "study")
         validation_outputs(sys.argv[2], here)
         ampc_history(here)
+    elif sys.argv[1:2] == ["--robustness"]:
+        robustness_outputs(sys.argv[2],
+                           os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
     elif sys.argv[1:] == ["--ablation"]:
         ampc_ablation(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
     elif sys.argv[1:] == ["--study"]:

@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SMALL = RobustnessStudy({"t_w": Distribution("uniform", low=0.8, high=1.2),
                          "step_mw": Distribution("uniform", low=80.0, high=120.0),
                          "noise_omega_hz": Distribution("fixed", value=1e-3)},
-                        name="small", duration_s=3.0)
+                        name="small", duration_s=2.0)
 
 
 def test_the_same_seed_gives_the_same_samples_and_each_lies_in_its_distribution():
@@ -234,6 +234,9 @@ def test_a_killed_study_resumes_to_the_uninterrupted_result_and_a_sample_replays
     for c, rec in spec["result"].items():
         assert again[c]["max_deviation_hz"] == pytest.approx(rec["max_deviation_hz"], abs=1e-12)
     r = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "robustness", "--replay",
+                        str(worst[0])], env=env, capture_output=True, text=True, check=False)
+    assert r.returncode == 0 and "is reproduced" in r.stdout, r.stdout + r.stderr
+    r = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "--replay",
                         str(worst[0])], env=env, capture_output=True, text=True, check=False)
     assert r.returncode == 0 and "is reproduced" in r.stdout, r.stdout + r.stderr
     # existing files are kept without --force; a bad option is one line, exit 2

@@ -26,7 +26,7 @@ def add_robustness(sub) -> None:
                         "the paired improvement over FSPS and VIC and the rank correlation "
                         "of the deviation with each uncertain quantity; writes "
                         "robustness.json, robustness.txt, robustness.png and the worst "
-                        "samples' files (replay one with vsps robustness --replay FILE) all "
+                        "samples' files (replay one with vsps simulate --replay FILE) all "
                         "or nothing.")
     ro.add_argument("study", nargs="?", metavar="STUDY.toml", help="the study's file")
     ro.add_argument("--example", action="store_true",

@@ -62,10 +62,18 @@ def add_simulate(sub) -> None:
                      "report_schema()")
     sim.add_argument("--force", action="store_true", help="replace existing output files")
     sim.add_argument("--quiet", action="store_true", help="no progress bar")
+    sim.add_argument("--replay", metavar="FILE",
+                     help="run a robustness study's sample again (DIR/sample-17.toml, written by "
+                     "vsps robustness --out) with its controllers and print their records; "
+                     "the other options do not apply")
 
 
 
 def _simulate(args: argparse.Namespace) -> int:
+    if args.replay:
+        from .robustness import _replay
+
+        return _replay(args.replay)
     if not (math.isfinite(args.duration) and 2.0 <= args.duration <= 3600):
         raise VSPSError(f"--duration {args.duration:g}: valid range [2, 3600] s (the metrics "
                         "average the last 2 s)")
