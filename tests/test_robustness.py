@@ -260,3 +260,27 @@ def test_the_record_holds_what_the_table_and_figure_show(tmp_path):
     assert f"{med:.4f}" in txt
     with pytest.raises(Exception, match="exists"):
         r.write(tmp_path / "out")
+
+
+def test_dropped_samples_hold_the_command_and_injected_failures_trigger_the_fallback():
+    """A dropped sample holds the controller's last command (the run differs from the
+    undisturbed one only there); an injected failure of the AMPC's solve is a fallback the
+    record attributes to the fault (success stays the design's)."""
+    nom = {**SMALL.nominal(), "second": 0.0, "trip": 0.0}
+    keep0, keep1 = {}, {}
+    base = run_sample(nom, ["vic"], duration_s=2.0, keep=keep0)["vic"]
+    hit = run_sample({**nom, "dropout_probability": 0.3}, ["vic"], duration_s=2.0, seed=4,
+                     keep=keep1)["vic"]
+    # two VIC controllers (one per unit), 200 samples each in 2 s
+    assert base["dropped"] == 0 and 0.2 * 400 < hit["dropped"] < 0.4 * 400
+    r0, r1 = keep0["vic"][2], keep1["vic"][2]
+    assert hit["max_deviation_hz"] != base["max_deviation_hz"]
+    # while a sample is dropped the command does not move: more steps hold still
+    held0 = np.mean(np.diff(np.asarray(r0["P_ref[1]"])) == 0)
+    held1 = np.mean(np.diff(np.asarray(r1["P_ref[1]"])) == 0)
+    assert held1 > held0 + 0.1
+    f = run_sample({**nom, "solver_failure_probability": 0.1}, ["ampc"], duration_s=3.0,
+                   seed=2)["ampc"]
+    assert f["injected_failures"] >= 1
+    assert f["fallbacks"] >= f["injected_failures"] and f["own_fallbacks"] == 0
+    assert f["success"] is True

@@ -72,7 +72,15 @@ PARAMETERS: dict[str, tuple[str, str, float]] = {
                        "Hz", 0.0),
     "noise_p_mw": ("the standard deviation of the noise on each unit's power measurement",
                    "MW", 0.0),
+    "dropout_probability": ("the probability that a sampled controller's sample is dropped "
+                            "(it holds its last command and does not step)", "1", 0.0),
+    "solver_failure_probability": ("the probability that the AMPC's solve fails at a step "
+                                   "(its fallback acts: a fallback it causes is not a failure "
+                                   "of the design)", "1", 0.0),
 }
+#: The quantities that are probabilities (fixed, in [0, 1]).
+PROBABILITIES = ("second_probability", "trip_probability", "dropout_probability",
+                 "solver_failure_probability")
 #: The limits whose violation rates are reported (the keys of ``assess_run``'s ``limits``).
 LIMITS = ("i_r", "i_s", "u_r", "g_rate", "omega_r", "g")
 
@@ -259,7 +267,7 @@ class RobustnessStudy:
         if not (isinstance(self.dispatch_mw, int | float) and self.dispatch_mw > 0):
             raise ParameterError(f"dispatch_mw = {self.dispatch_mw!r} must be > 0 MW",
                                  parameter="dispatch_mw", value=self.dispatch_mw)
-        for k in ("second_probability", "trip_probability"):
+        for k in PROBABILITIES:
             d = self.uncertainty.get(k)
             if d is not None and (d.kind != "fixed" or not 0.0 <= d.value <= 1.0):
                 raise ParameterError(f"uncertainty.{k}: a probability, expected dist = "
@@ -479,6 +487,41 @@ def _noise(sample: Mapping[str, float], plant, seed: int):
     return Noise(std, seed=seed) if std else None
 
 
+def _inject_faults(controllers, sample: Mapping[str, float], seed: int) -> dict:
+    """Dropped samples and failed QP solves, drawn per controller and step from generators
+    seeded by ``seed`` (the same in every run of the sample); returns the counters the run
+    fills (``dropped``, ``injected_failures``)."""
+    p_drop = float(sample.get("dropout_probability", 0.0))
+    p_fail = float(sample.get("solver_failure_probability", 0.0))
+    count = {"dropped": 0, "injected_failures": 0}
+    for j, c in enumerate(controllers):
+        if p_drop > 0:
+            rng = np.random.default_rng([seed, j, 1])
+            step, last = c.step, {}
+
+            def dropped(t, y, step=step, last=last, rng=rng):
+                if last and rng.random() < p_drop:
+                    count["dropped"] += 1
+                    return dict(last)  # the sample is lost: the command is held
+                last.clear()
+                last.update(step(t, y))
+                return dict(last)
+
+            c.step = dropped
+        solve = getattr(c, "_iterate", None)  # the AMPC's QPs of one step
+        if p_fail > 0 and solve is not None:
+            rng_f = np.random.default_rng([seed, j, 2])
+
+            def failing(*args, solve=solve, rng=rng_f):
+                if rng.random() < p_fail:
+                    count["injected_failures"] += 1
+                    return None, "injected failure"
+                return solve(*args)
+
+            c._iterate = failing
+    return count
+
+
 def run_sample(sample: Mapping[str, float], controllers: Sequence[str], *,
                system: str = "rts", duration_s: float = 12.0, dispatch_mw: float = 200.0,
                seed: int = 0, keep=None) -> dict:
@@ -527,10 +570,14 @@ def run_sample(sample: Mapping[str, float], controllers: Sequence[str], *,
             nominal = ieee24(spec.plant_kind, name, settings=st, system=system,
                              dispatch_mw=dispatch_mw)
             true = ieee24(spec.plant_kind, name, settings=st, **kw)
+            faults = _inject_faults(nominal.controllers, sample, seed)
             res = simulate(true.plant, nominal.controllers, scenario, float(duration_s),
                            noise=_noise(sample, true.plant, seed), progress=False)
             rec = assess_run(res, true, event_t=float(sample["step_time_s"]))
-            rec["success"] = bool(rec["fallbacks"] == 0 and rec.get("limits_kept", True))
+            rec.update(faults)
+            # a fallback an injected failure caused is the fault's, not the design's
+            rec["own_fallbacks"] = max(rec["fallbacks"] - faults["injected_failures"], 0)
+            rec["success"] = bool(rec["own_fallbacks"] == 0 and rec.get("limits_kept", True))
             if keep is not None:
                 keep[name] = (true, nominal.controllers, res)
         except Exception as exc:  # noqa: BLE001 - a sample may defeat a controller: a row
@@ -677,7 +724,8 @@ class Robustness:
             dv = [x for x in dev[c] if x is not None]
             rec = {"success_rate": sum(bool(x.get("success")) for x in runs) / n if n else None,
                    "error_rate": (n - len(ok)) / n if n else None,
-                   "fallback_rate": sum(x.get("fallbacks", 0) > 0 for x in ok) / n if n else None,
+                   "fallback_rate": (sum(x.get("own_fallbacks", x.get("fallbacks", 0)) > 0
+                                         for x in ok) / n if n else None),
                    "violation_rate": {k: (viol[k] / counted if counted else None)
                                       for k in LIMITS},
                    "max_deviation_hz": {"median": _pct(dv, 50), "p5": _pct(dv, 5),
@@ -973,8 +1021,13 @@ def robustness(study: RobustnessStudy, samples: int, *, seed: int = 0,
                                 "controllers": names, "seed": int(seed),
                                 "keys": [t.key for t in tasks]})
     tic = time.perf_counter()
+    def running(done: list) -> dict:
+        """The progress bar's postfix: each controller's success rate so far."""
+        return {c: f"{sum(d['runs'][c]['success'] for d in done) / len(done):.0%}"
+                for c in names} if done else {}
+
     res = run(tasks, executor=executor, progress=progress, desc="robustness", store=st,
-              cache=False)
+              cache=False, postfix=running)
     rows = [res[t.key] for t in tasks]
     return Robustness(study, names, int(seed), rows, wall_time_s=time.perf_counter() - tic)
 
@@ -983,8 +1036,8 @@ def robustness(study: RobustnessStudy, samples: int, *, seed: int = 0,
 #: commissioning tests leave (water starting time +-20 %, gate rate +-20 %, the hill chart's
 #: curvature +-20 %, the head +-5 %), the grid's inertia (+-25 %) and damping, the battery's
 #: droop and lag, sensor noise (1 mHz on the frequency, 1 MW on each unit's power), a
-#: disturbance of 70 to 130 MW per bus between 0 and 1 s, and a trip of 100 MW in one sample of
-#: five.
+#: disturbance of 70 to 130 MW per bus between 0 and 1 s, a trip of 50 to 150 MW in one sample
+#: of five, one sample in a hundred dropped and one QP solve of the AMPC in a hundred failed.
 EXAMPLE = RobustnessStudy({
     "t_w": Distribution("uniform", low=0.8, high=1.2),
     "rate_max": Distribution("uniform", low=0.8, high=1.2),
@@ -1001,5 +1054,7 @@ EXAMPLE = RobustnessStudy({
     "trip_time_s": Distribution("uniform", low=2.0, high=6.0),
     "noise_omega_hz": Distribution("fixed", value=1e-3),
     "noise_p_mw": Distribution("fixed", value=1.0),
+    "dropout_probability": Distribution("fixed", value=0.01),
+    "solver_failure_probability": Distribution("fixed", value=0.01),
 }, name="example", duration_s=12.0)
 

@@ -302,8 +302,8 @@ class StudyResults(Mapping):
 
 def run(tasks: Sequence[Task], *, executor: Executor | None = None,
         progress: bool | None = None, desc: str = "study",
-        store: StudyStore | None = None, cache: ResultCache | bool | None = None
-        ) -> StudyResults:
+        store: StudyStore | None = None, cache: ResultCache | bool | None = None,
+        postfix: Callable[[list], Mapping] | None = None) -> StudyResults:
     """Run a study's tasks; returns their results in the tasks' order.
 
     Parameters
@@ -325,6 +325,9 @@ def run(tasks: Sequence[Task], *, executor: Executor | None = None,
         from a :class:`~vsps_toolbox.studies.cache.ResultCache` and keep new ones there;
         default None: the folder the environment variable ``VSPS_STUDY_CACHE`` names, if
         set; False: none.
+    postfix : callable, optional
+        ``postfix(results)`` of the finished results (in the order they came) gives what the
+        progress bar shows after its count (a mapping: a running success rate), default none.
 
     Returns
     -------
@@ -362,14 +365,15 @@ def run(tasks: Sequence[Task], *, executor: Executor | None = None,
     with (rc.lock(_study_key(ckeys.values())) if rc is not None and todo
           else contextlib.nullcontext()):
         return _run(tasks, keys, executor, progress, desc, store, rc, ckeys, done, values,
-                    todo)
+                    todo, postfix)
 
 
 def _study_key(keys) -> str:
     return hashlib.sha256("".join(k or "-" for k in keys).encode()).hexdigest()[:32]
 
 
-def _run(tasks, keys, executor, progress, desc, store, rc, ckeys, done, values, todo):
+def _run(tasks, keys, executor, progress, desc, store, rc, ckeys, done, values, todo,
+         postfix=None):
     import time
     from concurrent.futures import as_completed
 
@@ -379,6 +383,7 @@ def _run(tasks, keys, executor, progress, desc, store, rc, ckeys, done, values, 
                disable=progress is False)
     t0 = time.perf_counter()
     cached = 0
+    finished: list = [values[i] for i in sorted(done)]
 
     def take(i: int, result: Any, computed: bool = True) -> None:
         if rc is not None and computed:
@@ -387,6 +392,9 @@ def _run(tasks, keys, executor, progress, desc, store, rc, ckeys, done, values, 
             store.put(i, result)
             result = store.codec.load(store._base(i))  # as a resumed study would see it
         values[i] = result
+        finished.append(result)
+        if postfix is not None:
+            bar.set_postfix(postfix(finished), refresh=False)
         bar.update(1)
 
     if rc is not None:  # identical work done before (or by another process, while we waited)
