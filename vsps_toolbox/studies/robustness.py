@@ -106,7 +106,7 @@ class Distribution:
     --------
     >>> from vsps_toolbox.studies.robustness import Distribution
     >>> d = Distribution("uniform", low=0.8, high=1.2)
-    >>> [round(v, 3) for v in d.ppf([0.0, 0.5, 1.0])]
+    >>> [round(float(v), 3) for v in d.ppf([0.0, 0.5, 1.0])]
     [0.8, 1.0, 1.2]
     >>> round(float(Distribution("normal", mean=1.0, std=0.1).ppf([0.975])[0]), 4)
     1.196
@@ -171,7 +171,13 @@ class Distribution:
         return self.mean + self.std * norm.ppf(p)
 
     def to_dict(self) -> dict:
-        """The distribution as a TOML/JSON table (its set fields)."""
+        """The distribution as a TOML/JSON table.
+
+        Returns
+        -------
+        dict
+            ``dist`` and the parameters that are set.
+        """
         return {k: v for k, v in (("dist", self.kind), ("low", self.low), ("high", self.high),
                                   ("mean", self.mean), ("std", self.std),
                                   ("value", self.value)) if v is not None}
@@ -328,7 +334,14 @@ class RobustnessStudy:
         return cls(unc, **head)
 
     def to_dict(self) -> dict:
-        """The study as TOML/JSON data (what :meth:`from_dict` reads)."""
+        """The study as TOML/JSON data.
+
+        Returns
+        -------
+        dict
+            ``study`` (its options) and ``uncertainty`` (one table per quantity): what
+            :meth:`from_dict` reads.
+        """
         return {"study": {"name": self.name, "system": self.system,
                           "duration_s": float(self.duration_s), "sampling": self.sampling,
                           "dispatch_mw": float(self.dispatch_mw)},
@@ -340,7 +353,14 @@ class RobustnessStudy:
         return [k for k in PARAMETERS if k in self.uncertainty and self.uncertainty[k].random]
 
     def nominal(self) -> dict[str, float]:
-        """Every quantity at its nominal value (the battery's from the test system)."""
+        """Every quantity at its nominal value.
+
+        Returns
+        -------
+        dict of str to float
+            Per quantity of :data:`PARAMETERS`, its nominal value (the battery's from the
+            test system's variant).
+        """
         from ..cases.ieee24 import ieee24_grid
 
         out = {k: v[2] for k, v in PARAMETERS.items()}
@@ -430,6 +450,13 @@ def perturbed_case_kwargs(sample: Mapping[str, float], system: str = "rts",
     -------
     dict
         ``unit``, ``grid_change``, ``load_step_mw``, ``dispatch_mw``, ``system``.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.studies.robustness import RobustnessStudy, perturbed_case_kwargs
+    >>> kw = perturbed_case_kwargs({**RobustnessStudy({}).nominal(), "t_w": 1.2})
+    >>> round(kw["unit"].hydraulics.t_w, 3), kw["grid_change"].inertia_factor
+    (1.548, 1.0)
     """
     from ..models.grid import GridChange
     from ..params import load_unit
@@ -460,6 +487,14 @@ def sample_scenario(sample: Mapping[str, float]):
     Returns
     -------
     Scenario
+        Its load steps.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.studies.robustness import RobustnessStudy, sample_scenario
+    >>> s = {**RobustnessStudy({}).nominal(), "trip": 1.0, "second": 0.0}
+    >>> [(e.t, e.mw, e.bus) for e in sample_scenario(s).events]
+    [(0.0, 100.0, 5), (0.0, 100.0, 8), (0.0, 100.0, 14), (3.0, 100.0, 14)]
     """
     from ..simulation import LoadStep, Scenario
 
@@ -551,6 +586,16 @@ def run_sample(sample: Mapping[str, float], controllers: Sequence[str], *,
         Per controller the record of
         :func:`~vsps_toolbox.studies.validation.assess_run` plus ``success`` (no error, no
         fallback, every limit kept) and ``wall_s``, or ``error`` (with ``success`` False).
+
+    Examples
+    --------
+    The nominal plant with 1 mHz of noise on the frequency, FSPS and VIC over 3 s:
+
+    >>> from vsps_toolbox.studies.robustness import RobustnessStudy, run_sample
+    >>> s = {**RobustnessStudy({}).nominal(), "noise_omega_hz": 1e-3}
+    >>> r = run_sample(s, ["fsps", "vic"], duration_s=3.0)
+    >>> r["vic"]["success"], r["vic"]["max_deviation_hz"] < r["fsps"]["max_deviation_hz"]
+    (True, True)
     """
     from ..cases.ieee24 import ieee24
     from ..controllers import registry
@@ -611,6 +656,14 @@ def read_sample(path: str | Path) -> dict:
     ------
     ParameterError
         If the file cannot be read or lacks a table.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.studies.robustness import read_sample
+    >>> read_sample("no-such-sample.toml")
+    Traceback (most recent call last):
+    ...
+    vsps_toolbox.errors.ParameterError: no-such-sample.toml: cannot read the sample ([Errno 2] No such file or directory: 'no-such-sample.toml')
     """
     try:
         data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
@@ -673,6 +726,13 @@ class Robustness:
         record of :func:`run_sample`).
     wall_time_s : float, optional
         Wall-clock time of the run, s.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.studies.robustness import Robustness, RobustnessStudy
+    >>> r = Robustness(RobustnessStudy({}), ["fsps"], 0, [])
+    >>> r.report()["samples"], r.FILES[0]
+    (0, 'robustness.json')
     """
 
     study: RobustnessStudy
@@ -762,14 +822,27 @@ class Robustness:
         return out
 
     def to_dict(self) -> dict:
-        """The JSON record: ``schema``, ``study``, ``controllers``, ``seed``, ``rows``,
-        ``report`` and ``wall_time_s``."""
+        """The JSON record (schema ``vsps_toolbox/studies/robustness.schema.json``).
+
+        Returns
+        -------
+        dict
+            ``schema``, ``study``, ``controllers``, ``seed``, ``wall_time_s``, ``report``
+            (:meth:`report`) and ``rows``.
+        """
         return {"schema": "vsps-robustness/1", "study": self.study.to_dict(),
                 "controllers": list(self.controllers), "seed": int(self.seed),
                 "wall_time_s": self.wall_time_s, "report": self.report(), "rows": self.rows}
 
     def table(self) -> str:
-        """The report as text: one line per controller."""
+        """The report as text.
+
+        Returns
+        -------
+        str
+            A header line, then one line per controller: success and error rates, the
+            deviation's median, p95 and worst, the paired improvements.
+        """
         rep = self.report()
         lines = [f"robustness study {self.study.name!r}: {rep['samples']} samples, seed "
                  f"{self.seed}, {', '.join(self.study.random) or 'nothing'} uncertain",
@@ -785,8 +858,15 @@ class Robustness:
         return "\n".join(lines)
 
     def figure(self):
-        """The CDF of the maximum deviation per controller, the paired improvement's histogram
-        and the sensitivity ranking of the last controller (a matplotlib figure)."""
+        """The study in three panels.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+            The CDF of the maximum deviation per controller (Hz, p95 marked), the last
+            controller's paired improvement over the references (histogram, %) and its
+            sensitivity ranking (Spearman's rank correlations).
+        """
         import matplotlib.pyplot as plt
 
         rep = self.report()
@@ -830,6 +910,7 @@ class Robustness:
         Returns
         -------
         list of str
+            The names, without a folder.
         """
         rep = self.report()["controllers"]
         idx = list(dict.fromkeys(i for c in self.controllers for i in rep[c]["worst_samples"]))
@@ -848,6 +929,7 @@ class Robustness:
         Returns
         -------
         dict
+            ``index``, ``study``, ``controllers``, ``options``, ``sample``, ``result``.
         """
         row = next(r for r in self.rows if r["index"] == index)
         result = {c: {"max_deviation_hz": float(v["max_deviation_hz"]),
@@ -877,6 +959,7 @@ class Robustness:
         Returns
         -------
         list of pathlib.Path
+            The files written.
         """
         import tomli_w
 
@@ -978,6 +1061,7 @@ def robustness(study: RobustnessStudy, samples: int, *, seed: int = 0,
     Returns
     -------
     Robustness
+        The rows in the samples' order, whatever order they finished in.
 
     Raises
     ------
