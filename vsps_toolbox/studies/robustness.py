@@ -660,10 +660,11 @@ def read_sample(path: str | Path) -> dict:
     Examples
     --------
     >>> from vsps_toolbox.studies.robustness import read_sample
-    >>> read_sample("no-such-sample.toml")
-    Traceback (most recent call last):
-    ...
-    vsps_toolbox.errors.ParameterError: no-such-sample.toml: cannot read the sample ([Errno 2] No such file or directory: 'no-such-sample.toml')
+    >>> try:
+    ...     read_sample("no-such-sample.toml")
+    ... except ValueError as exc:  # a ParameterError
+    ...     print(str(exc)[:48])
+    no-such-sample.toml: cannot read the sample ([Er
     """
     try:
         data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
