@@ -548,8 +548,10 @@ def robustness_outputs(record: str, out: str) -> None:
     r = Robustness(RobustnessStudy.from_dict(doc["study"]), doc["controllers"], doc["seed"],
                    doc["rows"], doc.get("wall_time_s"))
     os.makedirs(out, exist_ok=True)
-    if os.path.abspath(record) != os.path.abspath(os.path.join(out, "robustness.json")):
-        _write(os.path.join(out, "robustness.json"), json.dumps(doc, indent=1))
+    # the record with its report recomputed from its rows (a report field added since the
+    # run is filled in; the rows, the study and the wall time are the run's)
+    _write(os.path.join(out, "robustness.json"), json.dumps(r.to_dict(), indent=1,
+                                                            default=float))
     fig = r.figure()
     save_figure(fig, os.path.join(out, "robustness.png"), overwrite=True, dpi=150)
     rep = r.report()
@@ -574,19 +576,56 @@ def robustness_outputs(record: str, out: str) -> None:
     last = doc["controllers"][-1]
     sens = rep["controllers"][last]["sensitivity"]
     top = [k for k in sens if sens[k]["deviation"] is not None][:5]
-    lines += ["", f"Rank correlation (Spearman) of the {last}'s maximum deviation and of its "
-              f"improvement over {doc['controllers'][0]} with each uncertain quantity, the "
-              "strongest first:", "", "| quantity | deviation | improvement |", "|---|---|---|"]
+    lines += ["", f"Rank correlation (Spearman) of the {last}'s maximum deviation, of its "
+              f"improvement over {doc['controllers'][0]} and of its lowest rotor speed with "
+              "each uncertain quantity, the strongest for the deviation first:", "",
+              "| quantity | deviation | improvement | lowest rotor speed |", "|---|---|---|---|"]
+
+    def rho(v):
+        return "-" if v is None else f"{v:+.2f}"
+
     for k in sens:
-        d, i = sens[k]["deviation"], sens[k]["improvement"]
-        lines.append(f"| `{k}` | " + ("-" if d is None else f"{d:+.2f}") + " | "
-                     + ("-" if i is None else f"{i:+.2f}") + " |")
+        lines.append(f"| `{k}` | {rho(sens[k]['deviation'])} | {rho(sens[k]['improvement'])} | "
+                     f"{rho(sens[k].get('lowest_speed'))} |")
     worst = rep["controllers"][last]["worst_samples"]
     lines += ["", f"{rep['samples']} samples of the study `{r.study.name}` (seed {r.seed}, "
               f"{r.study.sampling}, {r.study.duration_s:g} s runs); the {last}'s worst samples: "
               + ", ".join(f"`sample-{i}.toml`" for i in worst)
               + (f"; the quantity most related to its deviation: `{top[0]}`" if top else "")
               + "."]
+    # what the record says, in words (each figure from it)
+    names = {"fsps": "FSPS", "vic": "VIC", "ampc": "the AMPC", "nmpc": "the NMPC"}
+    subject = {"fsps": "FSPS", "vic": "VIC", "ampc": "The AMPC", "nmpc": "The NMPC"}
+    ref = doc["controllers"][0]
+    fall = rep["controllers"][ref]["still_falling_share"]
+    finding = []
+    if fall:
+        finding.append(f"In {pct(fall)} of the samples the frequency under "
+                       f"{names.get(ref, ref)} is still falling at the end of the run (its "
+                       "largest deviation in the last 0.1 s): the step and the trip together "
+                       "exceed what the grid's reserve recovers within the run.")
+    worst_t = [next(row["runs"][last]["time_s"] for row in r.rows if row["index"] == i)
+               for i in rep["controllers"][last]["worst_samples"]]
+    if worst_t:
+        finding.append(f"{subject.get(last, last)}'s worst samples have their largest "
+                       "deviation at " + ", ".join(f"{t:.1f}" for t in worst_t)
+                       + f" s of the {r.study.duration_s:g} s runs.")
+    for c, x in rep["controllers"].items():
+        broken = {k: v for k, v in x["violation_rate"].items() if v}
+        if not broken:
+            continue
+        text = ", ".join(f"`{k}` in {pct(v)}" for k, v in broken.items())
+        line = f"{subject.get(c, c)} broke a limit: {text} of the samples"
+        if "omega_r" in broken and x["lowest_speed_pu"] is not None:
+            srt = sorted(((k, v["lowest_speed"]) for k, v in x["sensitivity"].items()
+                          if v.get("lowest_speed") is not None), key=lambda kv: -abs(kv[1]))
+            line += (f" (the rotor down to {x['lowest_speed_pu']:.4f} pu"
+                     + (f"; the lowest speed is most related to `{srt[0][0]}`, rank "
+                        f"correlation {srt[0][1]:+.2f}, then `{srt[1][0]}`, {srt[1][1]:+.2f}"
+                        if len(srt) > 1 else "") + ")")
+        finding.append(line + ".")
+    if finding:
+        lines += [""] + [" ".join(finding)]
     if r.wall_time_s is not None:
         n = rep["samples"]
         lines += ["", f"The run took {r.wall_time_s / 60:.1f} minutes (wall clock, two worker "

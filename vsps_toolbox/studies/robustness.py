@@ -701,6 +701,17 @@ def _violations(rec: dict, plant_units) -> dict[str, bool]:
             "g": lim["g_min"] < u["g_min"] - tol or lim["g_max"] > u["g_max"] + tol}
 
 
+def _rank(xs, ys) -> float | None:
+    """Spearman's rank correlation of the pairs where ``y`` is known (None below three
+    pairs or for a constant side)."""
+    from scipy.stats import spearmanr
+
+    pairs = [(x, y) for x, y in zip(xs, ys, strict=True) if y is not None]
+    if len(pairs) < 3 or len({p[0] for p in pairs}) < 2 or len({p[1] for p in pairs}) < 2:
+        return None
+    return float(spearmanr(*zip(*pairs, strict=True)).statistic)
+
+
 def _num(v, w: int = 8, p: int = 4) -> str:
     return f"{v:>{w}.{p}f}" if v is not None else f"{'-':>{w}}"
 
@@ -756,11 +767,14 @@ class Robustness:
             (``median``, ``p5``, ``p95``, ``worst``), ``improvement_over`` per reference
             controller (in percent of the reference's deviation: ``median``, ``p5``,
             ``better_share``), ``worst_samples`` (the indices of the three largest deviations)
-            and ``sensitivity`` (per uncertain quantity, Spearman's rank correlation of the
-            deviation with it, and of the improvement over the first reference).
+            ``lowest_speed_pu`` (the lowest rotor speed of any sample, pu; None without
+            variable-speed units), ``still_falling_share`` (the samples whose largest
+            deviation is in the run's last 0.1 s: the frequency still falls, the disturbance
+            exceeding what the grid recovers within the run) and ``sensitivity`` (per
+            uncertain quantity, Spearman's rank correlation with it of the deviation
+            (``deviation``), of the improvement over the first reference (``improvement``)
+            and of the lowest rotor speed (``lowest_speed``)).
         """
-        from scipy.stats import spearmanr
-
         from ..params import load_unit
 
         d = load_unit("paper-250MW").to_dict()
@@ -802,20 +816,22 @@ class Robustness:
                 rec["improvement_over"][ref] = {
                     "median": _pct(imp, 50), "p5": _pct(imp, 5),
                     "better_share": (sum(x > 0 for x in imp) / len(imp)) if imp else None}
+            lowest = [x.get("limits", {}).get("omega_r_min") for x in runs]
+            rec["lowest_speed_pu"] = min((v for v in lowest if v is not None), default=None)
+            # the largest deviation in the run's last 0.1 s: the frequency still falls (the
+            # disturbance exceeds what the grid's reserve recovers within the run)
+            end = float(self.study.duration_s) - 0.1
+            rec["still_falling_share"] = (sum(x.get("time_s", 0.0) >= end for x in ok) / n
+                                          if n else None)
             sens = {}
             for k in self.study.random:
                 xs = [r["sample"][k] for r in self.rows]
-                pairs = [(x, y) for x, y in zip(xs, dev[c], strict=True) if y is not None]
-                entry = {"deviation": None, "improvement": None}
-                if len(pairs) >= 3 and len({p[0] for p in pairs}) > 1 \
-                        and len({p[1] for p in pairs}) > 1:
-                    entry["deviation"] = float(spearmanr(*zip(*pairs, strict=True)).statistic)
+                entry = {"deviation": _rank(xs, dev[c]), "improvement": None,
+                         "lowest_speed": _rank(xs, lowest)}
                 if refs and refs[0] != c:
-                    q = [(x, 100.0 * (a - b) / a) for x, a, b in
-                         zip(xs, dev[refs[0]], dev[c], strict=True)
-                         if a is not None and b is not None and a > 0]
-                    if len(q) >= 3 and len({p[0] for p in q}) > 1 and len({p[1] for p in q}) > 1:
-                        entry["improvement"] = float(spearmanr(*zip(*q, strict=True)).statistic)
+                    imp = [100.0 * (a - b) / a if a is not None and b is not None and a > 0
+                           else None for a, b in zip(dev[refs[0]], dev[c], strict=True)]
+                    entry["improvement"] = _rank(xs, imp)
                 sens[k] = entry
             rec["sensitivity"] = dict(sorted(sens.items(), key=lambda kv: -abs(
                 kv[1]["deviation"] if kv[1]["deviation"] is not None else 0.0)))
