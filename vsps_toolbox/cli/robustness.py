@@ -38,8 +38,10 @@ def add_robustness(sub) -> None:
                     "with --out) and print its record")
     ro.add_argument("--samples", type=int, default=100, help="how many samples (1 to 100000)")
     ro.add_argument("--seed", type=int, default=0, help="the samples' and the noise's seed")
-    ro.add_argument("--controllers", metavar="NAME[,NAME...]", default="fsps,vic,ampc",
-                    help="registered controller names (vsps controllers lists them)")
+    ro.add_argument("--controllers", metavar="NAME[,NAME...]", default=None,
+                    help="registered controller names, each compared with every one before "
+                    "it (vsps controllers lists them); default: the paper's comparison, the "
+                    "fixed-speed units first")
     ro.add_argument("--workers", type=int, default=1, help="worker processes (1: serial)")
     ro.add_argument("--scheduler", metavar="ADDRESS", default=None,
                     help="run on an existing Dask distributed scheduler (tcp://host:8786)")
@@ -107,10 +109,12 @@ def _robustness(args: argparse.Namespace) -> int:
     if args.out and Path(args.out).exists() and not Path(args.out).is_dir():
         raise VSPSError(f"--out {args.out}: not a directory")
     study = EXAMPLE if args.example else RobustnessStudy.from_toml(args.study)
-    names = [c.strip() for c in args.controllers.split(",") if c.strip()]
     from ..controllers import registry
+    from ..studies.case_study import study_controllers
 
     try:
+        names = (study_controllers(None) if args.controllers is None else
+                 [c.strip() for c in args.controllers.split(",") if c.strip()])
         for c in names:
             registry.get(c)
     except VSPSError as exc:

@@ -21,9 +21,9 @@ error, never a crash of the study.
 
 :class:`Robustness` reports per controller the success rate (no error, no fallback, every
 limit kept), the violation rate per limit, the distribution of the maximum deviation (median,
-p5, p95, worst), the paired improvement over each reference (median, p5, the share of samples
-where it is better), the worst samples, and the rank correlation (Spearman) of the deviation
-and of the improvement with each uncertain quantity.
+p5, p95, worst), the paired improvement over each controller before it in the list (median,
+p5, the share of samples where it is better), the worst samples, and the rank correlation
+(Spearman) of the deviation and of the improvement with each uncertain quantity.
 
 Per-unit conventions: the parameters of :data:`PARAMETERS` are in the units they state (MW,
 s, Hz, factors of the nominal value); inside, as everywhere, per unit on the machine base
@@ -764,8 +764,8 @@ class Robustness:
         dict
             ``samples``; per controller (``controllers``): ``success_rate``, ``error_rate``,
             ``violation_rate`` per limit (of :data:`LIMITS`), ``max_deviation_hz``
-            (``median``, ``p5``, ``p95``, ``worst``), ``improvement_over`` per reference
-            controller (in percent of the reference's deviation: ``median``, ``p5``,
+            (``median``, ``p5``, ``p95``, ``worst``), ``improvement_over`` per controller
+            before it in the list (in percent of that one's deviation: ``median``, ``p5``,
             ``better_share``), ``worst_samples`` (the indices of the three largest deviations)
             ``lowest_speed_pu`` (the lowest rotor speed of any sample, pu; None without
             variable-speed units), ``still_falling_share`` (the samples whose largest
@@ -781,7 +781,7 @@ class Robustness:
         lims = {"speed_min": d["dfim"]["speed_min"], "speed_max": d["dfim"]["speed_max"],
                 "g_min": d["servo"]["g_min"], "g_max": d["servo"]["g_max"]}
         n = len(self.rows)
-        refs = [c for c in ("fsps", "vic") if c in self.controllers]
+        refs = list(self.controllers)  # each controller against every one before it
         dev = {c: [r["runs"][c].get("max_deviation_hz") for r in self.rows]
                for c in self.controllers}
         out: dict = {"samples": n, "controllers": {}}
@@ -810,7 +810,7 @@ class Robustness:
                            key=lambda i: -dev[c][i])
             rec["worst_samples"] = [self.rows[i]["index"] for i in order[:3]]
             rec["improvement_over"] = {}
-            for ref in refs[:refs.index(c)] if c in refs else refs:  # the references before it
+            for ref in refs[:refs.index(c)]:  # the controllers before it in the list
                 imp = [100.0 * (a - b) / a for a, b in zip(dev[ref], dev[c], strict=True)
                        if a is not None and b is not None and a > 0]
                 rec["improvement_over"][ref] = {
@@ -899,7 +899,7 @@ class Robustness:
                   title="deviation CDF (dots: p95)")
         ax[0].legend()
         last = self.controllers[-1]
-        refs = [c for c in ("fsps", "vic") if c in self.controllers and c != last]
+        refs = list(self.controllers[:-1])  # the controllers before the last
         for ref in refs:
             imp = [100.0 * (r["runs"][ref]["max_deviation_hz"] - r["runs"][last]
                             ["max_deviation_hz"]) / r["runs"][ref]["max_deviation_hz"]
@@ -1052,7 +1052,7 @@ class Robustness:
 
 
 def robustness(study: RobustnessStudy, samples: int, *, seed: int = 0,
-               controllers: Sequence[str] = ("fsps", "vic", "ampc"),
+               controllers: Sequence[str] | None = None,
                executor: Executor | None = None, progress: bool | None = None,
                store: str | Path | None = None) -> Robustness:
     """Run a robustness study: ``samples`` samples, every controller on each.
@@ -1066,7 +1066,8 @@ def robustness(study: RobustnessStudy, samples: int, *, seed: int = 0,
     seed : int, optional
         The seed of the samples and of the noise (default 0).
     controllers : sequence of str, optional
-        Registered controller names (default ``fsps``, ``vic``, ``ampc``).
+        Registered controller names, each compared with every one before it (default None:
+        the paper's comparison, the case study's, the fixed-speed reference first).
     executor : Executor, optional
         A process pool or a Dask client (default: serial in this process).
     progress : bool, optional
@@ -1098,9 +1099,11 @@ def robustness(study: RobustnessStudy, samples: int, *, seed: int = 0,
     (1.0, 1.0)
     """
     from ..controllers import registry
+    from .case_study import study_controllers
     from .runner import StudyStore, Task, run
 
-    names = list(dict.fromkeys(controllers))
+    names = (study_controllers(None) if controllers is None
+             else list(dict.fromkeys(controllers)))
     if not names:
         raise ParameterError("controllers: name at least one", parameter="controllers",
                              value=list(controllers))
