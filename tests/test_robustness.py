@@ -284,3 +284,21 @@ def test_dropped_samples_hold_the_command_and_injected_failures_trigger_the_fall
     assert f["injected_failures"] >= 1
     assert f["fallbacks"] >= f["injected_failures"] and f["own_fallbacks"] == 0
     assert f["success"] is True
+
+
+def test_a_measurement_delay_postpones_the_controllers_first_reaction():
+    """With 0.1 s of measurement delay VIC's power command first moves 0.1 s after the step
+    (ten of its 10 ms samples), without delay within one sample."""
+    nom = {**SMALL.nominal(), "second": 0.0, "trip": 0.0, "step_time_s": 0.5}
+
+    def first_move(sample):
+        keep: dict = {}
+        run_sample(sample, ["vic"], duration_s=2.0, keep=keep)
+        res = keep["vic"][2]
+        t, p = np.asarray(res.t), np.asarray(res["P_ref[1]"])
+        return float(t[np.argmax(np.abs(p - p[0]) > 1e-9)])
+
+    t0 = first_move(nom)
+    t1 = first_move({**nom, "delay_s": 0.1})
+    assert 0.5 <= t0 <= 0.5 + 0.011
+    assert t1 - t0 == pytest.approx(0.1, abs=0.011)

@@ -72,6 +72,9 @@ PARAMETERS: dict[str, tuple[str, str, float]] = {
                        "Hz", 0.0),
     "noise_p_mw": ("the standard deviation of the noise on each unit's power measurement",
                    "MW", 0.0),
+    "delay_s": ("the measurement delay: each sampled controller reads what its sensors "
+                "measured this long before (rounded up to a whole number of its own "
+                "samples)", "s", 0.0),
     "dropout_probability": ("the probability that a sampled controller's sample is dropped "
                             "(it holds its last command and does not step)", "1", 0.0),
     "solver_failure_probability": ("the probability that the AMPC's solve fails at a step "
@@ -425,7 +428,7 @@ def _checked(sample: Mapping[str, float]) -> None:
             raise ParameterError(f"sample: {k} = {sample[k]!r} must be > 0 (narrow its "
                                  "distribution)", parameter=k, value=sample[k])
     for k in ("d_sys", "noise_omega_hz", "noise_p_mw", "step_time_s", "second_time_s",
-              "trip_time_s"):
+              "trip_time_s", "delay_s"):
         if not sample[k] >= 0:
             raise ParameterError(f"sample: {k} = {sample[k]!r} must be >= 0", parameter=k,
                                  value=sample[k])
@@ -528,8 +531,21 @@ def _inject_faults(controllers, sample: Mapping[str, float], seed: int) -> dict:
     fills (``dropped``, ``injected_failures``)."""
     p_drop = float(sample.get("dropout_probability", 0.0))
     p_fail = float(sample.get("solver_failure_probability", 0.0))
+    delay = float(sample.get("delay_s", 0.0))
     count = {"dropped": 0, "injected_failures": 0}
     for j, c in enumerate(controllers):
+        if delay > 0:
+            seen: list = []  # (t, y) of the samples so far
+
+            def delayed(t, y, step=c.step, seen=seen):
+                seen.append((t, dict(y)))
+                # the latest measurement at least `delay` old (the first one until then)
+                k = max((i for i, (ti, _) in enumerate(seen) if ti <= t - delay + 1e-9),
+                        default=0)
+                del seen[:k]  # older ones are not needed again
+                return step(t, seen[0][1])
+
+            c.step = delayed
         if p_drop > 0:
             rng = np.random.default_rng([seed, j, 1])
             step, last = c.step, {}
