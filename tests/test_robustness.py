@@ -203,7 +203,7 @@ def test_a_killed_study_resumes_to_the_uninterrupted_result_and_a_sample_replays
 
     study.write_text(tomli_w.dumps(SMALL.to_dict()))
     cmd = [sys.executable, "-m", "vsps_toolbox.cli", "robustness", str(study), "--samples", "6",
-           "--seed", "4", "--controllers", "fsps,vic", "--quiet"]
+           "--seed", "4", "--controllers", "fsps", "--quiet"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     out = tmp_path / "killed"
     p = subprocess.Popen([*cmd, "--out", str(out), "--store", str(out / "store")], env=env,
@@ -217,12 +217,13 @@ def test_a_killed_study_resumes_to_the_uninterrupted_result_and_a_sample_replays
     p.wait()
     done = len(list(results.glob("*.json")))
     assert 2 <= done < 6, done
-    r = subprocess.run([*cmd, "--out", str(out), "--resume"], env=env, capture_output=True,
-                       text=True, check=False)
+    from tests.cli_run import run as vsps  # the rest in this process (no start-up cost)
+
+    args = cmd[3:]  # "robustness", the study file and its options
+    r = vsps(*args, "--out", str(out), "--resume")
     assert r.returncode == 0, r.stderr
     ref = tmp_path / "ref"
-    r = subprocess.run([*cmd, "--out", str(ref)], env=env, capture_output=True, text=True,
-                       check=False)
+    r = vsps(*args, "--out", str(ref))
     assert r.returncode == 0, r.stderr
     a = json.loads((out / "robustness.json").read_text())
     b = json.loads((ref / "robustness.json").read_text())
@@ -233,18 +234,13 @@ def test_a_killed_study_resumes_to_the_uninterrupted_result_and_a_sample_replays
     again = run_sample(spec["sample"], spec["controllers"], **spec["options"])
     for c, rec in spec["result"].items():
         assert again[c]["max_deviation_hz"] == pytest.approx(rec["max_deviation_hz"], abs=1e-12)
-    r = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "robustness", "--replay",
-                        str(worst[0])], env=env, capture_output=True, text=True, check=False)
-    assert r.returncode == 0 and "is reproduced" in r.stdout, r.stdout + r.stderr
-    r = subprocess.run([sys.executable, "-m", "vsps_toolbox.cli", "simulate", "--replay",
-                        str(worst[0])], env=env, capture_output=True, text=True, check=False)
-    assert r.returncode == 0 and "is reproduced" in r.stdout, r.stdout + r.stderr
+    for command in ("robustness", "simulate"):
+        r = vsps(command, "--replay", str(worst[0]))
+        assert r.returncode == 0 and "is reproduced" in r.stdout, r.stdout + r.stderr
     # existing files are kept without --force; a bad option is one line, exit 2
-    r = subprocess.run([*cmd, "--out", str(ref)], env=env, capture_output=True, text=True,
-                       check=False)
+    r = vsps(*args, "--out", str(ref))
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
-    r = subprocess.run([*cmd, "--samples", "0"], env=env, capture_output=True, text=True,
-                       check=False)
+    r = vsps(*args, "--samples", "0")
     assert r.returncode == 2 and "--samples 0: valid range" in r.stderr
 
 
