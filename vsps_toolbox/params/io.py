@@ -353,6 +353,50 @@ class OutputSet:
         self._stages.clear()
         self._staged.clear()
 
+    @classmethod
+    def written(cls, dests, write, *, overwrite: bool = False, outputs: OutputSet | None = None
+                ) -> list[Path]:
+        """Stage ``dests`` and write them by ``write``, all or nothing: in a set of their
+        own (committed here), or in ``outputs`` (committed by its owner).
+
+        Parameters
+        ----------
+        dests : sequence of path-like
+            The files' final places.
+        write : callable
+            ``write(staged)``, ``staged`` mapping each destination (a ``Path``) to the path
+            to write it to now.
+        overwrite : bool, optional
+            With a set of their own: replace existing files (default False).
+        outputs : OutputSet, optional
+            Add the files to this set instead.
+
+        Returns
+        -------
+        list of pathlib.Path
+            The destinations.
+
+        Examples
+        --------
+        >>> from pathlib import Path
+        >>> from vsps_toolbox.params import OutputSet
+        >>> def write(staged):
+        ...     for dest, path in staged.items():
+        ...         path.write_text(dest.name)
+        >>> OutputSet.written([Path("a.txt")], write)[0].read_text()
+        'a.txt'
+        """
+        own = outputs is None
+        outputs = outputs or cls(overwrite)
+        dests = [Path(d) for d in dests]
+        staged = {d: outputs.add(d) for d in dests}
+        if own:
+            with outputs:
+                write(staged)
+        else:
+            write(staged)
+        return dests
+
     def __enter__(self) -> OutputSet:
         return self
 

@@ -998,21 +998,13 @@ class Robustness:
 
         from ..params import OutputSet
 
-        own = outputs is None
-        outputs = outputs or OutputSet(overwrite)
-        dests = [Path(out) / name for name in self.worst_files()]
-
-        def _write():
-            for d in dests:
+        def write(staged):
+            for d, path in staged.items():
                 text = tomli_w.dumps(self.sample_file(int(d.stem.split("-")[1])))
-                outputs.add(d).write_text(text, encoding="utf-8")
+                path.write_text(text, encoding="utf-8")
 
-        if own:
-            with outputs:
-                _write()
-        else:
-            _write()
-        return dests
+        return OutputSet.written([Path(out) / name for name in self.worst_files()], write,
+                                 overwrite=overwrite, outputs=outputs)
 
     def write(self, out: str | Path | None, *, json_file: str | Path | None = None,
               overwrite: bool = False, outputs=None) -> list[Path]:
@@ -1037,34 +1029,13 @@ class Robustness:
         import json
 
         from ..params import OutputSet
-        from ..plotting import save_figure
+        from .validation import _write_record
 
-        own = outputs is None
-        outputs = outputs or OutputSet(overwrite)
         dests = ([Path(out) / n for n in self.FILES] if out is not None else []) + \
             ([Path(json_file)] if json_file else [])
-        staged = {d: outputs.add(d) for d in dests}
         text = json.dumps(self.to_dict(), indent=1, default=float)
-
-        def _write():
-            for d, path in staged.items():
-                if d.suffix == ".png":
-                    import matplotlib.pyplot as plt
-
-                    fig = self.figure()
-                    save_figure(fig, path, overwrite=True)
-                    plt.close(fig)
-                elif d.suffix == ".txt":
-                    path.write_text(self.table() + "\n", encoding="utf-8")
-                else:
-                    path.write_text(text, encoding="utf-8")
-
-        if own:
-            with outputs:
-                _write()
-        else:
-            _write()
-        return dests
+        return OutputSet.written(dests, lambda staged: _write_record(
+            staged, text, self.table, self.figure), overwrite=overwrite, outputs=outputs)
 
 
 def robustness(study: RobustnessStudy, samples: int, *, seed: int = 0,

@@ -586,30 +586,31 @@ class Validation:
             The destinations.
         """
         from ..params import OutputSet
-        from ..plotting import save_figure
 
-        own = outputs is None
-        outputs = outputs or OutputSet(overwrite)
         dests = ([Path(out) / n for n in self.FILES] if out is not None else []) + \
             ([Path(json_file)] if json_file else [])
-        staged = {d: outputs.add(d) for d in dests}
         text = json.dumps(self.to_json(), indent=2, default=float)
+        return OutputSet.written(dests, lambda staged: _write_record(
+            staged, text, self.table, self.plot), overwrite=overwrite, outputs=outputs)
 
-        def _write():
-            for d, path in staged.items():
-                if d.suffix == ".png":
-                    save_figure(self.plot(), path, overwrite=True)
-                elif d.suffix == ".txt":
-                    path.write_text(self.table() + "\n", encoding="utf-8")
-                else:
-                    path.write_text(text, encoding="utf-8")
 
-        if own:
-            with outputs:
-                _write()
+def _write_record(staged: dict, text: str, table, figure) -> None:
+    """Write a study's record files to their staged paths by suffix: ``.png`` the figure of
+    ``figure()`` (closed afterwards), ``.txt`` the table of ``table()``, any other the JSON
+    ``text`` (the validation set's and the robustness study's :meth:`write`)."""
+    import matplotlib.pyplot as plt
+
+    from ..plotting import save_figure
+
+    for d, path in staged.items():
+        if d.suffix == ".png":
+            fig = figure()
+            save_figure(fig, path, overwrite=True)
+            plt.close(fig)
+        elif d.suffix == ".txt":
+            path.write_text(table() + "\n", encoding="utf-8")
         else:
-            _write()
-        return dests
+            path.write_text(text, encoding="utf-8")
 
 
 def _interval() -> float:
