@@ -177,6 +177,7 @@ def test_a_study_file_round_trips_and_names_its_errors(tmp_path):
         RobustnessStudy.from_toml(bad)
 
 
+@pytest.mark.slow
 @pytest.mark.parallel
 def test_a_process_pool_and_a_dask_cluster_give_the_serial_results():
     from concurrent.futures import ProcessPoolExecutor
@@ -194,6 +195,7 @@ def test_a_process_pool_and_a_dask_cluster_give_the_serial_results():
     assert dask.rows == serial.rows
 
 
+@pytest.mark.slow
 @pytest.mark.cli
 def test_a_killed_study_resumes_to_the_uninterrupted_result_and_a_sample_replays(tmp_path):
     """SIGKILL mid-study, then --resume: the record equals an uninterrupted run's; the worst
