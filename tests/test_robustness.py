@@ -300,3 +300,14 @@ def test_a_measurement_delay_postpones_the_controllers_first_reaction():
     t1 = first_move({**nom, "delay_s": 0.1})
     assert 0.5 <= t0 <= 0.5 + 0.011
     assert t1 - t0 == pytest.approx(0.1, abs=0.011)
+
+
+def test_a_record_older_than_a_quantity_replays_with_it_nominal():
+    """A sample stored before ``delay_s`` existed (the shipped record's) lacks it: its replay
+    file takes the nominal value (the docs' notebook replays the shipped record's worst)."""
+    rows = [{"index": 0, "sample": {k: v for k, v in {**SMALL.nominal(), "second": 0.0,
+                                                       "trip": 0.0}.items() if k != "delay_s"},
+             "runs": {"fsps": {"max_deviation_hz": 0.9, "success": True}}}]
+    spec = Robustness(SMALL, ["fsps"], 0, rows).sample_file(0)
+    assert spec["sample"]["delay_s"] == 0.0
+    perturbed_case_kwargs({k: v for k, v in rows[0]["sample"].items()})  # no KeyError

@@ -424,12 +424,12 @@ def _checked(sample: Mapping[str, float]) -> None:
     """A drawn sample's values inside their physical ranges (a clear error otherwise)."""
     positive = ("t_w", "rate_max", "k_eta", "h_0", "inertia", "battery_droop", "battery_lag_s")
     for k in positive:
-        if not sample[k] > 0:
+        if not sample.get(k, 1.0) > 0:
             raise ParameterError(f"sample: {k} = {sample[k]!r} must be > 0 (narrow its "
                                  "distribution)", parameter=k, value=sample[k])
     for k in ("d_sys", "noise_omega_hz", "noise_p_mw", "step_time_s", "second_time_s",
-              "trip_time_s", "delay_s"):
-        if not sample[k] >= 0:
+              "trip_time_s", "delay_s"):  # a record older than a quantity lacks it: nominal
+        if not sample.get(k, 0.0) >= 0:
             raise ParameterError(f"sample: {k} = {sample[k]!r} must be >= 0", parameter=k,
                                  value=sample[k])
 
@@ -974,7 +974,9 @@ class Robustness:
                             "duration_s": float(self.study.duration_s),
                             "dispatch_mw": float(self.study.dispatch_mw),
                             "seed": _noise_seed(self.seed, index)},
-                "sample": {k: float(v) for k, v in row["sample"].items()}, "result": result}
+                "sample": {k: float(v) for k, v in {**self.study.nominal(), "second": 0.0,
+                                                     "trip": 0.0, **row["sample"]}.items()},
+                "result": result}
 
     def write_worst(self, out: str | Path, *, overwrite: bool = False, outputs=None
                     ) -> list[Path]:
