@@ -10,6 +10,7 @@ HERE = os.path.abspath(os.path.dirname(__file__))
 sys.path.insert(0, HERE)
 
 import apidoc  # noqa: E402
+import facts  # noqa: E402
 import generate  # noqa: E402
 
 import vsps_toolbox  # noqa: E402
@@ -22,10 +23,12 @@ REPOSITORY = "https://github.com/vsps-toolbox/vsps-toolbox"
 
 extensions = ["myst_nb", "sphinx.ext.autodoc", "sphinx.ext.autosummary", "numpydoc",
               "sphinx.ext.mathjax", "sphinx.ext.viewcode", "sphinx_copybutton"]
-myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence"]
+myst_enable_extensions = ["dollarmath", "amsmath", "colon_fence", "substitution"]
+# every measured figure of the prose, from its record: {{ NAME }} (docs/facts.py)
+myst_substitutions = facts.values()
 # .rst first: autosummary writes its pages with the first suffix
 source_suffix = {".rst": "restructuredtext", ".md": "myst-nb", ".ipynb": "myst-nb"}
-exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints"]
+exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints", "facts"]
 templates_path = ["_templates"]
 suppress_warnings = ["myst.header"]
 

@@ -145,20 +145,39 @@ def static_outputs(out: str) -> None:
         sens = sensitivity(executor=ex, progress=True)
     save_figure(sens.plot(), os.path.join(out, "sensitivity.png"), overwrite=True, dpi=150)
     _write(os.path.join(out, "sensitivity.json"), json.dumps(sens.rows, indent=1, default=float))
+    _write(os.path.join(out, "sensitivity.md"), sensitivity_table(sens.rows))
+
+
+def sensitivity_table(rows: list[dict]) -> str:
+    """The sensitivity study's rows as a markdown table. A row where a controller failed
+    keeps what was computed (the other controllers, the bound) and names the failure."""
+    from vsps_toolbox.studies.case_study import paper_pct
+
+    paper = paper_pct(["fsps", "vic", "ampc"])
     keys = [("vic_vs_fsps_pct", "VIC vs FSPS"), ("ampc_vs_fsps_pct", "AMPC vs FSPS"),
             ("ampc_vs_vic_pct", "AMPC vs VIC"), ("bound_vs_fsps_pct", "bound vs FSPS")]
     lines = ["| variation | FSPS (Hz) | " + " | ".join(f"{lab} (%)" for _, lab in keys)
-             + " | share of bound, VIC / AMPC |", "|---|---|" + "---|" * len(keys) + "---|",
-             "| the paper | | 35.28 | 49.07 | 21.30 | | |"]
-    for r in sens.rows:
-        if "vic_vs_fsps_pct" not in r:
-            lines.append(f"| {r['variation']} | failed: {r['error']} |" + " |" * (len(keys) + 1))
-            continue
-        lines.append(f"| {r['variation']} | {r['fsps_hz']:.3f} | "
-                     + " | ".join(f"{r.get(k, float('nan')):.2f}" for k, _ in keys)
-                     + f" | {r.get('share_vic', float('nan')):.2f} / "
-                       f"{r.get('share_ampc', float('nan')):.2f} |")
-    _write(os.path.join(out, "sensitivity.md"), "\n".join(lines) + "\n")
+             + " | share of bound, VIC / AMPC | failure |",
+             "|---|---|" + "---|" * len(keys) + "---|---|",
+             "| the paper | | " + " | ".join(f"{paper[k[:-4]]:.2f}" if k[:-4] in paper else ""
+                                          for k, _ in keys) + " | | |"]
+
+    def num(v, fmt):
+        return "-" if v is None else format(v, fmt)
+
+    for r in rows:
+        fsps = r.get("fsps_hz")
+        pct = {k: r.get(k) for k, _ in keys}
+        if pct["bound_vs_fsps_pct"] is None and fsps and r.get("bound_hz") is not None:
+            pct["bound_vs_fsps_pct"] = 100.0 * (1.0 - r["bound_hz"] / fsps)
+        if pct["vic_vs_fsps_pct"] is None and fsps and r.get("vic_hz") is not None:
+            pct["vic_vs_fsps_pct"] = 100.0 * (1.0 - r["vic_hz"] / fsps)
+        error = r.get("error", "").replace("|", "/")
+        lines.append(f"| {r['variation']} | {num(fsps, '.3f')} | "
+                     + " | ".join(num(pct[k], ".2f") for k, _ in keys)
+                     + f" | {num(r.get('share_vic'), '.2f')} / {num(r.get('share_ampc'), '.2f')}"
+                     + f" | {'failed: ' + error if error else ''} |")
+    return "\n".join(lines) + "\n"
 
 
 def parameter_tables(out: str) -> None:

@@ -267,3 +267,75 @@ def test_single_bus_droop_steady_state():
     # -dP / (S/R + D) on 100 MVA: -0.5 / (200 + 2) pu of 50 Hz
     assert r.deviation_at(40.0) == pytest.approx(-0.5 / 202.0 * 50.0, rel=1e-3)
     assert r.machine_f_hz == {}
+
+
+def test_tgov1n_is_imported_as_the_same_tgov1(tmp_path):
+    """ANDES's TGOV1N sums its references after the gain: with constant references it is
+    TGOV1, and the import gives the same group with a note."""
+    import json
+
+    doc = json.loads(Path(andes.get_case("ieee14/ieee14.json")).read_text())
+    doc["TGOV1N"] = doc.pop("TGOV1")
+    case = tmp_path / "ieee14_tgov1n.json"
+    case.write_text(json.dumps(doc))
+    imp = import_grid(case)
+    ref = import_grid(andes.get_case("ieee14/ieee14.json"))
+    assert [(g.kind, g.capacity_mw, g.params, g.frequency_response) for g in imp.grid.groups] \
+        == [(g.kind, g.capacity_mw, g.params, g.frequency_response) for g in ref.grid.groups]
+    assert imp.unsupported == []
+    assert any("TGOV1N" in n and "imported as TGOV1" in n for n in imp.notes)
+
+
+def test_zip_loads_are_counted_in_the_import_and_refused_by_name_in_the_reference():
+    imp = import_grid(andes.get_case("ieee14/ieee14_zip.json"))
+    plain = import_grid(andes.get_case("ieee14/ieee14.json"))
+    assert imp.total_load_mw == pytest.approx(plain.total_load_mw)  # the ZIP's PQ is in it
+    assert any("ZIP_1" in n for n in imp.notes)
+    with pytest.raises(ParameterError, match=r"ZIP loads \(ZIP_1 on PQ_1\)"):
+        andes_load_step(andes.get_case("ieee14/ieee14_zip.json"), step_mw=10.0)
+
+
+def test_a_diverged_power_flow_is_refused_not_imported_with_nans():
+    """NORDIC 44's Newton-Raphson fails within ANDES's 25 iterations and, retried with more,
+    ends on a singular Jacobian that ANDES reports as converged with NaN voltages: refused."""
+    with pytest.raises(ParameterFileError, match="power flow does not converge.*limit 200"):
+        import_grid(andes.get_case("nordic44/N44_BC.raw"), andes.get_case("nordic44/N44_BC.dyr"))
+
+
+def test_a_slow_power_flow_is_retried_with_more_iterations_and_noted(monkeypatch):
+    """A case that needs more than the first limit converges on the retry, with a note
+    (the first limit lowered to 1 iteration to make the IEEE 14-bus case slow)."""
+    from vsps_toolbox.network import importer
+
+    monkeypatch.setattr(importer, "POWER_FLOW_ITERATIONS", (1, 200))
+    ss, _ = importer.load_case(*IEEE14)
+    ss.PFlow.config.max_iter = 1
+    notes = importer.solve_power_flow(ss, "ieee14.raw")
+    assert ss.PFlow.converged and len(notes) == 1
+    assert "more than ANDES's default 1 (retried with a limit of 200)" in notes[0]
+    assert ss.PFlow.config.max_iter == 1  # the case's setting is put back
+
+
+def _shipped_pss_e_cases():
+    root = Path(andes.__file__).parent / "cases"
+    for raw in sorted(root.rglob("*.raw")):
+        dyrs = sorted(raw.parent.glob("*.dyr"))
+        # the .dyr of the same stem if there is one, else the folder's first, else none
+        same = [d for d in dyrs if d.stem.startswith(raw.stem)]
+        yield raw, (same or dyrs or [None])[0]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("raw,dyr", list(_shipped_pss_e_cases()),
+                         ids=lambda x: x.name if isinstance(x, Path) else str(x))
+def test_every_pss_e_case_shipped_with_andes_imports_or_is_refused_in_one_line(raw, dyr):
+    try:
+        imp = import_grid(raw, dyr)
+    except (ParameterError, ParameterFileError) as exc:
+        msg = str(exc)
+        assert "\n" not in msg and len(msg) < 400, msg
+        # the reason names the step (the power flow, the .dyr) or the model and machine
+        assert any(k in msg for k in ("power flow", ".dyr", "machine", "governor")), msg
+        return
+    assert imp.grid.groups and imp.h_sys > 0
+    assert imp.total_load_mw > 0 and imp.total_generation_mw >= imp.total_load_mw * 0.95

@@ -11,10 +11,17 @@ governors into the :class:`~vsps_toolbox.models.GridParameters` of the single-bu
   same kind with the file's parameters, per unit of the governor's base (ANDES's ``Tn`` if
   nonzero, else the machine's ``Sn``; for ``IEEEG1`` without ``Tn`` the sum of both shafts'
   machines), which is the group's capacity;
-* a machine without a governor, or with one the toolbox does not model (``TGOV1N``,
-  ``IEESGO``, ``HYGOV4``, ...), holds its output (``frequency_response=False``) and keeps its
-  inertia; converter-interfaced sources (``REGCA1``, ``PVD1``, ...) hold their output and
-  have no inertia: they are reported, not modelled;
+* ``TGOV1N`` is imported as ``TGOV1`` (:data:`EQUIVALENT_GOVERNORS`: the same model while
+  its references are constant);
+* a machine without a governor, or with one the toolbox does not model (``IEESGO``,
+  ``HYGOV4``, ...), holds its output (``frequency_response=False``) and keeps its inertia;
+  one dispatched above its MVA base (ANDES's default ``Sn`` of 100 MVA where the case gives
+  none) gets its dispatch as its capacity, with a note; converter-interfaced sources
+  (``REGCA1``, ``PVD1``, ...) hold their output and have no inertia: they are reported,
+  not modelled;
+* a power flow that needs more than ANDES's default Newton-Raphson iterations is solved
+  again with more (:func:`solve_power_flow`), with a note; ZIP loads are counted in the load
+  at their power-flow value, with a note;
 * the load damping ``d_sys`` is the machines' damping ``sum(D_i Sn_i) / 100`` (ANDES's
   constant-power loads have none) plus an optional ``load_damping``.
 
@@ -39,11 +46,16 @@ from ..errors import ParameterError, ParameterFileError
 from ..models.grid import MODELS, GenerationGroup, GridParameters
 from ..params.bases import SYSTEM_BASE_MVA
 
-__all__ = ["GridImport", "import_grid", "load_case", "captured_log", "MACHINE_MODELS",
-           "SUPPORTED_GOVERNORS"]
+__all__ = ["GridImport", "import_grid", "load_case", "solve_power_flow", "captured_log",
+           "MACHINE_MODELS", "SUPPORTED_GOVERNORS", "EQUIVALENT_GOVERNORS",
+           "POWER_FLOW_ITERATIONS"]
 
 #: ANDES governor models imported as the toolbox's kind of the same name.
 SUPPORTED_GOVERNORS = ("TGOV1", "IEEEG1", "HYGOV", "GAST")
+#: ANDES governor models imported as a supported one because they are the same model: ANDES's
+#: ``TGOV1N`` sums ``pref`` and ``paux`` after the droop gain instead of before it, which
+#: gives the same mechanical power while the references are constant (as in a load step).
+EQUIVALENT_GOVERNORS = {"TGOV1N": "TGOV1"}
 #: ANDES synchronous-machine models with an inertia the importer reads.
 MACHINE_MODELS = ("GENROU", "GENCLS", "GENSAL")
 #: ANDES groups of converter-interfaced sources (reported as fixed output, no inertia).
@@ -178,6 +190,85 @@ def load_case(case, dyr=None, *, setup: bool = True):
         why = "; ".join(skipped) or "no record read"
         raise ParameterFileError(f"{dyr}: ANDES reads no machine record from it ({why})")
     return ss, notes
+
+
+#: ANDES's Newton-Raphson iteration limits tried in turn: its default (25), then more for
+#: a case that converges slowly (NORDIC 44 needs 26).
+POWER_FLOW_ITERATIONS = (25, 200)
+
+
+def solve_power_flow(ss, name: str) -> list[str]:
+    """Solve a loaded case's power flow with ANDES, retrying a slow case with more
+    Newton-Raphson iterations (:data:`POWER_FLOW_ITERATIONS`).
+
+    Parameters
+    ----------
+    ss : andes.System
+        A case set up by :func:`load_case`.
+    name : str
+        The case's name, for the messages.
+
+    Returns
+    -------
+    list of str
+        A note when the case needed more than ANDES's default iterations (how many), else
+        empty.
+
+    Raises
+    ------
+    ParameterFileError
+        If the power flow does not converge within the largest limit.
+
+    Examples
+    --------
+    .. skip: start if(__import__("importlib.util").util.find_spec("andes") is None, reason="needs ANDES")
+
+    >>> import andes
+    >>> from vsps_toolbox.network.importer import load_case, solve_power_flow
+    >>> ss, _ = load_case(andes.get_case("ieee14/ieee14.raw"), andes.get_case("ieee14/ieee14.dyr"))
+    >>> solve_power_flow(ss, "ieee14.raw")  # within ANDES's default iterations: no note
+    []
+    >>> ss.PFlow.converged
+    True
+
+    .. skip: end
+    """
+    cfg = ss.PFlow.config
+    default = cfg.max_iter
+    limits = [int(default)] + [n for n in POWER_FLOW_ITERATIONS[1:] if n > int(default)]
+    try:
+        for limit in limits:
+            cfg.max_iter = limit
+            with captured_log():
+                converged = ss.PFlow.run()
+            # ANDES can report a diverged Newton-Raphson (a singular Jacobian, NaN mismatch)
+            # as converged: the solution must be finite
+            if converged and ss.PFlow.converged and _finite(ss.dae.y):
+                return [] if limit == limits[0] else [
+                    f"{name}: the power flow converged in {ss.PFlow.niter} Newton-Raphson "
+                    f"iterations, more than ANDES's default {limits[0]} (retried with a "
+                    f"limit of {limit})"]
+    finally:
+        cfg.max_iter = default
+    raise ParameterFileError(f"{name}: the power flow does not converge (ANDES, "
+                             f"{ss.PFlow.niter} Newton-Raphson iterations, limit {limits[-1]})")
+
+
+def _finite(values) -> bool:
+    return all(math.isfinite(float(v)) for v in values)
+
+
+def _zip_notes(ss) -> list[str]:
+    """ZIP loads (ANDES ``ZIP`` on a ``PQ``): counted, as constant power, in the load."""
+    if "ZIP" not in ss.models or not ss.ZIP.n:
+        return []
+    on = [(ss.ZIP.idx.v[i], ss.ZIP.pq.v[i]) for i in range(ss.ZIP.n) if ss.ZIP.u.v[i]]
+    if not on:
+        return []
+    return [f"ZIP load{'s' if len(on) > 1 else ''} "
+            + ", ".join(f"{z} (on {pq})" for z, pq in on)
+            + ": counted in the load at their power-flow value; the single-bus equivalent "
+              "has no voltage, so their voltage dependence is not modelled"]
 
 
 def _py(x):
@@ -421,11 +512,8 @@ def import_grid(case, dyr=None, *, aggregate: Literal["model", "machine"] = "mod
                              "100 MVA")
     ss, notes = load_case(case, dyr)
     source = tuple(Path(p).name for p in (case, dyr) if p is not None)
-    with captured_log():
-        converged = ss.PFlow.run()
-    if not (converged and ss.PFlow.converged):
-        raise ParameterFileError(f"{' + '.join(source)}: the power flow does not converge "
-                                 f"(ANDES, {ss.PFlow.niter} iterations)")
+    notes += solve_power_flow(ss, " + ".join(source))
+    notes += _zip_notes(ss)
     sb = float(ss.config.mva)
     machines, others = _machines(ss, sb)
     if not machines:
@@ -530,9 +618,13 @@ def _units(ss, machines: list[dict]) -> tuple[list[_Unit], list[dict], list[str]
                 taken[s] = f"{name} {gidx}"
                 by_idx[s]["governor"], by_idx[s]["governor_idx"] = name, gidx
             members = [by_idx[s] for s in shafts]
-            if name in SUPPORTED_GOVERNORS:
-                params = {k: _value(mdl, k, i) for k in MODELS[name]}
-                units.append(_Unit(members, name, float(mdl.Sn.v[i]), params, True, name))
+            kind = EQUIVALENT_GOVERNORS.get(name, name)
+            if kind in SUPPORTED_GOVERNORS:
+                params = {k: _value(mdl, k, i) for k in MODELS[kind]}
+                units.append(_Unit(members, kind, float(mdl.Sn.v[i]), params, True, name))
+                if kind != name:
+                    notes.append(f"{name} {gidx}: imported as {kind}, the same model while its "
+                                 "references are constant (ANDES sums them after the gain)")
                 if name == "IEEEG1" and abs(float(mdl.Sn.v[i]) - float(ss.config.mva)) > 1e-9:
                     notes.append(f"IEEEG1 {gidx}: ANDES applies UO, UC (pu/s) on its "
                                  f"{float(ss.config.mva):g} MVA system base, not on the "
@@ -552,6 +644,13 @@ def _units(ss, machines: list[dict]) -> tuple[list[_Unit], list[dict], list[str]
     for m in machines:
         if m["idx"] not in taken:
             units.append(_Unit([m], "TGOV1", m["mva"], {}, False, "none"))
+    for u in units:  # a held machine above its MVA base (e.g. ANDES's default Sn = 100)
+        if not u.responds and u.dispatch_mw > u.capacity_mw:
+            names = ", ".join(str(m["idx"]) for m in u.machines)
+            notes.append(f"machine {names} (governor: {u.reason}) is dispatched at "
+                         f"{u.dispatch_mw:.4g} MW, above its {u.capacity_mw:g} MVA base: it "
+                         "holds its output, so its group's capacity is taken as its dispatch")
+            u.capacity_mw = u.dispatch_mw
     order = {id(m): k for k, m in enumerate(machines)}
     units.sort(key=lambda u: order[id(u.machines[0])])  # in the case's order of machines
     return units, bad, notes

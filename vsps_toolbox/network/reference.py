@@ -29,7 +29,14 @@ from ..errors import ParameterError, ParameterFileError
 from ..models import build_plant
 from ..models.grid import GridParameters
 from ..simulation import LoadStep, Scenario, SimulationError, simulate
-from .importer import MACHINE_MODELS, GridImport, captured_log, import_grid, load_case
+from .importer import (
+    MACHINE_MODELS,
+    GridImport,
+    captured_log,
+    import_grid,
+    load_case,
+    solve_power_flow,
+)
 
 __all__ = ["NetworkResponse", "Comparison", "andes_load_step", "single_bus_load_step",
            "compare"]
@@ -209,6 +216,12 @@ def andes_load_step(case, dyr=None, *, step_mw: float, bus=None, t_step: float =
     if not any(ss.models[m].n for m in MACHINE_MODELS if m in ss.models):
         raise ParameterError(f"{name}: no synchronous machine (GENROU, GENCLS) to simulate"
                              + ("; a PSS/E .raw needs its .dyr" if dyr is None else ""))
+    if "ZIP" in ss.models and any(ss.ZIP.u.v[i] for i in range(ss.ZIP.n)):
+        zips = [f"{ss.ZIP.idx.v[i]} on {ss.ZIP.pq.v[i]}" for i in range(ss.ZIP.n)
+                if ss.ZIP.u.v[i]]
+        raise ParameterError(f"{name}: ZIP loads ({', '.join(zips)}) are voltage-dependent; "
+                             "the reference simulation makes every load constant power to "
+                             "compare with the single-bus equivalent: remove the ZIP records")
     for k, (pq, dp) in enumerate(_step_targets(ss, float(step_mw), bus)):
         ss.add("Alter", dict(idx=f"{_STEP_IDX}{k}", t=float(t_step), model="PQ", dev=pq,
                              src="Ppf", attr="v", method="+", amount=dp))
@@ -223,10 +236,7 @@ def andes_load_step(case, dyr=None, *, step_mw: float, bus=None, t_step: float =
                 mdl.u.v[i] = 0
     cfg = ss.PQ.config
     cfg.p2p, cfg.p2i, cfg.p2z, cfg.q2q, cfg.q2i, cfg.q2z = 1.0, 0.0, 0.0, 1.0, 0.0, 0.0
-    with captured_log():
-        converged = ss.PFlow.run()
-    if not (converged and ss.PFlow.converged):
-        raise ParameterFileError(f"{name}: the power flow does not converge (ANDES)")
+    solve_power_flow(ss, name)
     ss.TDS.config.tf = float(t_end)
     ss.TDS.config.no_tqdm = 1
     with captured_log() as log:

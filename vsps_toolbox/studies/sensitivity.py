@@ -167,19 +167,22 @@ class Sensitivity:
 
     Examples
     --------
-    Hand-made rows (:func:`sensitivity` computes them, in minutes):
+    Made-up rows, to show the table's layout (they are not results: :func:`sensitivity`
+    computes the real ones, in minutes; the shipped study is docs/study/sensitivity.json):
 
     >>> from vsps_toolbox.studies.sensitivity import Sensitivity
     >>> sens = Sensitivity([
-    ...     {"group": "stock", "variation": "the stock case", "fsps_hz": 0.913,
-    ...      "vic_hz": 0.62, "ampc_hz": 0.5, "vic_vs_fsps_pct": 32.1,
-    ...      "ampc_vs_fsps_pct": 45.2, "ampc_vs_vic_pct": 19.4},
-    ...     {"group": "T_w", "variation": "T_w x 2", "error": "ampc: the integrator failed"}])
+    ...     {"group": "made-up", "variation": "a made-up row", "fsps_hz": 1.0,
+    ...      "vic_hz": 0.9, "ampc_hz": 0.8, "vic_vs_fsps_pct": 10.0,
+    ...      "ampc_vs_fsps_pct": 20.0, "ampc_vs_vic_pct": 11.1},
+    ...     {"group": "made-up", "variation": "a made-up failure", "fsps_hz": 1.0,
+    ...      "vic_hz": 0.9, "vic_vs_fsps_pct": 10.0, "bound_hz": 0.75,
+    ...      "error": "ampc: the integrator failed"}])
     >>> print(sens.table())
     variation                         FSPS Hz   VIC %  AMPC % AMPC/VIC %  bound %
     paper                                       35.28   49.07      21.30
-    the stock case                      0.913   32.10   45.20      19.40
-    T_w x 2                          failed: ampc: the integrator failed
+    a made-up row                       1.000   10.00   20.00      11.10        -
+    a made-up failure                   1.000   10.00       -          -    25.00  failed: ampc: the integrator failed
     >>> len(sens.plot().axes)
     1
     """
@@ -218,7 +221,8 @@ class Sensitivity:
         str
             One line per variation: the FSPS maximum deviation (Hz) and the improvements
             of every configuration over FSPS, of every other pair (AMPC over VIC) and, when
-            solved, the bound's over FSPS (%); a failed variation shows its ``error``.
+            solved, the bound's over FSPS (%); where a configuration failed, its columns
+            show "-", the others and the bound stay, and the line ends with the ``error``.
         """
         from .case_study import paper_pct
 
@@ -233,12 +237,17 @@ class Sensitivity:
             (f"{paper[k[:-4]]:{w}.2f}" if k[:-4] in paper else " " * w)
             for (k, _), w in zip(pairs, widths, strict=True)).rstrip()]
         for r in self.rows:
-            if not pairs or pairs[0][0] not in r:
+            if f"{ref}_hz" not in r:
                 lines.append(f"{r['variation']:32s} failed: {r.get('error', '')}")
                 continue
-            lines.append(f"{r['variation']:32s} {r[f'{ref}_hz']:8.3f} " + " ".join(
-                f"{r[k]:{w}.2f}" for (k, _), w in zip(pairs, widths, strict=True))
-                + (f" {r[f'bound_vs_{ref}_pct']:8.2f}" if f"bound_vs_{ref}_pct" in r else ""))
+            bound = r.get(f"bound_vs_{ref}_pct")
+            if bound is None and r.get("bound_hz") is not None:  # kept where a run failed
+                bound = 100.0 * (1.0 - r["bound_hz"] / r[f"{ref}_hz"])
+            line = f"{r['variation']:32s} {r[f'{ref}_hz']:8.3f} " + " ".join(
+                (f"{r[k]:{w}.2f}" if k in r else f"{'-':>{w}s}")
+                for (k, _), w in zip(pairs, widths, strict=True))
+            line += f" {bound:8.2f}" if bound is not None else f" {'-':>8s}"
+            lines.append(line + (f"  failed: {r['error']}" if r.get("error") else ""))
         return "\n".join(lines)
 
     #: The file names :meth:`write` writes.
