@@ -135,3 +135,33 @@ def test_every_name_the_notebooks_and_pages_import_is_documented():
                 else:
                     assert name in documented_data, f"{module}.{name}"
     assert seen > 40
+
+
+def test_the_cli_page_gives_every_command_with_every_option():
+    """docs/cli.md's synopsis names every command of the parser and, on that command's
+    lines, each of its long options (``--units``, the alias of ``--kind``, excepted)."""
+    import argparse
+
+    from vsps_toolbox.cli import _parser
+
+    text = (DOCS / "cli.md").read_text()
+    synopsis = text[text.index("```text"):text.index("```\n", text.index("```text") + 7)]
+    seen = []
+
+    def walk(name, parser):
+        subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        if subs:
+            for sub, p in subs[0].choices.items():
+                walk(f"{name} {sub}", p)
+            return
+        lines = re.findall(r"^" + re.escape(name) + r"(?:\s.*)?(?:\n {6,}.*)*$", synopsis,
+                           re.MULTILINE)
+        assert lines, f"{name} has no synopsis line"
+        opts = {o for a in parser._actions for o in a.option_strings
+                if o.startswith("--") and o not in ("--help", "--units")}
+        missing = sorted(o for o in opts if not re.search(re.escape(o) + r"\b", " ".join(lines)))
+        assert not missing, f"{name}: {missing}"
+        seen.append(name)
+
+    walk("vsps", _parser())
+    assert len(seen) >= 11

@@ -66,8 +66,15 @@ def test_a_failure_after_the_run_leaves_nothing(tmp_path, monkeypatch, capsys):
     assert main(["analyze", "paper-250MW", "--power", "0.8", "--quiet", "--out", str(out),
                  "--json", str(js)]) == 2  # the store is there: resume or replace, not silently
     assert "--resume continues it" in capsys.readouterr().err
-    assert main(["analyze", "paper-250MW", "--power", "0.8", "--quiet", "--out", str(out),
-                 "--json", str(js), "--resume"]) == 0
+    import vsps_toolbox.cli.analyze as cli_analyze
+
+    def no_workers(*a, **k):  # the store holds every point: no worker need start
+        raise AssertionError("workers started for a complete store")
+
+    monkeypatch.setattr(cli_analyze, "_local_workers", no_workers)
+    assert main(["analyze", "paper-250MW", "--power", "0.8", "--out", str(out), "--workers",
+                 "2", "--json", str(js), "--resume"]) == 0
+    assert "resuming: 1 of 1 points are in" in capsys.readouterr().out
     assert js.exists() and (out / "points.csv").exists()
 
 
@@ -317,3 +324,42 @@ def test_unknown_kind_and_system_are_errors_not_silent_defaults():
 
     # the shipped set: the defaults with three QPs per sample
     assert tuned_settings("ampc", "calibrated") == AMPCSettings(sqp_iterations=3)
+
+
+def test_a_killed_runs_staging_folder_is_removed_by_the_next_run_into_the_same_place(tmp_path):
+    """A process killed (SIGKILL) between staging and commit leaves its hidden staging
+    folders beside the JSON file and inside --out; the next run that stages there removes
+    them (their lock died with the process), and keeps a running command's."""
+    import signal
+    import time
+
+    from vsps_toolbox.params import io
+
+    out, js = tmp_path / "out", tmp_path / "report.json"
+    out.mkdir()
+    code = ("import os, signal, sys\n"
+            "from vsps_toolbox.params import OutputSet\n"
+            "o = OutputSet()\n"
+            f"o.add({str(out / 'fig.png')!r}).write_text('x')\n"
+            f"o.add({str(js)!r}).write_text('{{}}')\n"
+            "print('staged', flush=True)\n"
+            "os.kill(os.getpid(), signal.SIGKILL)\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == -signal.SIGKILL and "staged" in proc.stdout
+    left = sorted(tmp_path.glob(".vsps-staging-*")) + sorted(out.glob(".vsps-staging-*"))
+    assert len(left) == 2
+    # a command that is running now: its folder is locked
+    running = OutputSet()
+    running.add(out / "other.txt").write_text("y")
+    old = time.time() - 2 * io.STALE_AFTER_S
+    for p in [*left, *out.glob(".vsps-staging-*")]:
+        os.utime(p, (old, old))
+    with OutputSet() as o:  # the next run into the same places
+        o.add(out / "fig.png").write_text("new")
+        o.add(js).write_text("{}")
+    assert not any(p.exists() for p in left)
+    kept = list(out.glob(".vsps-staging-*"))
+    assert len(kept) == 1 and (kept[0] / ".lock").exists()  # the running command's
+    running.commit()
+    assert not list(out.glob(".vsps-staging-*")) and not list(tmp_path.glob(".vsps-staging-*"))
+    assert (out / "fig.png").read_text() == "new" and (out / "other.txt").read_text() == "y"

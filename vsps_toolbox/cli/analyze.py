@@ -60,6 +60,23 @@ def add_analyze(sub) -> None:
 
 
 
+#: Above this many rows points.md is written unaligned (tabulate's alignment of a
+#: 10,000-point sweep took longer than reading its store).
+ALIGNED_ROWS = 2000
+
+
+def _markdown(table) -> str:
+    """The points as a markdown table: aligned by tabulate when it is installed and the
+    table is small, else one plain row per point (the same cells)."""
+    if len(table) <= ALIGNED_ROWS and _has_tabulate():
+        return table.to_markdown(index=False)
+    lines = ["| " + " | ".join(str(c) for c in table.columns) + " |",
+             "|" + "---|" * len(table.columns)]
+    lines += ["| " + " | ".join(str(v) for v in row) + " |"
+              for row in table.itertuples(index=False)]
+    return "\n".join(lines) + "\n"
+
+
 def _analyze(args: argparse.Namespace) -> int:
     from ..controllers import registry
 
@@ -129,8 +146,17 @@ def _analyze(args: argparse.Namespace) -> int:
     points = grid_points(power, speeds, head=args.head, units_online=args.units_online,
                          kind=args.kind, gains=gains, controller=controller)
     progress = False if args.quiet else None
+    workers, scheduler = args.workers, args.scheduler
+    if store is not None and args.resume and (store / "sweep.json").exists():
+        from ..linear.store import stored_indices
+
+        kept = len(stored_indices(store) & set(range(len(points))))
+        if not args.quiet:
+            print(f"resuming: {kept} of {len(points)} points are in {store}")
+        if kept >= len(points):  # nothing left to compute: no workers to start
+            workers, scheduler = 1, None
     with outputs:
-        if args.scheduler:
+        if scheduler:
             try:
                 from distributed import Client
             except ImportError:
@@ -142,8 +168,8 @@ def _analyze(args: argparse.Namespace) -> int:
             with client:
                 res = sweep(unit, points, grid, analysis_controllers, executor=client,
                             progress=progress, store=store, participation=False)
-        elif args.workers > 1:
-            with _local_workers(args.workers, args.quiet) as ex:
+        elif workers > 1:
+            with _local_workers(workers, args.quiet) as ex:
                 res = sweep(unit, points, grid, analysis_controllers, executor=ex,
                             progress=progress, store=store, participation=False)
         else:
@@ -155,8 +181,7 @@ def _analyze(args: argparse.Namespace) -> int:
                             + str(table["error"].iloc[0]))
         if out is not None:
             staged["points.csv"].write_text(table.to_csv(index=False), encoding="utf-8")
-            staged["points.md"].write_text(table.to_markdown(index=False) if _has_tabulate()
-                                           else table.to_string(index=False), encoding="utf-8")
+            staged["points.md"].write_text(_markdown(table), encoding="utf-8")
             save_figure(plot_pole_migration(res), staged["poles.png"], overwrite=True)
             save_figure(plot_bode_family(res), staged["bode.png"], overwrite=True)
             if args.speed is not None:

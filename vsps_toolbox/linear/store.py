@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import re
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +27,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..params.io import write_atomic
 
-__all__ = ["SweepStore"]
+__all__ = ["SweepStore", "stored_indices"]
 
 #: The store's format, in its definition file.
 SCHEMA = "vsps-sweep/1"
@@ -44,6 +45,42 @@ def _plain(v):
     if isinstance(v, complex):
         return {"real": v.real, "imag": v.imag}
     return v
+
+
+_INDEX = re.compile(r'\{"index": (\d+),')
+
+
+def stored_indices(path: str | os.PathLike[str]) -> set[int]:
+    """The indices of the points a sweep's store holds, without reading their results (each
+    line's leading ``{"index": N`` only): a fast look at what a resume has left to do.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The store's folder (no folder: none).
+
+    Returns
+    -------
+    set of int
+        The points' indices in the sweep's definition.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.linear.store import SweepStore, stored_indices
+    >>> store = SweepStore("my-sweep-2", {"points": [1, 2, 3]}, chunk_size=1)
+    >>> _ = store.add(0, {"ok": True}), store.add(2, {"ok": True})
+    >>> sorted(stored_indices("my-sweep-2")), stored_indices("no-such-folder")
+    ([0, 2], set())
+    """
+    out: set[int] = set()
+    for chunk in sorted(Path(path).glob("chunk-*.jsonl")):
+        for line in chunk.read_text(encoding="utf-8").splitlines():
+            m = _INDEX.match(line)
+            if m:
+                out.add(int(m.group(1)))
+            elif line.strip():  # another layout: read it in full
+                out.add(int(json.loads(line)["index"]))
+    return out
 
 
 class SweepStore:
@@ -113,6 +150,16 @@ class SweepStore:
                     rec = json.loads(line)
                     out[int(rec["index"])] = rec["result"]
         return out
+
+    def indices(self) -> set[int]:
+        """The indices of the points already in the store (:func:`stored_indices`).
+
+        Returns
+        -------
+        set of int
+            The points' indices in the sweep's definition.
+        """
+        return stored_indices(self.path)
 
     def add(self, index: int, result: dict) -> dict:
         """Keep one point's result; write a chunk when ``chunk_size`` results are waiting.

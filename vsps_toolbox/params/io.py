@@ -12,6 +12,7 @@ import contextlib
 import os
 import shutil
 import tempfile
+import time
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -22,7 +23,7 @@ from ..errors import ParameterError, ParameterFileError
 from .unit import UnitParameters
 
 __all__ = ["load_unit", "save_unit", "stock_units", "stock_unit_path", "write_atomic",
-           "OutputSet"]
+           "OutputSet", "remove_stale_stages", "STALE_AFTER_S"]
 
 _STOCK_PACKAGE = "vsps_toolbox.params"
 
@@ -205,6 +206,79 @@ def _umask() -> int:
     return mask
 
 
+try:  # a staging folder is locked by the process that writes it (released when it dies)
+    import fcntl
+except ImportError:  # pragma: no cover - not POSIX
+    fcntl = None
+
+#: A staging folder younger than this is never taken for a killed run's (s): it may be a
+#: run's that is still creating its lock.
+STALE_AFTER_S = 10.0
+
+
+def _lock_stage(stage: Path):
+    """Hold an exclusive lock on ``stage``'s lock file for as long as the process lives (or
+    until it is closed); the file descriptor, or None where locks are not available."""
+    if fcntl is None:
+        return None
+    fd = os.open(stage / ".lock", os.O_CREAT | os.O_RDWR, 0o600)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
+
+
+def remove_stale_stages(folder: str | os.PathLike[str]) -> list[Path]:
+    """Remove the staging folders a killed run left in ``folder``.
+
+    A run's staging folder (``.vsps-staging-*``) holds a lock for as long as the run lives;
+    a folder whose lock nobody holds, older than :data:`STALE_AFTER_S`, was left by a run
+    killed before it could clean up (SIGKILL, a power cut), and is removed. Folders of
+    running commands, and folders without a lock file, are kept.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        Where to look (not recursively).
+
+    Returns
+    -------
+    list of pathlib.Path
+        The folders removed.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.params.io import remove_stale_stages
+    >>> remove_stale_stages(".")  # nothing was killed here
+    []
+    """
+    if fcntl is None:
+        return []
+    removed = []
+    now = time.time()
+    for stage in Path(folder).glob(".vsps-staging-*"):
+        lock = stage / ".lock"
+        try:
+            if not stage.is_dir() or now - stage.stat().st_mtime < STALE_AFTER_S:
+                continue
+            fd = os.open(lock, os.O_RDWR)
+        except OSError:
+            continue
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:  # held: a running command's
+            os.close(fd)
+            continue
+        try:
+            shutil.rmtree(stage, ignore_errors=True)
+            removed.append(stage)
+        finally:
+            os.close(fd)
+    return removed
+
+
 class OutputSet:
     """The files of one command, written all or nothing.
 
@@ -215,7 +289,8 @@ class OutputSet:
     place by :meth:`commit`; on any error before that, nothing is moved and the staging
     folders are removed (:meth:`abort`), so a failed command leaves no file behind and an
     existing result set untouched. Use it as a context manager: commit on success, abort on
-    an exception.
+    an exception. A staging folder that a killed run left where this set stages is removed
+    (:func:`remove_stale_stages`).
 
     Parameters
     ----------
@@ -239,6 +314,7 @@ class OutputSet:
         self.force, self.hint = force, hint
         self._staged: dict[Path, Path] = {}
         self._stages: dict[Path, Path] = {}
+        self._locks: list[int] = []
 
     def add(self, dest: str | os.PathLike[str]) -> Path:
         """Register ``dest``; return the staging path to write it to.
@@ -283,12 +359,16 @@ class OutputSet:
             raise ParameterFileError(f"{dest}: {anchor} is not a folder")
         stage = self._stages.get(anchor)
         if stage is None:
+            remove_stale_stages(anchor)
             try:
                 stage = Path(tempfile.mkdtemp(prefix=".vsps-staging-", dir=anchor))
             except OSError as exc:
                 raise ParameterFileError(f"{dest}: cannot write in {anchor} "
                                          f"({exc.strerror or exc})") from None
             self._stages[anchor] = stage
+            fd = _lock_stage(stage)
+            if fd is not None:
+                self._locks.append(fd)
         staged = stage / f"{len(self._staged)}" / dest.name
         staged.parent.mkdir()
         self._staged[dest] = staged
@@ -350,6 +430,10 @@ class OutputSet:
         """Remove the staging folders and what they hold."""
         for stage in self._stages.values():
             shutil.rmtree(stage, ignore_errors=True)
+        for fd in self._locks:
+            with contextlib.suppress(OSError):
+                os.close(fd)
+        self._locks.clear()
         self._stages.clear()
         self._staged.clear()
 

@@ -177,12 +177,12 @@ class Sensitivity:
     ...      "ampc_vs_fsps_pct": 20.0, "ampc_vs_vic_pct": 11.1},
     ...     {"group": "made-up", "variation": "a made-up failure", "fsps_hz": 1.0,
     ...      "vic_hz": 0.9, "vic_vs_fsps_pct": 10.0, "bound_hz": 0.75,
-    ...      "error": "ampc: the integrator failed"}])
+    ...      "error": "ampc: it failed"}])
     >>> print(sens.table())
     variation                         FSPS Hz   VIC %  AMPC % AMPC/VIC %  bound %
     paper                                       35.28   49.07      21.30
     a made-up row                       1.000   10.00   20.00      11.10        -
-    a made-up failure                   1.000   10.00       -          -    25.00  failed: ampc: the integrator failed
+    a made-up failure                   1.000   10.00       -          -    25.00  failed: ampc: it failed
     >>> len(sens.plot().axes)
     1
     """
