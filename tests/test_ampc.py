@@ -286,10 +286,11 @@ EQ2 = dict(objective="one_sided", no_reverse=True, plan_weight=300.0, N=40, Nc=1
            slack_quadratic=1e4)
 
 
-def test_literal_eq2_cuts_power_first_the_default_does_not():
+def test_literal_eq2_cuts_power_first_the_one_sided_form_does_not():
     """Eq. (2) as printed (both-sided tracking, no no-reverse bound, no proximal term, the
     paper's LTI prediction) lowers the power command below the dispatch right after the load
-    step (it banks rotor energy for the frequency's later fall) and chatters; the default
+    step (it banks rotor energy for the frequency's later fall) and chatters; the one-sided
+    form with the no-reverse bound (the settings EQ2; the default objective is the peak's)
     never lowers it below the dispatch during the under-frequency and does not chatter."""
     literal = AMPCSettings(objective="literal", no_reverse=False, plan_weight=0.0,
                            prediction="lti")

@@ -33,7 +33,7 @@ def html(tmp_path_factory):
 
 @pytest.mark.slow
 def test_sphinx_builds_without_warnings(html):
-    text = (html / "discrepancies.html").read_text()
+    text = (html / "departures.html").read_text()
     assert "K_{P2Ur}" in text
     assert (html / "_images" / "fig4.png").exists()
     for page in html.rglob("*.html"):

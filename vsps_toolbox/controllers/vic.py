@@ -159,7 +159,8 @@ class VIC(Controller):
 
     It reads ``omega_pcc`` and ``omega_r[i]`` and writes ``P_ref[i]`` and ``G_ref[i]``; its
     diagnostics per step are ``dP_star`` (the VIC's power command before the clip, pu of the
-    machine base) and ``P_star_clipped`` (whether the converter's range clipped it).
+    machine base), ``guard`` (the speed guard's factor on it, 1 away from the speed limits)
+    and ``P_star_clipped`` (whether the converter's range clipped it).
 
     Parameters
     ----------

@@ -698,7 +698,8 @@ class EquivalentConstraints:
         """Fast path for a controller: the minimal two-sided rows, ``lower <= A dx <= upper``.
 
         The rotor-voltage branch rows become one row ``|r_Ur C_rd| <= u_r_max`` linearized,
-        the direction rows one row ``|u_rd0 + K_P2Ur dP_ref| <= u_r_max``; the currents keep
+        the direction rows one row ``U_r0 + sign(u_rd0) K_P2Ur dP_ref <= u_r_max`` (the step
+        of the command moves the rotor voltage along its d axis); the currents keep
         their one upper bound. Microseconds. The point is checked as in :meth:`matrices`;
         ``check=False`` skips the range check (a controller evaluating predicted points that
         may leave the speed range by a soft constraint's slack), and a point without a steady

@@ -106,9 +106,9 @@ class AMPCSettings(Settings):
     gate_no_reverse : bool
         Keep each unit's gate command from closing against the estimated imbalance: with a
         load increase (``d_hat > no_reverse_threshold``) ``G_ref[i]`` stays at or above the
-        lower of its opening at the unit's share of the imbalance (the hill chart's at the
-        power of eq. (1): where the gate will stay) and its last command, and the reverse for
-        a load decrease. Without it, after the
+        lower of its pre-disturbance opening (the opening at the operating point the
+        controller was built at) and its last command, and the reverse for a load
+        decrease. Without it, after the
         arrest, with the frequency held at its past extreme, the plan may close the gate for
         the water column's inverse response (a closing gate first raises the turbine's power)
         and lose the mechanical power for good (see "Why the AMPC holds"). Default True.
