@@ -43,7 +43,8 @@ def main() -> None:
     runs = {"startup": [], "derive": [], "analyze": [], "simulate": [],
             "ampc": ["--horizons", "10,20,50", "--units", "1,2"], "bound": []}
     if args.quick:
-        runs.update(derive=["--points", "20"], analyze=["--points", "4"], simulate=["--duration", "5", "--ampc-duration", "5"],
+        runs.update(derive=["--points", "20"], analyze=["--points", "4"],
+                    simulate=["--duration", "5", "--ampc-duration", "5"],
                     ampc=["--horizons", "10", "--units", "1", "--steps", "5", "--repeats", "5"],
                     bound=["--horizon", "2"])
     for name, extra in runs.items():

@@ -21,10 +21,9 @@ import argparse
 import json
 import time
 
+import casadi as ca
 import numpy as np
 from scipy.integrate import solve_ivp
-
-import casadi as ca
 
 from vsps_toolbox.cases import ieee24
 from vsps_toolbox.simulation import simulate

@@ -30,7 +30,6 @@ myst_substitutions = facts.values()
 source_suffix = {".rst": "restructuredtext", ".md": "myst-nb", ".ipynb": "myst-nb"}
 exclude_patterns = ["_build", "jupyter_execute", "**.ipynb_checkpoints", "facts"]
 templates_path = ["_templates"]
-suppress_warnings = ["myst.header"]
 
 # API reference: one page per public object (autosummary), numpydoc sections, type hints in
 # the signatures.
@@ -72,6 +71,9 @@ def _copy_notebooks() -> None:
     """The gallery shows the repository's notebooks (copied, not moved: they stay runnable
     from ``notebooks/``)."""
     src, dst = os.path.join(HERE, "..", "notebooks"), os.path.join(HERE, "gallery")
+    for name in os.listdir(dst):  # a renamed or removed notebook's old copy
+        if name.endswith(".ipynb") and not os.path.exists(os.path.join(src, name)):
+            os.remove(os.path.join(dst, name))
     for name in sorted(os.listdir(src)):
         if re.match(r"\d\d_.*\.ipynb$", name):
             shutil.copyfile(os.path.join(src, name), os.path.join(dst, name))

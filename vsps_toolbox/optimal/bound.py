@@ -1,4 +1,5 @@
-"""The performance bound: the best any controller could do on a case, with perfect foresight.
+"""The performance bound: the best peak a local NLP solver (IPOPT) finds for any controller on a
+case, with perfect foresight or causally.
 
 A nonlinear optimal-control problem over the case's plant (the simulator's own CasADi model,
 every grid group and limit in it), with the known disturbance, in the units' inputs ``P_ref[i]``
@@ -19,8 +20,10 @@ rows an AMPC uses. IPOPT solves it (CasADi ``nlpsol``), started from a closed-lo
 With ``hold_s`` it is the **causal bound**: the units' inputs stay at their steady-state
 values until ``hold_s`` after the disturbance (the whole intervals before then), as for a
 controller that samples every ``T_s`` and needs ``tau`` to compute (``hold_s = T_s + tau``):
-the best such a controller could do, knowing the disturbance from its first informed sample
-on. Without it (``hold_s = 0``) the inputs may move from ``t = 0`` on (perfect foresight).
+the best IPOPT finds for such a controller, knowing the disturbance from its first informed
+sample on. Without it (``hold_s = 0``) the inputs may move from ``t = 0`` on (perfect
+foresight). The problem is non-convex: IPOPT returns a local optimum from its one start, so
+a controller can come out below it (the validation set records such a case).
 
 It is a bound for controllers whose inputs change every ``interval_s`` at most (finer
 intervals can only lower it); replayed open loop through
