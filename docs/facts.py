@@ -17,7 +17,8 @@ paper's 300 MW step, a 0.05 s sample time, a 5 % droop).
 
 A fact's table: ``record`` (a key of :data:`RECORDS`) and ``path`` (dot-separated keys and
 list indices into it), or ``expr`` (a Python expression over ``r``, the loaded records, with
-``median``, ``min``, ``max``, ``len``, ``sum``, ``abs``), or ``code`` (Python statements that
+``median``, ``min``, ``max``, ``len``, ``sum``, ``abs``, ``round``, ``isinstance``,
+``str``), or ``code`` (Python statements that
 compute a property of the stock models cheaply, in well under a second, and assign it to
 ``value``: a time constant, the test system's inertia); ``format`` (a format spec, default
 ``g``) and ``scale`` (a factor applied first, e.g. 100 for a percentage).
@@ -50,6 +51,7 @@ RECORDS = {
     "validation": "docs/study/validation.json",
     "robustness": "docs/study/robustness.json",
     "ablation": "docs/study/ampc_ablation.json",
+    "bound_starts": "docs/study/bound_starts.json",
     "bench_ampc": "docs/benchmarks_results/ampc.json",
     "bench_analyze": "docs/benchmarks_results/analyze.json",
     "bench_bound": "docs/benchmarks_results/bound.json",
@@ -109,9 +111,10 @@ def value(name: str, spec: dict):
     """The raw value of one fact (before formatting)."""
     if "expr" in spec:
         env = {"r": records(), "median": statistics.median, "min": min, "max": max,
-               "len": len, "sum": sum, "abs": abs, "round": round}
+               "len": len, "sum": sum, "abs": abs, "round": round, "isinstance": isinstance,
+               "str": str}
         try:
-            v = eval(spec["expr"], {"__builtins__": {}}, env)  # noqa: S307 (the docs' own data)
+            v = eval(spec["expr"], {"__builtins__": {}, **env})  # noqa: S307 (the docs' own data)
         except Exception as exc:  # noqa: BLE001
             raise FactError(f"fact {name!r}: {spec['expr']!r} fails: {exc}") from exc
     elif "code" in spec:

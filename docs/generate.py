@@ -755,6 +755,36 @@ def ampc_ablation(out: str) -> None:
     _write(os.path.join(out, "ampc_ablation.md"), "\n".join(lines) + "\n")
 
 
+#: The limits' corner widths (pu) the smoothing study solves the bound with: the default first.
+SMOOTHING_WIDTHS = (1e-4, 1e-5, 1e-6)
+
+
+def bound_smoothing(out: str, scenario: str = "p250") -> None:
+    """The causal bound of a validation scenario solved with narrower limit corners than the
+    default (``BoundSettings.smoothing``), next to the AMPC's peak there:
+    ``bound_smoothing.json`` in ``out`` (the AMPC's closed loop on the exact plant can come out
+    below a bound whose smoothed limits are a little tighter than the plant's)."""
+    import json
+
+    from vsps_toolbox.cases.ieee24 import ieee24
+    from vsps_toolbox.optimal.bound import BoundSettings, performance_bound
+    from vsps_toolbox.studies.validation import SCENARIOS, _held, _run_task, _study_kwargs
+
+    sc = next(s for s in SCENARIOS if s.name == scenario)
+    hold = _held(sc, "ampc") * BoundSettings().interval_s
+    case = ieee24("vsps", **{**_study_kwargs(sc), "plant": "reduced", "settings": None})
+    rows = []
+    for width in SMOOTHING_WIDTHS:
+        b = performance_bound(case, BoundSettings(horizon_s=10.0, hold_s=hold,
+                                                  smoothing=width), progress=False)
+        rows.append({"smoothing": width, "max_deviation_hz": b.max_deviation_hz,
+                     "status": b.status, "iterations": b.iterations})
+    ampc = _run_task(sc, "ampc", 30.0)
+    record = {"scenario": scenario, "label": sc.label, "hold_s": hold, "horizon_s": 10.0,
+              "causal_bound": rows, "ampc_max_deviation_hz": ampc["max_deviation_hz"]}
+    _write(os.path.join(out, "bound_smoothing.json"), json.dumps(record, indent=1))
+
+
 if __name__ == "__main__":
     import sys
 
@@ -765,6 +795,8 @@ if __name__ == "__main__":
     elif sys.argv[1:2] == ["--robustness"]:
         robustness_outputs(sys.argv[2],
                            os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
+    elif sys.argv[1:] == ["--bound-smoothing"]:
+        bound_smoothing(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
     elif sys.argv[1:] == ["--ablation"]:
         ampc_ablation(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
     elif sys.argv[1:] == ["--study"]:

@@ -277,6 +277,8 @@ def test_improvements_and_shares_of_bound_by_hand():
     (["--bound-horizon", "40"], "--bound-horizon 40"),
     (["--workers", "0"], "--workers 0"),
     (["--unit", "nope.toml"], "nope.toml"),
+    (["--bound-starts", "hold,nope"], "--bound-starts nope: not a start; valid: hold, baseline"),
+    (["--no-bound", "--bound-starts", "hold"], "--bound-starts: the starts of the bound"),
 ])
 def test_cli_case_study_errors_are_one_line_and_write_nothing(tmp_path, args, message):
     from vsps_toolbox.cli import main
@@ -442,3 +444,64 @@ def test_the_causal_bound_holds_the_whole_intervals_before_the_first_informed_sa
     assert _held_intervals(late, BoundSettings(horizon_s=2.0, hold_s=5.0), 20) == 20
     with pytest.raises(ParameterError, match="hold_s"):
         BoundSettings(hold_s=-0.1)
+
+
+def test_best_of_starts_keeps_the_lowest_peak_and_records_each_start():
+    from types import SimpleNamespace
+
+    from vsps_toolbox.studies.case_study import best_of_starts
+
+    found = {"baseline": SimpleNamespace(max_deviation_hz=0.62),
+             "hold": SimpleNamespace(max_deviation_hz=0.64),
+             "vic": SimpleNamespace(max_deviation_hz=0.61), "ampc": "BoundError: diverged"}
+    best, start, peaks = best_of_starts(found)
+    assert (start, best) == ("vic", found["vic"])
+    assert peaks == {"baseline": 0.62, "hold": 0.64, "vic": 0.61, "ampc": "BoundError: diverged"}
+    with pytest.raises(ParameterError, match="no start solved the bound: a: x; b: y"):
+        best_of_starts({"a": "x", "b": "y"})
+
+
+def test_bound_starts_are_checked_before_any_run():
+    from vsps_toolbox.studies.case_study import case_study
+
+    with pytest.raises(ParameterError, match=r"bound_starts = 'fsps': not a start; valid: "
+                                             r"hold, baseline, .*vic") as exc:
+        case_study(bound_starts=["hold", "fsps"], progress=False)  # fsps: not a VSPS controller
+    assert exc.value.parameter == "bound_starts"
+
+
+def test_the_hold_start_runs_the_plant_with_its_inputs_held():
+    """The bound's "hold" start: no controller, the units' commands at their steady state."""
+    case = ieee24("vsps")
+    res = simulate(case.plant, [], case.scenario, 2.0, progress=False)
+    m = case.plant.model
+    for name in ("P_ref[1]", "G_ref[1]", "P_ref[2]", "G_ref[2]"):
+        assert np.all(res[name] == case.plant.u0[m.index("input", name)]), name
+    assert np.min(res["omega_pcc"]) < 1 - 1e-4  # the step is there
+
+
+@pytest.mark.slow
+def test_case_study_bound_starts_report_every_start_and_keep_the_lowest():
+    """Every bound solved from the baseline governors' run and from each start (a 2 s
+    horizon): the report keeps each start's peak, the bound reported is the lowest of them,
+    and the local optima of different starts agree to a few per cent on this case."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from vsps_toolbox.studies.case_study import case_study
+
+    with ProcessPoolExecutor(2) as ex:
+        st = case_study(controllers=["fsps", "vic", "ampc"], duration=2.0, bound_horizon=2.0,
+                        bound_starts=["hold", "ampc"], progress=False, executor=ex)
+    r = st.report
+    for key in ("bound", "causal_bound"):
+        peaks = r["bound_starts"][key]
+        assert set(peaks) == {"baseline", "hold", "ampc"}
+        solved = {k: v for k, v in peaks.items() if not isinstance(v, str)}
+        assert "baseline" in solved
+        assert r["controllers"][key]["max_deviation_hz"] == min(solved.values())
+        assert peaks[r["bound_start"][key]] == min(solved.values())
+        assert max(solved.values()) < 1.05 * min(solved.values())
+    assert st.bound.max_deviation_hz == r["controllers"]["bound"]["max_deviation_hz"]
+    assert r["controllers"]["causal_bound"]["max_deviation_hz"] >= \
+        r["controllers"]["bound"]["max_deviation_hz"] - 1e-8 * 50
+    assert "bound by start (Hz): baseline " in st.table()

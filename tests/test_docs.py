@@ -165,3 +165,54 @@ def test_the_cli_page_gives_every_command_with_every_option():
 
     walk("vsps", _parser())
     assert len(seen) >= 11
+
+
+def _reading_order():
+    """The pages in the index's toctrees, in order, with each one's caption."""
+    text = (DOCS / "index.md").read_text()
+    order, captions = [], {}
+    for block in re.findall(r"```\{toctree\}\n(.*?)```", text, re.S):
+        caption = re.search(r":caption: (.*)", block).group(1).strip()
+        for line in block.splitlines():
+            line = line.strip()
+            if line and not line.startswith(":"):
+                order.append(line)
+                captions[line] = caption
+    return order, captions
+
+
+def _doc_links(page: str, text: str) -> list[str]:
+    """The pages ``{doc}`` links of ``text`` (on page ``page``) point to, as docnames."""
+    import posixpath
+
+    out = []
+    for target in re.findall(r"\{doc\}`(?:[^`<]*<)?([^`>]+)>?`", text):
+        target = target.removesuffix(".md")
+        if not target.startswith("/"):
+            target = posixpath.normpath(posixpath.join(posixpath.dirname(page), target))
+        out.append(target.lstrip("/"))
+    return out
+
+
+def test_the_path_to_the_method_has_no_forward_reference():
+    """From the index through getting started to the method's last page, a page's prose links
+    only to itself, to pages before it on the path, to the page right after it, or to the API
+    reference; links to what comes later stand in its closing "Where next" section."""
+    order, captions = _reading_order()
+    last = max(i for i, p in enumerate(order) if captions[p] == "The method")
+    path = ["index", *order[:last + 1]]
+    assert path[:3] == ["index", "installation", "getting_started"], path
+    position = {p: i for i, p in enumerate(["index", *order])}
+    forward = []
+    for i, page in enumerate(path):
+        text = (DOCS / f"{page}.md").read_text()
+        text = re.split(r"\n## Where next\n", text)[0]
+        text = re.sub(r"```\{toctree\}.*?```", "", text, flags=re.S)
+        for target in _doc_links(page, text):
+            if target.startswith("api/") or target.startswith(page.rsplit("/", 1)[0] + "/0"):
+                continue  # the reference; a gallery page's own notebooks
+            if target not in position:
+                forward.append(f"{page} -> {target} (not in the index's toctrees)")
+            elif position[target] > i + 1:
+                forward.append(f"{page} -> {target}")
+    assert not forward, "\n".join(forward)

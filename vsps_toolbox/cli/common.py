@@ -136,7 +136,8 @@ def _settings(controller: str, items: list[str]):
 _OPTIONS = {"units_online": "--units-online", "dispatch_mw": "--dispatch",
             "load_step_mw": "--step", "step_mw": "--step", "system": "--system",
             "controllers": "--controllers", "controller": "--controller",
-            "bound_horizon": "--bound-horizon", "plant": "--plant"}
+            "bound_horizon": "--bound-horizon", "plant": "--plant",
+            "bound_starts": "--bound-starts"}
 
 
 def _as_option(exc: VSPSError, args: argparse.Namespace) -> VSPSError:

@@ -55,6 +55,10 @@ def add_case_study(sub) -> None:
     cs.add_argument("--no-bound", action="store_true", help="skip the performance bound")
     cs.add_argument("--bound-horizon", type=float, default=10.0, metavar="S",
                     help="the bound's horizon, s (a lower bound for any longer run)")
+    cs.add_argument("--bound-starts", metavar="START[,START...]", default=None,
+                    help="solve every bound also from these starts (hold: the units' inputs "
+                    "held; or registered VSPS controllers, e.g. vic,ampc) and report the "
+                    "lowest peak found; default: from the baseline governors' run only")
     cs.add_argument("--controllers", metavar="NAME[,NAME...]", default=None,
                     help="the compared controllers, registered names (vsps controllers lists "
                     "them); the fixed-speed units are always the reference; default: the "
@@ -106,10 +110,17 @@ def add_tune(sub) -> None:
 
 
 
+def _names_list(text: str | None) -> list[str]:
+    """A comma-separated option's names (empty without the option)."""
+    return [] if text is None else [c.strip() for c in text.split(",") if c.strip()]
+
+
 def _case_study(args: argparse.Namespace) -> int:
     _common_case_checks(args)
     if not (math.isfinite(args.step) and 0 < args.step <= 1000):
         raise VSPSError(f"--step {args.step:g}: valid range (0, 1000] MW at each bus")
+    if args.no_bound and args.bound_starts:
+        raise VSPSError("--bound-starts: the starts of the bound; leave it out with --no-bound")
     if not (math.isfinite(args.bound_horizon) and 0 < args.bound_horizon <= args.duration):
         raise VSPSError(f"--bound-horizon {args.bound_horizon:g}: valid range (0, --duration "
                         f"= {args.duration:g}] s")
@@ -166,7 +177,8 @@ def _case_study(args: argparse.Namespace) -> int:
                                    plant=args.plant, bound=not args.no_bound,
                                    duration=args.duration, bound_horizon=args.bound_horizon,
                                    settings=settings, executor=ex, progress=not quiet,
-                                   grid=grid, controllers=names)
+                                   grid=grid, controllers=names,
+                                   bound_starts=_names_list(args.bound_starts))
             except VSPSError as exc:
                 raise _as_option(exc, args) from None
             sens = None

@@ -31,7 +31,8 @@ from ..models.grid import GridParameters
 from ..params import UnitParameters
 
 __all__ = ["CaseStudy", "case_study", "improvements", "shares_of_bound", "paper_pct",
-           "study_controllers", "causal_hold", "BOUNDS"]
+           "study_controllers", "causal_hold", "BOUNDS", "HOLD_START", "BASELINE_START",
+           "best_of_starts"]
 
 
 #: The report's bound entries: the perfect-foresight bound and the causal one.
@@ -332,8 +333,9 @@ class CaseStudy:
             causal bound (each controller against the bound that holds the inputs until it
             can first act) and of the perfect-foresight one ("free"); the rows ``bound``
             (perfect foresight) and ``causal`` (the longest hold of the study's
-            controllers); then every other pair (``AMPC vs VIC``), and per VSPS configuration and
-            unit the limits' use.
+            controllers); then every other pair (``AMPC vs VIC``), each bound's peak from
+            every start (with ``bound_starts``), and per VSPS configuration and unit the
+            limits' use.
         """
         r = self.report
         rows = [f"{'':8s} {'max dev (Hz)':>13s} {'(pu)':>8s} {'at (s)':>7s} {'RoCoF (Hz/s)':>13s}"
@@ -365,6 +367,11 @@ class CaseStudy:
                 p = paper.get(f"{x}_vs_{other}")
                 rows.append(f"{_title(x)} vs {_title(other)}: {iv:.2f} %"
                             + (f" (paper {p:.2f} %)" if p is not None else ""))
+        for k, found in r.get("bound_starts", {}).items():
+            label = "causal bound" if k == "causal_bound" else "bound"
+            rows.append(f"{label} by start (Hz): " + ", ".join(
+                f"{st} " + (f"{v:.4f}" if not isinstance(v, str) else "failed")
+                for st, v in found.items()) + f"; kept: {r['bound_start'][k]}")
         for k, units in r["limits"].items():
             for unit, lim in units.items():
                 rows.append(f"{k} {unit}: I_r {lim['i_r']:.3f}, I_s {lim['i_s']:.3f}, "
@@ -407,14 +414,86 @@ def _run(key: str, spec, kw: dict, duration: float):
     return key, res, case.title
 
 
-def _bound(kw: dict, horizon: float, hold_s: float = 0.0):
+#: The bound's start that needs no controller: the units' inputs held at their values before
+#: the disturbance (``bound_starts`` of :func:`case_study` takes it besides controller names).
+HOLD_START = "hold"
+#: The start every bound is solved from: a run with the VSPS units' baseline speed governors.
+BASELINE_START = "baseline"
+
+
+def _bound(kw: dict, horizon: float, hold_s: float = 0.0, start: str | None = None,
+           start_settings: Settings | None = None):
+    """The bound, started from a closed-loop run of ``start`` (None: the baseline governors;
+    ``"hold"``: no controller; else a registered VSPS controller with ``start_settings``)."""
     from ..cases.ieee24 import ieee24
     from ..optimal.bound import BoundSettings, performance_bound
 
     kw = {**kw, "plant": "reduced", "settings": None}
-    case = ieee24("vsps", **kw)  # the baseline controllers: the bound replaces them
-    return performance_bound(case, BoundSettings(horizon_s=horizon, hold_s=hold_s),
-                             progress=False)
+    bs = BoundSettings(horizon_s=horizon, hold_s=hold_s)
+    if start in (None, BASELINE_START):
+        case = ieee24("vsps", **kw)  # the baseline controllers: the bound replaces them
+        return performance_bound(case, bs, progress=False)
+    if start == HOLD_START:
+        from ..simulation import simulate
+
+        case = ieee24("vsps", **kw)
+        initial = simulate(case.plant, [], case.scenario, horizon, progress=False)
+        return performance_bound(case, bs, initial=initial, progress=False)
+    case = ieee24("vsps", start, **{**kw, "settings": start_settings})
+    return performance_bound(case, bs, progress=False)
+
+
+def best_of_starts(found: Mapping[str, object]) -> tuple[object, str, dict]:
+    """The best of one bound's solves from several starts.
+
+    Parameters
+    ----------
+    found : mapping of str to BoundResult or str
+        Per start, its :class:`~vsps_toolbox.optimal.bound.BoundResult`, or the message of
+        the solve that failed; at least one solved.
+
+    Returns
+    -------
+    tuple
+        The result with the lowest peak (``max_deviation_hz``), its start, and per start its
+        peak in Hz or its message (as ``bound_starts`` of the report records them).
+
+    Raises
+    ------
+    ParameterError
+        If no start solved.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as R
+    >>> from vsps_toolbox.studies.case_study import best_of_starts
+    >>> best, start, peaks = best_of_starts({"baseline": R(max_deviation_hz=0.61),
+    ...                                      "vic": R(max_deviation_hz=0.60),
+    ...                                      "hold": "BoundError: not solved"})
+    >>> start, best.max_deviation_hz, peaks["hold"]
+    ('vic', 0.6, 'BoundError: not solved')
+    """
+    ok = {st: b for st, b in found.items() if not isinstance(b, str)}
+    if not ok:
+        raise ParameterError("best_of_starts: no start solved the bound: "
+                             + "; ".join(f"{k}: {v}" for k, v in found.items()),
+                             parameter="found", value=sorted(found))
+    start = min(ok, key=lambda k: ok[k].max_deviation_hz)
+    return ok[start], start, {k: (b if isinstance(b, str) else b.max_deviation_hz)
+                              for k, b in found.items()}
+
+
+def _bound_from(kw: dict, horizon: float, hold_s: float, start: str,
+                start_settings: Settings | None):
+    """:func:`_bound` from an extra start, its failure returned as its message (a start that
+    does not converge is recorded, not fatal: the baseline start's bound stands)."""
+    from ..optimal.bound import BoundError
+    from ..simulation.engine import SimulationError
+
+    try:
+        return _bound(kw, horizon, hold_s, start, start_settings)
+    except (BoundError, SimulationError) as exc:
+        return f"{type(exc).__name__}: {exc}"
 
 
 def causal_hold(controllers) -> float:
@@ -456,7 +535,8 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
                bound_horizon: float = 10.0, settings: Mapping[str, Settings] | None = None,
                executor: Executor | None = None, progress: bool | None = None,
                grid: GridParameters | None = None,
-               controllers: Sequence[str] | None = None) -> CaseStudy:
+               controllers: Sequence[str] | None = None,
+               bound_starts: Sequence[str] = ()) -> CaseStudy:
     """Run the paper's comparison: FSPS, VSPS + VIC, VSPS + AMPC (or any registered
     controllers), and the bound.
 
@@ -502,6 +582,13 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
         The compared configurations, registered controller names (default None: the paper's
         ``fsps``, ``vic``, ``ampc``); the fixed-speed reference is always run first
         (:func:`study_controllers`).
+    bound_starts : sequence of str, optional
+        More starts for every bound (default none). IPOPT finds a local optimum of a
+        non-convex problem from the closed-loop run it starts from; each bound is solved
+        from the baseline governors' run (``"baseline"``, always) and from a run of each
+        start given here: a registered VSPS controller (with the study's settings if it is
+        compared, else its shipped ones) or ``"hold"`` (the units' inputs held). The lowest
+        peak found is the bound reported; ``bound_starts`` in the report keeps every start's.
 
     Returns
     -------
@@ -521,6 +608,9 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
         ``omega_r_min`` and ``g_max`` in pu, ``g_rate`` and ``speed_range`` as fractions;
         the FSPS run has no DFIM limits and no entry), ``limit_values`` (the unit's ``I_r``,
         ``I_s``, ``U_r`` limits, pu of the machine base, ``G`` and ``omega_r_min`` in pu),
+        with ``bound_starts`` given: ``bound_starts`` (per bound, ``bound`` and
+        ``causal_bound``, each start's maximum deviation in Hz, or the message of a start
+        that failed) and ``bound_start`` (per bound, the start of the value reported),
         ``settings`` (of the configurations that have settings), ``plant``, ``system``,
         ``unit``, ``step_mw``, ``dispatch_mw``, ``units_online``, ``duration_s`` and
         ``wall_time_s``.
@@ -529,7 +619,8 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
     ------
     ParameterError
         If ``system`` or ``plant`` is not one of its values, ``bound_horizon`` is outside
-        ``(0, duration]``, a controller is not registered, ``settings`` has a key that is not
+        ``(0, duration]``, a controller is not registered, a start of ``bound_starts`` is
+        neither ``"hold"`` nor a registered VSPS controller, ``settings`` has a key that is not
         a compared controller with settings, or a case cannot be built
         (:func:`~vsps_toolbox.cases.ieee24`).
     InfeasibleDispatchError
@@ -577,6 +668,18 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
     for k in with_settings:
         chosen[k] = specs[k].make_settings(chosen[k]) if k in chosen else \
             tuned_settings(k, system)
+    vsps_names = registry.names("vsps")
+    starts = []
+    for st in bound_starts:
+        if st not in (HOLD_START, BASELINE_START, *vsps_names):
+            raise ParameterError(
+                f"bound_starts = {st!r}: not a start; valid: {HOLD_START}, {BASELINE_START}, "
+                + ", ".join(vsps_names), parameter="bound_starts", value=st)
+        if st != BASELINE_START and st not in starts:
+            starts.append(st)
+    start_settings = {st: (chosen[st] if st in chosen else tuned_settings(st, system)
+                           if registry.get(st).settings is not None else None)
+                      for st in starts if st != HOLD_START}
     base = {"unit": unit, "dispatch_mw": dispatch_mw, "load_step_mw": step_mw,
             "units_online": units_online, "system": system, "grid": grid}
 
@@ -599,15 +702,25 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
     tasks = [Task(key, _run, (key, specs[key], kw, duration)) for key, kw in cases.items()]
     if bound:
         extra = sorted({n for n in held.values() if n > 0})
-        for n in reversed(extra):
-            tasks.insert(0, Task(f"causal_bound {n}", _bound, (base, bound_horizon,
-                                                                n * interval)))
-        tasks.insert(0, Task("bound", _bound, (base, bound_horizon)))
+        first = []
+        for n in [0, *extra]:
+            key = f"causal_bound {n}" if n else "bound"
+            first.append(Task(key, _bound, (base, bound_horizon, n * interval)))
+            first += [Task(f"{key} from {st}", _bound_from,
+                           (base, bound_horizon, n * interval, st, start_settings.get(st)))
+                      for st in starts]
+        tasks = first + tasks  # the bounds first: the longest tasks
     out = run(tasks, executor=executor, progress=progress, desc="case study")
-    bound_res = out["bound"] if bound else None
+
+    def _found(key):
+        return {BASELINE_START: out[key], **{st: out[f"{key} from {st}"] for st in starts}}
+
+    best = {n: best_of_starts(_found(f"causal_bound {n}" if n else "bound"))
+            for n in ([0, *extra] if bound else [])}
+    bound_res = best[0][0] if bound else None
 
     def _bound_of(n):
-        return out[f"causal_bound {n}"] if n > 0 else bound_res
+        return best[n][0]
     results = {key: out[key][1] for key in names}
     titles = {key: out[key][2] for key in names}
 
@@ -649,6 +762,9 @@ def case_study(*, system: str = "rts", unit: UnitParameters | None = None,
         "share_of_bound": shares,
         "share_of_free_bound": free_shares,
         "causal_hold_s": holds,
+        **({"bound_starts": {"bound": best[0][2], "causal_bound": best[n_causal][2]},
+            "bound_start": {"bound": best[0][1], "causal_bound": best[n_causal][1]}}
+           if bound and starts else {}),
         "limits": limits,
         "limit_values": {"I_r": units[0].dfim.i_r_max, "I_s": units[0].dfim.i_s_max,
                          "U_r": units[0].dfim.u_r_max, "G": units[0].servo.g_max,
