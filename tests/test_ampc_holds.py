@@ -136,3 +136,47 @@ def test_the_gate_does_not_close_against_the_imbalance():
     assert at_on < 0.1 and at_off > 0.95  # the peak early, against the peak at the end
     assert a_on["max_deviation_hz"] < a_off["max_deviation_hz"] - 0.02
     assert a_on["later_max_hz"] <= a_on["first_extreme_hz"] + BAR["dip_tolerance_hz"]
+
+
+@pytest.mark.parametrize("dispatch_mw", [150.0, 200.0, 250.0])
+def test_at_rest_the_ampc_holds_the_dispatch_even_at_a_speed_limit(dispatch_mw):
+    """Nothing disturbs the plant: the AMPC keeps its commands and the grid frequency where
+    they are, also where the dispatch puts the rotor at its speed floor (150 MW: 0.85 pu) or
+    ceiling (250 MW: 1.15 pu), outside the rows' range narrowed by the margin. (Narrowed
+    there, the QP spent the converter's whole power range at t = 0 on pulling the rotor
+    inside the margin: +0.15 pu at 250 MW, 33 mHz on the grid with no disturbance.)"""
+    from vsps_toolbox.simulation.events import Scenario
+
+    case = ieee24("vsps", "ampc", dispatch_mw=dispatch_mw)
+    plant, m = case.plant, case.plant.model
+    res = simulate(plant, case.controllers, Scenario("at rest", ()), 2.0, progress=False)
+    for name in ("P_ref[1]", "G_ref[1]", "P_ref[2]", "G_ref[2]"):
+        assert np.max(np.abs(res[name] - plant.u0[m.index("input", name)])) < 1e-4, name
+    assert np.max(np.abs(res["omega_pcc"] - 1.0)) < 1e-6
+    # the widening reaches the rows only where the dispatch is outside the narrowed range,
+    # and the run narrows it back only as far as the estimated speed moved
+    a = case.controllers[0]
+    w0 = plant.x0[m.index("state", "omega_r[1]")]
+    lim, narrowed = a.problem.limits[0], a.limits[0]
+    assert min(narrowed.speed_min, w0) <= lim.speed_min <= min(narrowed.speed_min, w0) + 1e-5
+    assert max(narrowed.speed_max, w0) - 1e-5 <= lim.speed_max <= max(narrowed.speed_max, w0)
+    a.reset({}, {})
+    lim = a.problem.limits[0]
+    assert (lim.speed_min, lim.speed_max) == (min(narrowed.speed_min, w0),
+                                              max(narrowed.speed_max, w0))
+
+
+def test_the_speed_range_widens_to_the_dispatch_never_past_the_machine():
+    from vsps_toolbox.controllers.ampc.qp import UnitLimits
+
+    lim = UnitLimits(0.8515, 1.1485, 0.0, 1.2, 0.1, 0.2, 1.05, 0.85, 1.15)
+    assert lim.widened(1.0) is lim
+    assert (lim.widened(1.15).speed_min, lim.widened(1.15).speed_max) == (0.8515, 1.15)
+    assert lim.widened(0.85).speed_min == 0.85
+    assert lim.widened(1.3).speed_max == 1.15 and lim.widened(0.7).speed_min == 0.85
+    # narrowed back as the rotor moves inside, never past the narrowed range, never wider
+    wide = lim.widened(0.85)
+    assert wide.restored(lim, 0.851).speed_min == 0.851
+    assert wide.restored(lim, 0.9).speed_min == 0.8515
+    assert wide.restored(lim, 0.9).restored(lim, 0.85).speed_min == 0.8515
+    assert lim.restored(lim, 0.85) is lim

@@ -192,8 +192,10 @@ class AMPC(Controller):
             d = u.dfim  # the speed range, narrowed by the margin's share of each side
             limits.append(UnitLimits(d.speed_min + s.margin * (1.0 - d.speed_min),
                                      d.speed_max - s.margin * (d.speed_max - 1.0), u.servo.g_min,
-                                     u.servo.g_max, band, u.converter.p_min, u.converter.p_max))
+                                     u.servo.g_max, band, u.converter.p_min, u.converter.p_max,
+                                     d.speed_min, d.speed_max))
         self.limits = limits
+        self._ix_speed = [m.index("state", signal("omega_r", i + 1)) for i in range(n)]
         self.predictor = Predictor(m, s.sample_time, gate, power,
                                    columns=[*self._iu_ctrl, self._iu_load])
         N = s.steps
@@ -279,6 +281,11 @@ class AMPC(Controller):
             if name in u0:  # its own outputs' steady values (a simulator may pass more)
                 self.u_full[k] = float(u0[name])
         self.u_prev = self.u_full[self._iu_ctrl].copy()
+        # a unit dispatched outside the rows' narrowed speed range (at its speed limit): the
+        # range widens to its steady speed; each step narrows it back as far as the estimated
+        # speed allows (_optimize), never wider again
+        self.problem.limits = [lim.widened(float(mp.x0[k]))
+                               for lim, k in zip(self.limits, self._ix_speed, strict=True)]
         self.plan = None
         #: the largest deviations of the estimated frequency so far, below and above 1 pu
         self.peak_low = self.peak_high = 0.0
@@ -554,6 +561,8 @@ class AMPC(Controller):
         sign = -1.0 if d_hat < -s.no_reverse_threshold else 1.0
         floor = (1.0 - s.recovery_margin) * getattr(self, "peak_low" if sign > 0 else
                                                     "peak_high", 0.0)
+        self.problem.limits = [lim.restored(nar, float(x_hat[k])) for lim, nar, k in
+                               zip(self.problem.limits, self.limits, self._ix_speed, strict=True)]
         qp = self.problem.assemble(st, x_hat, u_lin, self.u_prev, dw, w_opt, *rows,
                                    p_bounds=self._power_bounds(d_hat),
                                    g_bounds=self._gate_bounds(d_hat), u_plan=u_plan,

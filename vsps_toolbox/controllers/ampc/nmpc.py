@@ -260,7 +260,8 @@ class NMPC(AMPC):
         # the limits at every collocation point, narrowed by the margin; the soft ones share
         # one slack per unit and step
         Srep = ca.horzcat(*[ca.repmat(S[:, k], 1, d) for k in range(N)])  # (2n, N d)
-        for i, (u, lim) in enumerate(zip(mp.units, self.limits, strict=True)):
+        # the speed range as the AMPC widens it at reset for a unit dispatched at its limit
+        for i, (u, lim) in enumerate(zip(mp.units, self.problem.limits, strict=True)):
             t = i + 1
             dm = u.dfim
             s_el, s_me = Srep[2 * i, :], Srep[2 * i + 1, :]

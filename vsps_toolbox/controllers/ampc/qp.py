@@ -50,6 +50,7 @@ feasible. ``P`` is kept as its upper triangle (what PIQP reads).
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -182,7 +183,11 @@ def spread_moves(N: int, Nc: int) -> tuple[int, ...]:
 
 @dataclass(frozen=True)
 class UnitLimits:
-    """What the QP needs of one unit (pu)."""
+    """What the QP needs of one unit (pu).
+
+    ``speed_min`` and ``speed_max`` are the rows' speed range (narrowed by the margin);
+    ``speed_floor`` and ``speed_ceiling`` the machine's own (default: the same).
+    """
 
     speed_min: float
     speed_max: float
@@ -191,6 +196,36 @@ class UnitLimits:
     band: float  # rate_max / k_a: |G_ref - G| that drives the gate at its rate limit
     p_min: float
     p_max: float
+    speed_floor: float | None = None
+    speed_ceiling: float | None = None
+
+    def widened(self, speed: float) -> "UnitLimits":
+        """The limits with the rows' speed range widened to ``speed`` where it lies between
+        that range and the machine's limits (never past them), pu.
+
+        A unit dispatched at its speed limit (the hill chart's optimum speed capped at
+        ``speed_min`` or ``speed_max``) starts outside the narrowed range: widened to its
+        steady speed, the range lets it hold its dispatch, where the narrowed one would make
+        the QP spend the converter's power on pulling the rotor inside the margin with nothing
+        disturbing it (:meth:`restored` narrows it again as the rotor moves inside).
+        """
+        floor = self.speed_min if self.speed_floor is None else self.speed_floor
+        ceiling = self.speed_max if self.speed_ceiling is None else self.speed_ceiling
+        lo = min(self.speed_min, max(speed, floor))
+        hi = max(self.speed_max, min(speed, ceiling))
+        if (lo, hi) == (self.speed_min, self.speed_max):
+            return self
+        return dataclasses.replace(self, speed_min=lo, speed_max=hi)
+
+    def restored(self, narrowed: "UnitLimits", speed: float) -> "UnitLimits":
+        """Widened limits (:meth:`widened`) moved back towards the ``narrowed`` ones as far
+        as the estimated ``speed`` (pu) allows: once the rotor is inside the narrowed range,
+        the margin is whole again; the range never widens here."""
+        lo = max(self.speed_min, min(narrowed.speed_min, speed))
+        hi = min(self.speed_max, max(narrowed.speed_max, speed))
+        if (lo, hi) == (self.speed_min, self.speed_max):
+            return self
+        return dataclasses.replace(self, speed_min=lo, speed_max=hi)
 
 
 @dataclass
