@@ -180,3 +180,20 @@ def test_the_speed_range_widens_to_the_dispatch_never_past_the_machine():
     assert wide.restored(lim, 0.9).speed_min == 0.8515
     assert wide.restored(lim, 0.9).restored(lim, 0.85).speed_min == 0.8515
     assert lim.restored(lim, 0.85) is lim
+
+
+def test_each_step_narrows_the_widened_speed_range_as_the_rotor_moves_inside():
+    """At 150 MW per unit both rotors rest on the floor (the range widened to 0.85 pu); once a
+    rotor's estimated speed is inside the narrowed range, its margin is whole again at the
+    next QP, the other unit's range stays widened."""
+    case = ieee24("vsps", "ampc", dispatch_mw=150.0)
+    a = AMPC(case.plant, AMPCSettings())
+    a.reset({}, {o: float(a.model_plant.u0[k]) for o, k in zip(a.outputs, a._iu_ctrl,
+                                                             strict=True)})
+    m = a.model_plant.model
+    assert a.problem.limits[0].speed_min == a.problem.limits[1].speed_min == 0.85
+    x = a.model_plant.x0.copy()
+    x[m.index("state", "omega_r[1]")] = 0.87
+    a.plan_for(x, 0.0)
+    assert a.problem.limits[0].speed_min == a.limits[0].speed_min  # the narrowed floor
+    assert a.problem.limits[1].speed_min == 0.85
