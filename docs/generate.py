@@ -684,6 +684,7 @@ def ampc_history(out: str) -> None:
 ABLATION = (
     ("the shipped AMPC", {}),
     ("the gate may close (no gate no-reverse bound)", {"gate_no_reverse": False}),
+    ("the gate may close after the arrest (no gate hold)", {"gate_hold": 0.0}),
     ("moves held after Nc = 2 (no spread)", {"blocking": "hold", "Nc": 2}),
     ("8 moves spread instead of 20", {"Nc": 8}),
     ("no-reverse bound kept", {"no_reverse": True}),
@@ -704,8 +705,9 @@ ABLATION = (
         "slack_linear": 1e4, "slack_quadratic": 1e4, "gate_no_reverse": False}),
 )
 #: The validation scenarios of the ablation: both variants, the longer water column where the
-#: gate's no-reverse bound decides, and the part load where the linearization does.
-ABLATION_SCENARIOS = ("stock", "calibrated", "tw2", "p150")
+#: gate's no-reverse bound decides, the part load where the linearization does, and the
+#: nuclear governors blocked, where the gate's hold does.
+ABLATION_SCENARIOS = ("stock", "calibrated", "tw2", "p150", "nuc")
 
 
 def ampc_ablation(out: str) -> None:

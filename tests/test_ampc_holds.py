@@ -197,3 +197,67 @@ def test_each_step_narrows_the_widened_speed_range_as_the_rotor_moves_inside():
     a.plan_for(x, 0.0)
     assert a.problem.limits[0].speed_min == a.limits[0].speed_min  # the narrowed floor
     assert a.problem.limits[1].speed_min == 0.85
+
+
+def test_the_gate_holds_from_gate_hold_seconds_after_the_event(stock):
+    """Before ``gate_hold`` s after the imbalance is first seen, the gate's floor is the lower
+    of its pre-disturbance opening and its last command; from then on, the last command
+    (a ceiling at it for a load decrease), over the whole plan; 0 turns the hold off."""
+    for d in (3.0, -3.0):
+        a = AMPC(stock.plant, AMPCSettings())  # gate_hold = 10 s
+        a.reset({}, {o: float(a.model_plant.u0[k]) for o, k in zip(a.outputs, a._iu_ctrl,
+                                                                 strict=True)})
+        g0 = a.g_set.copy()
+        band = np.array([lim.band for lim in a.limits])  # within the hard rate rows' reach
+        last = g0 + np.sign(d) * 0.5 * band
+        u_prev = a.u_prev.copy()
+        u_prev[1::2] = last
+        x0 = a.model_plant.x0
+        floors = {}
+        for t in (2.0, 11.9, 12.0, 30.0):  # the event seen at 2 s
+            out = a.plan_for(x0, d, u_prev=u_prev, t=t)
+            assert out["status"] == "solved"
+            lo, hi = a._gate_bounds(d)
+            assert lo.shape == hi.shape == (a.layout.N, a.n)
+            floors[t] = (lo if d > 0 else hi)
+            g_plan = out["plan"]["u"][:, 1::2]
+            if t >= 12.0:  # PIQP keeps a bound to its tolerance
+                assert (np.sign(d) * (g_plan - last) >= -1e-6).all()
+        np.testing.assert_allclose(floors[2.0], np.tile(g0, (a.layout.N, 1)))
+        np.testing.assert_allclose(floors[11.9], np.tile(g0, (a.layout.N, 1)))
+        np.testing.assert_allclose(floors[12.0], np.tile(last, (a.layout.N, 1)))
+        np.testing.assert_allclose(floors[30.0], np.tile(last, (a.layout.N, 1)))
+        off = AMPC(stock.plant, AMPCSettings(gate_hold=0.0))
+        off.plan_for(x0, d, u_prev=u_prev, t=0.0)
+        off.plan_for(x0, d, u_prev=u_prev, t=30.0)
+        np.testing.assert_allclose((off._gate_bounds(d)[0] if d > 0 else
+                                    off._gate_bounds(d)[1]), np.tile(g0, (off.layout.N, 1)))
+
+
+@pytest.mark.slow
+def test_the_gate_hold_restores_the_reserve_where_the_grid_needs_the_plant():
+    """Nuclear governors blocked, 30 s: without the hold, once the frequency is held at its
+    extreme the plan closes the gate a little at every sample, the mechanical power falls
+    and the frequency creeps past its extreme with the rotors at their floor (measured: the
+    largest deviation at 30 s, the reserve 0.02 of its margin, the gate closed by 0.04 from
+    its largest opening). With it (10 s) the gate stops closing at 10 s and the reserve is
+    back (measured: 1.2 of the margin)."""
+    from vsps_toolbox.studies.validation import SCENARIOS, _settings, _study_kwargs, assess_run
+
+    sc = next(s for s in SCENARIOS if s.name == "nuc")
+    got = {}
+    for hold in (10.0, 0.0):
+        st = _settings("ampc", sc).replace(gate_hold=hold)
+        case = ieee24("vsps", "ampc", **{**_study_kwargs(sc), "settings": st})
+        res = simulate(case.plant, case.controllers, case.scenario, 30.0, progress=False)
+        t = np.asarray(res.t)
+        g = np.asarray(res["G_ref[1]"])
+        after = t >= 10.5  # the event at 0 s, seen at the first sample
+        got[hold] = (assess_run(res, case), float(np.min(np.diff(g[after]))),
+                     float(g[after].max() - g[-1]))
+    (a_on, dmin_on, _), (a_off, _, closed_off) = got[10.0], got[0.0]
+    assert dmin_on >= -1e-6  # never closes once held (PIQP's tolerance)
+    assert closed_off > 0.02  # without it the gate closes from its largest opening
+    assert a_on["reserve_restored"] and not a_off["reserve_restored"]
+    assert a_on["max_deviation_hz"] < a_off["max_deviation_hz"]
+    assert a_on["limits_kept"] and a_on["fallbacks"] == 0

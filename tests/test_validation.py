@@ -171,3 +171,42 @@ def test_vsps_validate_quick_writes_its_record_all_or_nothing(tmp_path, quick):
     assert sorted(f.name for f in out.iterdir()) == sorted(Validation.FILES)
     again = run_cli("validate", "--set", "quick", "--json", str(js), "--quiet")
     assert again.returncode == 2 and "--force" in again.stderr
+
+
+def test_a_bound_with_its_peak_in_its_last_interval_is_solved_again_over_a_longer_horizon(
+        monkeypatch):
+    """The bound's horizon grows by 1.5 while its peak lies in its last interval (the window
+    traded for what comes after), never past the runs' length; the record keeps each
+    horizon's peak and the last one's is the bound; a failed extension leaves the last
+    solved horizon's bound standing."""
+    from types import SimpleNamespace as R
+
+    from vsps_toolbox.studies import validation as V
+
+    peaks = {10.0: (1.39, 10.0), 15.0: (1.43, 7.3), 22.5: (1.44, 22.5)}
+    calls = []
+
+    def fake(key, fn, kw, horizon, *hold):
+        calls.append(horizon)
+        if horizon not in peaks:
+            raise RuntimeError("not solved")
+        d, t = peaks[horizon]
+        return R(max_deviation_hz=d, max_deviation_time_s=t,
+                 settings=R(horizon_s=horizon))
+
+    monkeypatch.setattr(V, "_cached", fake)
+    sc = SCENARIOS[0]
+    got = V._bound_task(sc, 0.1, 10.0, 30.0)
+    assert calls == [10.0, 15.0]
+    assert got["max_deviation_hz"] == 1.43 and got["horizon_s"] == 15.0
+    assert got["horizons"] == {"10": 1.39, "15": 1.43}
+    peaks[15.0] = (1.43, 15.0)  # the peak at the end again: 22.5, then 30 fails
+    calls.clear()
+    got = V._bound_task(sc, 0.1, 10.0, 30.0)
+    assert calls == [10.0, 15.0, 22.5, 30.0]
+    assert got["horizon_s"] == 22.5 and got["horizons"]["30"] == "RuntimeError: not solved"
+    calls.clear()
+    assert V._bound_task(sc, 0.0, 10.0, 10.0)["horizon_s"] == 10.0  # no longer run
+    assert calls == [10.0]
+    assert V.extended_horizon(9.95, 10.0, 0.1, 30.0) == 15.0
+    assert V.extended_horizon(9.8, 10.0, 0.1, 30.0) is None

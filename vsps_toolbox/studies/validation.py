@@ -42,10 +42,10 @@ from ..errors import ParameterError
 from ..models.grid import GridChange
 
 __all__ = ["Scenario", "SCENARIOS", "SETS", "VERSION", "BAR", "Validation", "validate",
-           "first_extreme", "assess_run", "OTHER_UNIT"]
+           "first_extreme", "assess_run", "OTHER_UNIT", "extended_horizon"]
 
 #: The validation set's version: it changes whenever a scenario or the bar does.
-VERSION = "2"
+VERSION = "3"
 #: The unit of other parameters than the stock one (shipped with the tests).
 OTHER_UNIT = "tests/data/units/validation-280MW.toml"
 #: The bar the AMPC must reach on every scenario (see the module docstring).
@@ -360,16 +360,72 @@ def _run_task(sc: Scenario, name: str, duration: float, overrides: dict | None =
     return {**assess_run(res, case), "plant": plant}
 
 
-def _bound_task(sc: Scenario, hold_s: float, horizon: float) -> dict:
+def extended_horizon(peak_time_s: float, horizon_s: float, interval_s: float,
+                     longest_s: float) -> float | None:
+    """The next horizon of a bound whose peak lies in its last interval, or None.
+
+    A bound over ``[0, horizon_s]`` is a lower bound on any controller's largest deviation
+    over a longer run too, but where its peak lies in its last interval the optimizer has
+    traded what comes after the horizon for the window's peak, and the bound is looser than
+    it need be: it is solved again over 1.5 times the horizon (whole intervals, at most
+    ``longest_s``, the run's length) until its peak lies inside.
+
+    Parameters
+    ----------
+    peak_time_s : float
+        The bound's time of its largest deviation, s.
+    horizon_s, interval_s : float
+        Its horizon and its interval, s.
+    longest_s : float
+        The longest horizon, s (the runs' length).
+
+    Returns
+    -------
+    float or None
+        The horizon to solve it over next, s; None if the peak lies inside or the horizon
+        is already the longest.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.studies.validation import extended_horizon
+    >>> extended_horizon(10.0, 10.0, 0.1, 30.0), extended_horizon(0.6, 10.0, 0.1, 30.0)
+    (15.0, None)
+    >>> extended_horizon(29.95, 22.5, 0.1, 30.0), extended_horizon(30.0, 30.0, 0.1, 30.0)
+    (30.0, None)
+    """
+    if peak_time_s < horizon_s - interval_s - 1e-9 or horizon_s >= longest_s - 1e-9:
+        return None
+    return float(min(longest_s, round(1.5 * horizon_s / interval_s) * interval_s))
+
+
+def _bound_task(sc: Scenario, hold_s: float, horizon: float, longest: float | None = None
+                ) -> dict:
+    """A scenario's bound with the units' inputs held ``hold_s`` after the disturbance, over
+    ``horizon`` s, extended up to ``longest`` s while its peak lies in its last interval
+    (:func:`extended_horizon`); the record keeps each horizon's peak."""
     from .case_study import _bound
 
-    args = (_study_kwargs(sc), horizon) + ((hold_s,) if hold_s > 0 else ())
-    try:
-        b = _cached("bound", _bound, *args)
-    except Exception as exc:  # noqa: BLE001
-        return {"error": f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}"}
-    return {"max_deviation_hz": b.max_deviation_hz, "time_s": b.max_deviation_time_s,
-            "hold_s": hold_s, "plant": "reduced"}
+    tried: dict[str, float] = {}
+    h = horizon
+    while True:
+        args = (_study_kwargs(sc), h) + ((hold_s,) if hold_s > 0 else ())
+        try:
+            b = _cached("bound", _bound, *args)
+        except Exception as exc:  # noqa: BLE001
+            if not tried:
+                return {"error": f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}"}
+            tried[f"{h:g}"] = f"{type(exc).__name__}: {str(exc).splitlines()[0][:200]}"
+            break  # the last solved horizon's bound stands
+        best = b
+        tried[f"{h:g}"] = b.max_deviation_hz
+        nxt = extended_horizon(b.max_deviation_time_s, h, _interval(),
+                               longest if longest is not None else h)
+        if nxt is None:
+            break
+        h = nxt
+    return {"max_deviation_hz": best.max_deviation_hz, "time_s": best.max_deviation_time_s,
+            "hold_s": hold_s, "plant": "reduced", "horizon_s": float(best.settings.horizon_s),
+            "horizons": tried}
 
 
 def _held(sc: Scenario, name: str) -> int:
@@ -417,7 +473,7 @@ class Validation:
     >>> from vsps_toolbox.studies.validation import Validation
     >>> v = Validation([], "quick")
     >>> v.version, v.summary()["scenarios"]
-    ('2', 0)
+    ('3', 0)
     """
 
     rows: list[dict]
@@ -686,7 +742,7 @@ def _tasks(scenarios, names, duration: float, bound_horizon: float):
             if problem not in first:
                 first[problem] = f"{sc.name} bound{k}"
                 tasks.append(Task(first[problem], _bound_task,
-                                  (sc, k * _interval(), bound_horizon)))
+                                  (sc, k * _interval(), bound_horizon, duration)))
             bounds[sc.name, k] = first[problem]
     # the bounds first: the longest tasks, started first, leave the short runs for the tail
     tasks.sort(key=lambda t: t.fn is not _bound_task)

@@ -289,6 +289,10 @@ class AMPC(Controller):
         self.plan = None
         #: the largest deviations of the estimated frequency so far, below and above 1 pu
         self.peak_low = self.peak_high = 0.0
+        self.w_hat = 1.0
+        #: when the imbalance first passed the no-reverse threshold (None: not yet), s
+        self.t_event = None
+        self.t_now = 0.0
         self.failures = 0
         self.retries = 0
         self.mode = "mpc"
@@ -341,6 +345,7 @@ class AMPC(Controller):
             rec["estimate_error"] = f"{type(exc).__name__}: {exc}"
         x_hat, d_hat = self.estimator.z[:self.nx].copy(), float(self.estimator.z[self.nx])
         w_hat = float(x_hat[self._ix_pcc])
+        self.w_hat = w_hat
         if math.isfinite(w_hat):
             self.peak_low = max(self.peak_low, 1.0 - w_hat)
             self.peak_high = max(self.peak_high, w_hat - 1.0)
@@ -426,6 +431,7 @@ class AMPC(Controller):
         of the one before, stage ``k`` at the plan's step ``k``; the last one's first move and
         status (``rec`` holds its record, with the number of QPs in ``sqp_iterations``)."""
         n = max(int(iterations), 1) if self.settings.prediction == "ltv" else 1
+        self.t_now = float(t)
         u0, status = None, "not solved"
         for k in range(n):
             if k:  # a step reads the plan one step on (the next sample's): undo the shift
@@ -467,16 +473,31 @@ class AMPC(Controller):
         return lo, hi
 
     def _gate_bounds(self, d_hat: float) -> tuple[np.ndarray, np.ndarray] | None:
-        """The gate commands' bounds of the gate's no-reverse constraint (None when off or
-        when the imbalance is below its threshold): with a load increase no command below
-        the lower of the pre-disturbance opening and the last command (the reverse for a
-        load decrease), so that the hard rate rows stay feasible."""
+        """The gate commands' bounds of the gate's no-reverse constraint, ``(N, n)`` per input
+        step and unit (None when off or when the imbalance is below its threshold): with a
+        load increase no command below the lower of the pre-disturbance opening and the last
+        command (the reverse for a load decrease), so that the hard rate rows stay feasible;
+        with ``gate_hold`` > 0, from ``gate_hold`` seconds after the imbalance was first
+        detected on, none below the last command (the reverse for a decrease)."""
         s = self.settings
         if not s.gate_no_reverse or abs(d_hat) <= s.no_reverse_threshold:
             return None
+        if self.t_event is None:
+            self.t_event = self.t_now
+        N = self.layout.N
         lo = np.array([lim.g_min for lim in self.limits])
         hi = np.array([lim.g_max for lim in self.limits])
-        return self._no_reverse(lo, hi, self.g_set, self.u_prev[1::2], d_hat)
+        last = self.u_prev[1::2]
+        lo, hi = self._no_reverse(lo, hi, self.g_set, last, d_hat)
+        lo, hi = np.tile(lo, (N, 1)), np.tile(hi, (N, 1))
+        if s.gate_hold > 0.0 and self.t_now >= self.t_event + s.gate_hold - 1e-9:
+            # the whole plan, not only its steps from then on: a plan that foresees the hold
+            # closes the gate before it (measured: a worse arrest on the load steps)
+            if d_hat > 0:
+                lo = np.maximum(lo, last)
+            else:
+                hi = np.minimum(hi, last)
+        return lo, hi
 
     def _targets(self, d_hat: float) -> tuple[float, np.ndarray, np.ndarray]:
         """``domega*_PCC`` (eq. 1), each unit's power command at its share of ``d_hat`` and the

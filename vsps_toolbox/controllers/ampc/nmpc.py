@@ -385,8 +385,9 @@ class NMPC(AMPC):
         ubw[iu:iu + nU:2] = np.tile(ph, len(L.moves))
         gb = self._gate_bounds(d_hat)
         if gb is not None:
-            lbw[iu + 1:iu + nU:2] = np.tile(gb[0], len(L.moves))
-            ubw[iu + 1:iu + nU:2] = np.tile(gb[1], len(L.moves))
+            mv = np.asarray(L.moves)
+            lbw[iu + 1:iu + nU:2] = gb[0][mv].ravel()
+            ubw[iu + 1:iu + nU:2] = gb[1][mv].ravel()
         if nlp["peak"]:
             lbw[-1] = max(float(floor), 0.0)
         w0 = np.clip(self._initial(x_hat), lbw, ubw)

@@ -34,7 +34,8 @@ Problem (PIQP: ``min 1/2 z'Pz + c'z`` s.t. ``Az = b``, ``h_l <= Gz <= h_u``, ``x
                                         <= max(upper, 0)
            converter_power: p_min <= P_ref,i,m <= p_max     (bounds)
            gate no-reverse: G_ref,i,m >= min(G_ref,i,set, G_ref,i,last)  (bounds, with a load
-                            increase; <= max(...) with a decrease; AMPCSettings.gate_no_reverse)
+                            increase; <= max(...) with a decrease; AMPCSettings.gate_no_reverse),
+                            >= G_ref,i,last from gate_hold s after the event on
 
 with ``d`` the move from the previous step (the first move from the applied command),
 ``u^prev`` the previous plan shifted one step (absent at the first step), ``P_ref,i*`` unit

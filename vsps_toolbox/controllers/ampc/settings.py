@@ -112,6 +112,16 @@ class AMPCSettings(Settings):
         arrest, with the frequency held at its past extreme, the plan may close the gate for
         the water column's inverse response (a closing gate first raises the turbine's power)
         and lose the mechanical power for good (see "Why the AMPC holds"). Default True.
+    gate_hold : float
+        Seconds after the imbalance first passes ``no_reverse_threshold`` from which, with
+        ``gate_no_reverse``, no gate command is below the last one (with a load increase; the
+        reverse for a decrease): once the arrest is over the gate no longer closes while the
+        imbalance lasts, in ``[0, 1000]``, 0 for never. Without it, where the grid needs
+        the plant's power for tens of seconds, the plan holds the frequency at its extreme
+        by closing the gate a little at every sample (the water column's inverse response),
+        the mechanical power falls and the rotors stay at their floor (see "Why the AMPC
+        holds"). The hold applies to the whole plan, not to its steps from the hold on: a
+        plan that foresees it closes the gate before. Default 10.
     no_reverse_threshold : float
         The estimated imbalance (pu on 100 MVA) beyond which the no-reverse bound applies, in
         ``[0, 100]``. Default 0.05.
@@ -253,6 +263,8 @@ class AMPCSettings(Settings):
                                             1.0), 1e-3)
     no_reverse: bool = False
     gate_no_reverse: bool = True
+    gate_hold: float = param(_nonneg("s", "time after the event from which the gate holds",
+                                     1e3), 10.0)
     no_reverse_threshold: float = param(_nonneg("pu", "imbalance that triggers no-reverse",
                                                 100.0), 0.05)
     droop: float = param(Spec("pu/pu", "droop of the VSPS units in eq. (1)", 0.0, 1.0), 0.05)
