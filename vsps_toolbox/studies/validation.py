@@ -3,7 +3,8 @@
 Each :class:`Scenario` changes the stock case study in one respect (the test system's variant,
 the dispatch, the disturbance, the grid, the unit, the units online, the plant model or the
 AMPC's sample time). :func:`validate` runs on every scenario the fixed-speed units (FSPS),
-VIC and the AMPC for 30 s, and the bounds over 10 s: the perfect-foresight one and the
+VIC and the AMPC for 30 s, and the bounds over 10 s (longer where a bound's peak lies in its
+last interval, :func:`extended_horizon`): the perfect-foresight one and the
 **causal** one, the same optimal-control problem with the units' inputs held until the AMPC's
 first informed action (one sample time plus its delay after the disturbance; see
 :mod:`vsps_toolbox.optimal.bound`). Every task goes to the study runner
@@ -766,7 +767,8 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
     duration : float, optional
         Each run's length, s (default 30: the reserve is read 30 s after the disturbance).
     bound_horizon : float, optional
-        The bounds' horizon, s (default 10).
+        The bounds' horizon, s (default 10); a bound whose peak lies in its last interval is
+        solved again over 1.5 times it, up to ``duration`` (:func:`extended_horizon`).
     executor : Executor, optional
         Runs the tasks in parallel (anything with ``submit``); default None: one after
         another.
