@@ -37,7 +37,7 @@ def test_the_full_set_has_every_scenario_the_issue_names_and_unique_names():
                    "0.2 s", "1 unit", "3 units", "4 units", "detailed DFIM plant",
                    "another unit"):  # 3 and 4 units: of 190 and 145 MW (bus 13 holds 591 MW)
         assert needed in labels, needed
-    assert SETS["quick"] == SCENARIOS[:1] and VERSION == "2"
+    assert SETS["quick"] == SCENARIOS[:1] and VERSION == "3"
     # every scenario's case can be built (an infeasible dispatch would fail here, not in a run)
     from vsps_toolbox.cases import ieee24
 
