@@ -227,6 +227,15 @@ def test_the_gate_holds_from_gate_hold_seconds_after_the_event(stock):
         np.testing.assert_allclose(floors[11.9], np.tile(g0, (a.layout.N, 1)))
         np.testing.assert_allclose(floors[12.0], np.tile(last, (a.layout.N, 1)))
         np.testing.assert_allclose(floors[30.0], np.tile(last, (a.layout.N, 1)))
+        # the imbalance back below the threshold ends the event: the next one's clock starts
+        a.plan_for(x0, 0.0, u_prev=u_prev, t=31.0)
+        assert a._gate_bounds(0.0) is None
+        a.plan_for(x0, d, u_prev=u_prev, t=32.0)
+        np.testing.assert_allclose(a._gate_bounds(d)[0 if d > 0 else 1],
+                                   np.tile(g0, (a.layout.N, 1)))
+        a.plan_for(x0, d, u_prev=u_prev, t=42.0)
+        np.testing.assert_allclose(a._gate_bounds(d)[0 if d > 0 else 1],
+                                   np.tile(last, (a.layout.N, 1)))
         off = AMPC(stock.plant, AMPCSettings(gate_hold=0.0))
         off.plan_for(x0, d, u_prev=u_prev, t=0.0)
         off.plan_for(x0, d, u_prev=u_prev, t=30.0)

@@ -290,8 +290,10 @@ class AMPC(Controller):
         #: the largest deviations of the estimated frequency so far, below and above 1 pu
         self.peak_low = self.peak_high = 0.0
         self.w_hat = 1.0
-        #: when the imbalance first passed the no-reverse threshold (None: not yet), s
+        #: when the imbalance first passed the no-reverse threshold (None: not yet, or it is
+        #: back below it), s, and its sign then
         self.t_event = None
+        self.event_sign = 0.0
         self.t_now = 0.0
         self.failures = 0
         self.retries = 0
@@ -478,12 +480,16 @@ class AMPC(Controller):
         load increase no command below the lower of the pre-disturbance opening and the last
         command (the reverse for a load decrease), so that the hard rate rows stay feasible;
         with ``gate_hold`` > 0, from ``gate_hold`` seconds after the imbalance was first
-        detected on, none below the last command (the reverse for a decrease)."""
+        detected on, none below the last command (the reverse for a decrease). An imbalance
+        back below the threshold, or of the other sign, starts the next event's clock."""
         s = self.settings
-        if not s.gate_no_reverse or abs(d_hat) <= s.no_reverse_threshold:
+        if abs(d_hat) <= s.no_reverse_threshold:
+            self.t_event = None  # the event is over: the next one's hold starts afresh
             return None
-        if self.t_event is None:
-            self.t_event = self.t_now
+        if self.t_event is None or np.sign(d_hat) != self.event_sign:
+            self.t_event, self.event_sign = self.t_now, np.sign(d_hat)
+        if not s.gate_no_reverse:
+            return None
         N = self.layout.N
         lo = np.array([lim.g_min for lim in self.limits])
         hi = np.array([lim.g_max for lim in self.limits])

@@ -121,7 +121,8 @@ class AMPCSettings(Settings):
         by closing the gate a little at every sample (the water column's inverse response),
         the mechanical power falls and the rotors stay at their floor (see "Why the AMPC
         holds"). The hold applies to the whole plan, not to its steps from the hold on: a
-        plan that foresees it closes the gate before. Default 10.
+        plan that foresees it closes the gate before. An imbalance back below the threshold,
+        or of the other sign, ends the event: the next one's clock starts afresh. Default 10.
     no_reverse_threshold : float
         The estimated imbalance (pu on 100 MVA) beyond which the no-reverse bound applies, in
         ``[0, 100]``. Default 0.05.
