@@ -289,7 +289,6 @@ class AMPC(Controller):
         self.plan = None
         #: the largest deviations of the estimated frequency so far, below and above 1 pu
         self.peak_low = self.peak_high = 0.0
-        self.w_hat = 1.0
         #: when the imbalance first passed the no-reverse threshold (None: not yet, or it is
         #: back below it), s, and its sign then
         self.t_event = None
@@ -347,7 +346,6 @@ class AMPC(Controller):
             rec["estimate_error"] = f"{type(exc).__name__}: {exc}"
         x_hat, d_hat = self.estimator.z[:self.nx].copy(), float(self.estimator.z[self.nx])
         w_hat = float(x_hat[self._ix_pcc])
-        self.w_hat = w_hat
         if math.isfinite(w_hat):
             self.peak_low = max(self.peak_low, 1.0 - w_hat)
             self.peak_high = max(self.peak_high, w_hat - 1.0)
@@ -494,16 +492,12 @@ class AMPC(Controller):
         lo = np.array([lim.g_min for lim in self.limits])
         hi = np.array([lim.g_max for lim in self.limits])
         last = self.u_prev[1::2]
-        lo, hi = self._no_reverse(lo, hi, self.g_set, last, d_hat)
-        lo, hi = np.tile(lo, (N, 1)), np.tile(hi, (N, 1))
-        if s.gate_hold > 0.0 and self.t_now >= self.t_event + s.gate_hold - 1e-9:
-            # the whole plan, not only its steps from then on: a plan that foresees the hold
-            # closes the gate before it (measured: a worse arrest on the load steps)
-            if d_hat > 0:
-                lo = np.maximum(lo, last)
-            else:
-                hi = np.minimum(hi, last)
-        return lo, hi
+        # once held, the last command is the reference too: the whole plan, not only its steps
+        # from then on (a plan that foresees the hold closes the gate before it: measured, a
+        # worse arrest on the load steps)
+        held = s.gate_hold > 0.0 and self.t_now >= self.t_event + s.gate_hold - 1e-9
+        lo, hi = self._no_reverse(lo, hi, last if held else self.g_set, last, d_hat)
+        return np.tile(lo, (N, 1)), np.tile(hi, (N, 1))
 
     def _targets(self, d_hat: float) -> tuple[float, np.ndarray, np.ndarray]:
         """``domega*_PCC`` (eq. 1), each unit's power command at its share of ``d_hat`` and the
