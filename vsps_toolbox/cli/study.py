@@ -86,8 +86,10 @@ def add_tune(sub) -> None:
                         description="Tune a registered controller on the case study by pattern "
                         "search (paper Sec. IV) over its tuning space (vsps controllers lists "
                         "each one's coordinates): the objective is the maximum frequency "
-                        "deviation (Hz) with a penalty for every limit overrun. Writes the "
-                        "settings as TOML.")
+                        "deviation (Hz) with a penalty for every limit overrun and, in runs of "
+                        "30 s or more, one for a rotor reserve not restored (half its speed "
+                        "margin 30 s after the disturbance, as the validation set asks). "
+                        "Writes the settings as TOML.")
     tu.add_argument("case", nargs="?", default="ieee24", choices=["ieee24"],
                     help="test system (with --grid: your grid instead)")
     _grid_argument(tu)
@@ -103,6 +105,9 @@ def add_tune(sub) -> None:
     tu.add_argument("--epsilon", type=float, default=0.05,
                     help="stop when the mesh (1 at the start) falls below this")
     tu.add_argument("--duration", type=float, default=30.0, help="simulated time per run, s")
+    tu.add_argument("--reserve-penalty", type=float, default=1.0, metavar="HZ",
+                    help="Hz of objective per unit of reserve shortfall (0: none; read in "
+                    "runs of 30 s or more)")
     tu.add_argument("--workers", type=int, default=2, help="processes (1: serial)")
     tu.add_argument("--history", metavar="FILE", help="write every evaluation as JSON lines")
     tu.add_argument("--force", action="store_true", help="replace existing output files")
@@ -210,6 +215,8 @@ def _tune(args: argparse.Namespace) -> int:
         raise VSPSError(f"--max-evaluations {args.max_evaluations}: valid range [1, 10000]")
     if not 0 < args.epsilon < 1:
         raise VSPSError(f"--epsilon {args.epsilon:g}: valid range (0, 1)")
+    if not (math.isfinite(args.reserve_penalty) and args.reserve_penalty >= 0):
+        raise VSPSError(f"--reserve-penalty {args.reserve_penalty:g}: valid range [0, inf) Hz")
     unit = load_unit(args.unit)
     grid = _grid_of(args)
     from ..studies.tuning import settings_toml, tune, tuning_space
@@ -229,13 +236,14 @@ def _tune(args: argparse.Namespace) -> int:
             best, search = tune(args.controller, system=args.system, unit=unit,
                                 duration=args.duration, max_evaluations=args.max_evaluations,
                                 epsilon=args.epsilon, executor=ex, progress=not args.quiet,
-                                grid=grid)
+                                grid=grid, reserve_penalty=args.reserve_penalty)
         finally:
             if ex is not None:
                 ex.shutdown()
         where = f"system {args.system}" if grid is None else f"grid {args.grid}"
         again = f"--system {args.system}" if grid is None else f"--grid {args.grid}"
-        note = (f"unit {unit.name}, {where}, {args.duration:g} s runs; "
+        note = (f"unit {unit.name}, {where}, {args.duration:g} s runs, reserve penalty "
+                f"{args.reserve_penalty:g} Hz; "
                 f"regenerate: vsps tune {again} --controller "
                 f"{args.controller} --unit {args.unit} --out FILE")
         out.write_text(settings_toml(args.controller, best, search, note), encoding="utf-8")

@@ -37,7 +37,11 @@ from ..errors import ParameterError
 from ..models.signals import signal
 from .results import SimulationResult
 
-__all__ = ["frequency_metrics", "limit_utilization", "controller_summary", "report_schema"]
+__all__ = ["frequency_metrics", "limit_utilization", "controller_summary", "report_schema",
+           "speed_reserve", "RESERVE_AFTER_S"]
+
+#: When a rotor's reserve is read: this long after the disturbance, s.
+RESERVE_AFTER_S = 30.0
 
 
 def report_schema() -> dict:
@@ -151,6 +155,55 @@ def frequency_metrics(res: SimulationResult, *, rocof_window_s: float = 0.5,
             "settled_deviation_hz": end if settled else None,
             "settling_time_s": settle, "settling_band_fraction": band,
             "settling_band_hz": band_hz}
+
+
+def speed_reserve(res: SimulationResult, units, event_t: float = 0.0,
+                  after_s: float = RESERVE_AFTER_S) -> dict[str, float]:
+    """Each rotor's kinetic reserve after a disturbance: its speed margin above its floor
+    ``after_s`` after the disturbance as a fraction of its margin just before.
+
+    Parameters
+    ----------
+    res : SimulationResult
+        A run of a variable-speed plant with these units (signals ``omega_r[i]``); a run
+        shorter than ``event_t + after_s`` is read at its end.
+    units : sequence
+        The plant's units (``dfim.speed_min`` is the floor).
+    event_t : float, optional
+        The disturbance's time, s (default 0).
+    after_s : float, optional
+        How long after it the reserve is read, s (default :data:`RESERVE_AFTER_S`).
+
+    Returns
+    -------
+    dict of str to float
+        Per unit, ``"unit1"``, ...: 1 where the margin is restored, 0 at the floor, negative
+        below it; a rotor dispatched at its floor (no margin before) gives 1 if it is at or
+        above the floor again, else 0.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.cases import ieee24
+    >>> from vsps_toolbox.simulation import simulate
+    >>> from vsps_toolbox.simulation.metrics import speed_reserve
+    >>> case = ieee24("vsps", "vic")
+    >>> res = simulate(case.plant, case.controllers, case.scenario, 3.0, progress=False)
+    >>> r = speed_reserve(res, case.plant.units)
+    >>> sorted(r), bool(r["unit1"] < 1.0)  # read at the end of this short run
+    (['unit1', 'unit2'], True)
+    """
+    t = np.asarray(res.t)
+    k_after = min(int(np.searchsorted(t, event_t + after_s)), len(t) - 1)
+    k0 = max(int(np.searchsorted(t, event_t)) - 1, 0)
+    reserve = {}
+    for i, u in enumerate(units):
+        w = res[signal("omega_r", i + 1)]
+        margin0 = w[k0] - u.dfim.speed_min
+        if margin0 > 1e-6:
+            reserve[f"unit{i + 1}"] = float((w[k_after] - u.dfim.speed_min) / margin0)
+        else:  # dispatched at its floor: no margin to restore, only the floor to keep
+            reserve[f"unit{i + 1}"] = 1.0 if w[k_after] >= u.dfim.speed_min - 1e-6 else 0.0
+    return reserve
 
 
 def limit_utilization(res: SimulationResult, units, kind: str) -> dict[str, dict]:

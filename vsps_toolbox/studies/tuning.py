@@ -5,10 +5,14 @@ Every registered controller with a tuning space (its
 or one of your own) is tuned by the same code, on the same objective, so that the comparison is
 fair (the paper tunes VIC "to minimize the maximum grid frequency deviation as much as possible
 within the constraints"): the closed-loop maximum frequency deviation in Hz, plus
-``penalty`` Hz per unit of limit overrun (the largest of ``I_r``, ``I_s``, ``U_r`` beyond
-their limits, the rotor speed below its floor, as fractions), and :data:`FAILED` plus the
-time left when a run fails (a stalled rotor, an integrator failure): a later failure is
-less bad, which gives the search a direction out of a region where every run fails.
+``penalty`` Hz per unit of limit overrun (the largest of ``I_r``, ``I_s``, ``U_r`` and the
+gate's rate beyond their limits, the rotor speed outside its range, the gate outside its
+travel, as fractions), plus ``reserve_penalty`` Hz per unit of reserve shortfall (in a run
+of at least 30 s, the largest shortfall of a rotor's speed margin above its floor 30 s after
+the disturbance from half its margin before, as the validation set reads it:
+:func:`reserve_shortfall`), and :data:`FAILED` plus the time left when a run fails (a
+stalled rotor, an integrator failure): a later failure is less bad, which gives the search
+a direction out of a region where every run fails.
 
 The settings shipped for the stock unit (a registry entry's ``tuned``; the toolbox's own in
 ``vsps_toolbox/controllers/tuned/<system>-<controller>.toml``) were written by
@@ -28,12 +32,108 @@ from ..errors import ParameterError
 from ..models.grid import GridParameters
 from ..params import UnitParameters
 from ..search import Dimension, SearchResult, pattern_search
+from ..simulation.metrics import RESERVE_AFTER_S
+
+#: The share of its pre-disturbance speed margin a rotor must have back
+#: :data:`~vsps_toolbox.simulation.metrics.RESERVE_AFTER_S` after the disturbance (the
+#: validation set's bar, :data:`vsps_toolbox.studies.validation.BAR`).
+RESERVE_FRACTION = 0.5
 
 __all__ = ["FAILED", "TuningObjective", "tune", "tuning_space", "tuned_settings", "settings_toml",
-           "read_settings"]
+           "read_settings", "reserve_shortfall", "limit_overrun", "RESERVE_FRACTION"]
 
 #: The objective of a run that fails, Hz (worse than any run that finishes).
 FAILED = 100.0
+
+def reserve_shortfall(reserve: dict, fraction: float = RESERVE_FRACTION) -> float:
+    """The largest shortfall of the units' restored reserve from ``fraction``.
+
+    Parameters
+    ----------
+    reserve : dict
+        Per unit, its speed margin above the floor after the transient as a fraction of its
+        margin before (:func:`~vsps_toolbox.studies.validation.assess_run`'s ``reserve``).
+    fraction : float, optional
+        The reserve to restore, a fraction of the margin (default 0.5, the validation set's
+        bar), in ``[0, 1]``.
+
+    Returns
+    -------
+    float
+        ``max(0, fraction - min(reserve))``: 0 when every unit has its reserve back, up to
+        ``fraction`` for a rotor at its floor (more for one below it).
+
+    Raises
+    ------
+    ParameterError
+        If ``fraction`` is outside ``[0, 1]``.
+
+    Examples
+    --------
+    >>> from vsps_toolbox.studies.tuning import reserve_shortfall
+    >>> reserve_shortfall({"unit1": 0.8, "unit2": 0.2}), reserve_shortfall({"unit1": 0.9})
+    (0.3, 0.0)
+    """
+    if not 0.0 <= fraction <= 1.0:
+        raise ParameterError(f"fraction = {fraction!r}: valid range [0, 1]",
+                             parameter="fraction", value=fraction)
+    if not reserve:
+        return 0.0
+    return float(max(0.0, fraction - min(reserve.values())))
+
+
+def limit_overrun(units, lim: dict, kind: str = "vsps") -> float:
+    """The largest limit overrun of a run, as a fraction of its limit (0 if none).
+
+    Parameters
+    ----------
+    units : sequence
+        The plant's units (their ``dfim`` and ``servo`` give the limits).
+    lim : dict
+        Per unit, :func:`~vsps_toolbox.simulation.metrics.limit_utilization`'s record (the
+        peaks ``i_r``, ``i_s``, ``u_r``, ``G_rate`` as fractions of their limits, and
+        ``omega_r_min``, ``omega_r_max``, ``G_min``, ``G_max`` in pu; the keys a fixed-speed
+        plant lacks, or has as None, are skipped).
+    kind : {"vsps", "fsps"}, optional
+        The kind of unit (default ``"vsps"``): a fixed-speed unit's rotor runs at the grid's
+        speed, so its speed range is not a limit of the run.
+
+    Returns
+    -------
+    float
+        The largest of ``I_r``, ``I_s``, ``U_r`` and the gate's rate beyond 1, the rotor speed
+        below its floor or above its ceiling and the gate outside its travel (each relative to
+        its limit), and 0.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> from vsps_toolbox.studies.tuning import limit_overrun
+    >>> u = NS(dfim=NS(speed_min=0.85, speed_max=1.1), servo=NS(g_min=0.0, g_max=1.0))
+    >>> round(limit_overrun([u], {"unit1": {"i_r": 1.02, "omega_r_min": 0.9}}), 6)
+    0.02
+    >>> round(limit_overrun([u], {"unit1": {"i_r": 0.9, "omega_r_min": 0.8415}}), 6)
+    0.01
+    """
+    over = 0.0
+    for u, v in zip(units, lim.values(), strict=True):
+        for k in ("i_r", "i_s", "u_r", "G_rate"):
+            if v.get(k) is not None:
+                over = max(over, v[k] - 1.0)
+        dm, sv = getattr(u, "dfim", None), getattr(u, "servo", None)
+        if dm is not None and kind == "vsps":
+            if "omega_r_min" in v:
+                over = max(over, (dm.speed_min - v["omega_r_min"]) / dm.speed_min)
+            if "omega_r_max" in v:
+                over = max(over, (v["omega_r_max"] - dm.speed_max) / dm.speed_max)
+        if sv is not None:
+            span = max(sv.g_max - sv.g_min, 1e-12)
+            if "G_min" in v:
+                over = max(over, (sv.g_min - v["G_min"]) / span)
+            if "G_max" in v:
+                over = max(over, (v["G_max"] - sv.g_max) / span)
+    return float(max(over, 0.0))
+
 
 def _spec(controller: str):
     """The registry's entry of a tunable controller."""
@@ -81,9 +181,10 @@ class TuningObjective:
     Calling it with a point ``x`` (settings by name, e.g. ``{"k_vi": 7.5, "k_d": 3.0}``)
     simulates ``ieee24("vsps", controller)`` with those settings over ``duration`` and returns
     ``(value, info)``: the maximum frequency deviation in Hz plus ``penalty`` times the
-    largest limit overrun (the module docstring), with ``info`` holding
-    ``max_deviation_hz``, ``overrun`` (fraction), ``i_r`` (the largest peak ``I_r/i_r_max``)
-    and ``omega_r_min`` (pu). A point that is not a valid setting gives
+    largest limit overrun (:func:`limit_overrun`) plus ``reserve_penalty`` times the reserve
+    shortfall (the module docstring), with ``info`` holding ``max_deviation_hz``,
+    ``overrun`` (fraction), ``i_r`` (the largest peak ``I_r/i_r_max``), ``omega_r_min``
+    (pu) and, in a run of 30 s or more, ``reserve`` (per unit) and ``reserve_shortfall``. A point that is not a valid setting gives
     ``(FAILED, {"error": ...})``; a failed run :data:`FAILED` plus the time left, s, with
     ``error`` and ``failed_at_s``.
 
@@ -105,6 +206,15 @@ class TuningObjective:
         the search's coordinates override them.
     grid : GridParameters, optional
         A grid of your own in place of the modified RTS-24 (default None).
+    reserve_penalty : float, optional
+        Hz per unit of reserve shortfall (:func:`reserve_shortfall` of the run's reserve 30 s
+        after the disturbance, read only in runs of at least 30 s), default 1.0: a rotor
+        left at its floor costs 0.5 Hz, more than the deviations the search trades.
+
+    Raises
+    ------
+    ParameterError
+        If ``penalty`` or ``reserve_penalty`` is negative or not finite.
 
     Examples
     --------
@@ -126,12 +236,20 @@ class TuningObjective:
     penalty: float = 10.0
     base: tuple = ()
     grid: GridParameters | None = None
+    reserve_penalty: float = 1.0
+
+    def __post_init__(self):
+        for name in ("penalty", "reserve_penalty"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ParameterError(f"{name} = {v!r}: valid range [0, inf) Hz per unit",
+                                     parameter=name, value=v)
 
     def __call__(self, x: dict) -> tuple[float, dict]:
         """The objective at ``x`` (see the class docstring): ``(value in Hz, info)``."""
         from ..cases.ieee24 import ieee24
         from ..simulation import simulate
-        from ..simulation.metrics import frequency_metrics, limit_utilization
+        from ..simulation.metrics import frequency_metrics, limit_utilization, speed_reserve
 
         spec = _spec(self.controller)
         cls = spec.settings
@@ -151,22 +269,26 @@ class TuningObjective:
             return FAILED + left, {"error": str(exc).splitlines()[0][:200], "failed_at_s": exc.t}
         m = frequency_metrics(res)
         lim = limit_utilization(res, case.plant.units, spec.plant_kind)
-        over = 0.0
-        for u, v in zip(case.plant.units, lim.values(), strict=True):
-            over = max(over, v["i_r"] - 1, v["i_s"] - 1, v["u_r"] - 1,
-                       (u.dfim.speed_min - v["omega_r_min"]) / u.dfim.speed_min)
-        over = max(over, 0.0)
+        over = limit_overrun(case.plant.units, lim, spec.plant_kind)
         value = m["max_deviation_hz"] + self.penalty * over
-        return value, {"max_deviation_hz": m["max_deviation_hz"], "overrun": over,
-                       "i_r": max(v["i_r"] for v in lim.values()),
-                       "omega_r_min": min(v["omega_r_min"] for v in lim.values())}
+        info = {"max_deviation_hz": m["max_deviation_hz"], "overrun": over,
+                "i_r": max((v["i_r"] for v in lim.values() if v["i_r"] is not None),
+                           default=None),
+                "omega_r_min": min(v["omega_r_min"] for v in lim.values())}
+        if spec.plant_kind == "vsps" and self.duration >= RESERVE_AFTER_S - 1e-9:
+            reserve = speed_reserve(res, case.plant.units)  # as the validation set reads it
+            short = reserve_shortfall(reserve, RESERVE_FRACTION)
+            value += self.reserve_penalty * short
+            info.update(reserve=reserve, reserve_shortfall=short)
+        return value, info
 
 
 def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = None,
          x0: dict | None = None, duration: float = 30.0, penalty: float = 10.0,
          m1: float = 2.0, m2: float = 0.5, epsilon: float = 0.05, max_evaluations: int = 60,
          executor=None, progress: bool | None = None,
-         grid: GridParameters | None = None) -> tuple[object, SearchResult]:
+         grid: GridParameters | None = None,
+         reserve_penalty: float = 1.0) -> tuple[object, SearchResult]:
     """Tune a controller's settings by pattern search; returns ``(settings, search)``.
 
     ``x0`` defaults to the shipped (or default) settings' values of the coordinates in
@@ -207,6 +329,9 @@ def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = 
     grid : GridParameters, optional
         A grid of your own in place of the modified RTS-24 (default None: the start is
         still the settings shipped for ``system``).
+    reserve_penalty : float, optional
+        Hz of objective per unit of reserve shortfall (:func:`reserve_shortfall`, read in
+        runs of 30 s or more), default 1.0.
 
     Returns
     -------
@@ -240,7 +365,8 @@ def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = 
     x0 = {d.name: getattr(start, d.name) for d in space} | dict(x0 or {})
     base = tuple((k, v) for k, v in start.to_dict().items()
                  if k not in x0 and not isinstance(v, dict | list | tuple))
-    obj = TuningObjective(controller, system, unit, duration, penalty, base, grid)
+    obj = TuningObjective(controller, system, unit, duration, penalty, base, grid,
+                          reserve_penalty)
     res = pattern_search(obj, x0, space, m1=m1, m2=m2, epsilon=epsilon,
                          max_evaluations=max_evaluations, executor=executor, progress=progress)
     best = cls.from_mapping({**dict(base), **{k: res.x[k] for k in x0}})
@@ -299,7 +425,9 @@ def settings_toml(controller: str, settings, search: SearchResult | None = None,
                     f"evaluations, {search.iterations} iterations "
                     f"({'converged' if search.converged else 'budget spent'}); "
                     f"max deviation {info.get('max_deviation_hz', math.nan):.6g} Hz, "
-                    f"overrun {info.get('overrun', math.nan):.3g}")
+                    f"overrun {info.get('overrun', math.nan):.3g}"
+                    + (f", reserve shortfall {info['reserve_shortfall']:.3g}"
+                       if "reserve_shortfall" in info else ""))
     return "\n".join(head) + "\n" + tomli_w.dumps({controller: data})
 
 

@@ -41,6 +41,8 @@ from pathlib import Path
 
 from ..errors import ParameterError
 from ..models.grid import GridChange
+from ..simulation.metrics import RESERVE_AFTER_S
+from .tuning import RESERVE_FRACTION
 
 __all__ = ["Scenario", "SCENARIOS", "SETS", "VERSION", "BAR", "Validation", "validate",
            "first_extreme", "assess_run", "OTHER_UNIT", "extended_horizon"]
@@ -50,8 +52,9 @@ VERSION = "3"
 #: The unit of other parameters than the stock one (shipped with the tests).
 OTHER_UNIT = "tests/data/units/validation-280MW.toml"
 #: The bar the AMPC must reach on every scenario (see the module docstring).
-BAR = {"min_share": 0.85, "median_share": 0.9, "material_pct": 2.0, "reserve_fraction": 0.5,
-       "reserve_after_s": 30.0, "dip_tolerance_hz": 1e-3}
+BAR = {"min_share": 0.85, "median_share": 0.9, "material_pct": 2.0,
+       "reserve_fraction": RESERVE_FRACTION, "reserve_after_s": RESERVE_AFTER_S,
+       "dip_tolerance_hz": 1e-3}
 
 
 @dataclass(frozen=True)
@@ -253,7 +256,7 @@ def assess_run(res, case, event_t: float = 0.0) -> dict:
     """
     import numpy as np
 
-    from ..simulation.metrics import frequency_metrics, limit_utilization
+    from ..simulation.metrics import frequency_metrics, limit_utilization, speed_reserve
 
     m = frequency_metrics(res)
     out = {"max_deviation_hz": m["max_deviation_hz"], "time_s": m["time_s"]}
@@ -283,16 +286,8 @@ def assess_run(res, case, event_t: float = 0.0) -> dict:
                      "g_min": min(v["G_min"] for v in lim.values()),
                      "g_max": max(v["G_max"] for v in lim.values())}
     t = np.asarray(res.t)
-    k30 = min(int(np.searchsorted(t, event_t + BAR["reserve_after_s"])), len(t) - 1)
     k0 = max(int(np.searchsorted(t, event_t)) - 1, 0)
-    reserve = {}
-    for i, u in enumerate(plant.units):
-        w = res[f"omega_r[{i + 1}]"]
-        margin0 = w[k0] - u.dfim.speed_min
-        if margin0 > 1e-6:
-            reserve[f"unit{i + 1}"] = float((w[k30] - u.dfim.speed_min) / margin0)
-        else:  # dispatched at its floor: no margin to restore, only the floor to keep
-            reserve[f"unit{i + 1}"] = 1.0 if w[k30] >= u.dfim.speed_min - 1e-6 else 0.0
+    reserve = speed_reserve(res, plant.units, event_t, BAR["reserve_after_s"])
     out["reserve"] = reserve
     out["reserve_restored"] = bool(all(r >= BAR["reserve_fraction"] for r in reserve.values()))
     f0 = plant.frequency_hz
