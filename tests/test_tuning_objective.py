@@ -72,3 +72,25 @@ def test_the_reserve_is_read_as_the_validation_set_reads_it():
     # a run shorter than 30 s ends before the reserve is due: not priced
     _, short = TuningObjective("vic", duration=3.0)(x)
     assert "reserve" not in short
+
+
+def test_every_tuning_space_starts_at_the_shipped_settings_inside_its_bounds():
+    """A coordinate the settings no longer use, or a shipped value outside its bounds (the
+    search clips its start into them), would tune another controller than the shipped one:
+    the AMPC's space once held N (steps) while the shipped sets set N = 0 (the horizon in
+    seconds)."""
+    from dataclasses import fields
+
+    from vsps_toolbox.controllers import registry
+    from vsps_toolbox.studies.tuning import tuned_settings
+
+    tunable = [s for s in registry.specs() if s.tuning_space]
+    assert {"ampc", "vic"} <= {s.name for s in tunable}
+    for spec in tunable:
+        names = {f.name for f in fields(spec.settings)}
+        for system in spec.tuned or {None: None}:
+            shipped = tuned_settings(spec.name, system) if system else spec.settings()
+            for d in spec.tuning_space:
+                assert d.name in names, (spec.name, d.name)
+                v = getattr(shipped, d.name)
+                assert d.low <= v <= d.high, (spec.name, system, d.name, v)

@@ -100,7 +100,7 @@ def add_tune(sub) -> None:
     tu.add_argument("--unit", default="paper-250MW", metavar="UNIT",
                     help="unit parameter file or stock name")
     tu.add_argument("--out", metavar="FILE", required=True, help="the settings file (TOML)")
-    tu.add_argument("--max-evaluations", type=int, default=60, metavar="N",
+    tu.add_argument("--max-evaluations", type=int, default=120, metavar="N",
                     help="closed-loop runs at most")
     tu.add_argument("--epsilon", type=float, default=0.05,
                     help="stop when the mesh (1 at the start) falls below this")

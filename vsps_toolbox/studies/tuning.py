@@ -285,7 +285,7 @@ class TuningObjective:
 
 def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = None,
          x0: dict | None = None, duration: float = 30.0, penalty: float = 10.0,
-         m1: float = 2.0, m2: float = 0.5, epsilon: float = 0.05, max_evaluations: int = 60,
+         m1: float = 2.0, m2: float = 0.5, epsilon: float = 0.05, max_evaluations: int = 120,
          executor=None, progress: bool | None = None,
          grid: GridParameters | None = None,
          reserve_penalty: float = 1.0) -> tuple[object, SearchResult]:
@@ -319,7 +319,8 @@ def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = 
         Stop when the mesh size falls below this, in (0, 1) (the mesh starts at 1, in units
         of each coordinate's initial step), default 0.05.
     max_evaluations : int, optional
-        Budget of objective evaluations (closed-loop runs), default 60.
+        Budget of objective evaluations (closed-loop runs), default 120: the AMPC's three
+        coordinates on the other unit of the validation set converged within it.
     executor : Executor, optional
         Evaluates the polls of an iteration in parallel (a process pool, a Dask client);
         default None: one after another.

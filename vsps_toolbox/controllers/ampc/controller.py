@@ -988,16 +988,17 @@ def _build(plant, settings: AMPCSettings, sample_time: float, unit=None) -> AMPC
     return AMPC(plant, settings)
 
 
-#: The registry's entry of the adaptive MPC: the paper's (N, Nc, p_pcc, p_i) tuned, the
-#: weights in decades.
+#: The registry's entry of the adaptive MPC. Its tuning space is the formulation's levers
+#: (the paper tuned N, Nc, p_pcc and p_i of its quadratic objective): the horizon in seconds,
+#: the peak's weight p_pcc (in decades, against the moves' and the plan's weights) and the
+#: gate's hold, the three the validation set's scenarios move (docs: "Why the AMPC holds").
 SPEC = register(ControllerSpec(
     "ampc", "adaptive model predictive control of all units (paper section II)",
     _build, settings=AMPCSettings, scope="plant", discrete=True, label="VSPS + AMPC",
     color="C2", title="AMPC",
-    tuning_space=(Dimension("N", 10, 80, step=10, integer=True),
-                  Dimension("Nc", 2, 40, step=4, integer=True),
-                  Dimension("p_pcc", 1e2, 1e8, step=1.0, log=True),
-                  Dimension("p_i", 1e-4, 1e2, step=1.0, log=True)),
+    tuning_space=(Dimension("horizon_s", 2.0, 12.0, step=2.0),
+                  Dimension("p_pcc", 1e4, 1e8, step=1.0, log=True),
+                  Dimension("gate_hold", 2.0, 20.0, step=4.0)),
     tuned={system: resources.files("vsps_toolbox.controllers") / "tuned" / f"{system}-ampc.toml"
            for system in ("rts", "calibrated")},
     paper_pct={"fsps": 49.07, "vic": 21.30}, case_study=True,
