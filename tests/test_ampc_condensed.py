@@ -127,7 +127,8 @@ def test_the_formulation_follows_the_cost_model_and_the_setting():
     per_step = s.replace(slack_scope="step")
     assert AMPC(case.plant, per_step.replace(formulation="auto")).formulation == "sparse"
     shared = AMPC(case.plant, s.replace(slack_scope="horizon"))
-    assert shared.formulation == ("condensed" if prefer_condensed(shared.layout) else "sparse")
+    assert shared.formulation == ("condensed" if prefer_condensed(shared.layout, True)
+                                  else "sparse")
     assert shared.formulation == "condensed"  # the shipped sizes, shared slacks (the default)
     assert dense_cost(shared.layout) < dense_cost(AMPC(case.plant, per_step).layout)
     assert sparse_cost(shared.layout) == sparse_cost(AMPC(case.plant, per_step).layout)
@@ -135,3 +136,22 @@ def test_the_formulation_follows_the_cost_model_and_the_setting():
     assert forced.formulation == "condensed" and forced.condenser is not None
     with pytest.raises(ValueError, match="formulation"):
         AMPCSettings(formulation="dense")
+
+
+def test_the_cost_model_counts_the_screened_rows_and_picks_condensed_on_four_units():
+    """With row screening PIQP sees about a fifth of the condensed QP's rows (measured:
+    SCREENED_ROWS); counted in full they made the model pick the sparse form for three and
+    four units, measured about three times slower per QP. Both forms give the same plan."""
+    from vsps_toolbox.controllers.ampc.condensed import SCREENED_ROWS
+
+    from vsps_toolbox.studies.validation import SCENARIOS
+
+    four = next(sc for sc in SCENARIOS if sc.units_online == 4)  # 145 MW units
+    case = ieee24("vsps", "ampc", **four.case_kwargs())
+    s = case.controllers[0].settings
+    auto = AMPC(case.plant, s.replace(formulation="auto"))
+    assert auto.layout.n == 4 and auto.formulation == "condensed"
+    L = auto.layout
+    assert dense_cost(L, SCREENED_ROWS * L.n_in) < 4.0 * sparse_cost(L) < dense_cost(L)
+    assert AMPC(case.plant, s.replace(formulation="auto", screening=0.0)).formulation == \
+        "sparse"

@@ -33,7 +33,8 @@ import scipy.sparse as sp
 from ...errors import ParameterError
 from .qp import MPCLayout
 
-__all__ = ["Condenser", "dense_cost", "sparse_cost", "prefer_condensed", "SPEED_RATIO"]
+__all__ = ["Condenser", "dense_cost", "sparse_cost", "prefer_condensed", "SPEED_RATIO",
+           "SCREENED_ROWS"]
 
 #: How much faster PIQP's dense backend runs a multiply-add of its cost model than the sparse
 #: multistage backend one of its own, measured by benchmarks/ampc.py (per iteration): 1.7 to
@@ -41,6 +42,14 @@ __all__ = ["Condenser", "dense_cost", "sparse_cost", "prefer_condensed", "SPEED_
 #: (N = 60, 20 moves, two units, shared slacks). Every size measured with a cost ratio below
 #: 4 solved faster condensed (or as fast); with a slack per step the ratio is about 47.
 SPEED_RATIO = 4.0
+
+#: The share of the condensed QP's inequality rows that row screening hands PIQP (the working
+#: set, ``AMPCSettings.screening`` > 0), for the cost model: measured in closed loop on the
+#: validation set's stock dispatch (the first 3 s after the step, mean rows per QP): 0.20 on
+#: two units (248 of 1,260), 0.23 on three (436 of 1,860), 0.17 on four (428 of 2,460). With
+#: every row counted the model picked the sparse form for three and four units, whose QP then
+#: solved about three times slower (98 against 34 ms on three units, 147 against 53 on four).
+SCREENED_ROWS = 0.25
 
 
 def dense_cost(layout: MPCLayout, n_in: int | None = None) -> float:
@@ -101,16 +110,20 @@ def sparse_cost(layout: MPCLayout) -> float:
     return float(L.N * (L.stage ** 3 + (L.rx + L.ru) * L.stage ** 2))
 
 
-def prefer_condensed(layout: MPCLayout) -> bool:
+def prefer_condensed(layout: MPCLayout, screened: bool = False) -> bool:
     """Whether the condensed problem is expected faster than the sparse one.
 
-    ``dense_cost(layout) < SPEED_RATIO * sparse_cost(layout)``: the cost models of both
-    backends, weighted by their measured speeds (:data:`SPEED_RATIO`).
+    ``dense_cost(layout, rows) < SPEED_RATIO * sparse_cost(layout)``: the cost models of both
+    backends, weighted by their measured speeds (:data:`SPEED_RATIO`), the dense one with
+    every inequality row or, with row screening, the share :data:`SCREENED_ROWS` of them.
 
     Parameters
     ----------
     layout : MPCLayout
         The QP's layout.
+    screened : bool, optional
+        Whether the condensed QP's rows are screened (``AMPCSettings.screening`` > 0);
+        default False.
 
     Returns
     -------
@@ -126,8 +139,17 @@ def prefer_condensed(layout: MPCLayout) -> bool:
     >>> kw = dict(N=60, Nc=20, nx=22, n=2, moves=spread_moves(60, 20), peak=True)
     >>> prefer_condensed(MPCLayout(**kw, shared_slacks=True)), prefer_condensed(MPCLayout(**kw))
     (True, False)
+
+    Four units, 32 states: all rows counted, the sparse form; screened, the condensed one
+    (measured the faster, :data:`SCREENED_ROWS`):
+
+    >>> four = MPCLayout(N=60, Nc=20, nx=32, n=4, moves=spread_moves(60, 20), peak=True,
+    ...                  shared_slacks=True)
+    >>> prefer_condensed(four), prefer_condensed(four, screened=True)
+    (False, True)
     """
-    return dense_cost(layout) < SPEED_RATIO * sparse_cost(layout)
+    rows = layout.n_in * (SCREENED_ROWS if screened else 1.0)
+    return dense_cost(layout, rows) < SPEED_RATIO * sparse_cost(layout)
 
 
 class Condenser:
