@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -369,13 +370,20 @@ def test_cli_tune_writes_settings_that_case_study_reads(tmp_path):
     from vsps_toolbox.cli import main
     from vsps_toolbox.studies.tuning import read_settings
 
-    out, hist = tmp_path / "vic.toml", tmp_path / "h.jsonl"
+    out, hist, rec = tmp_path / "vic.toml", tmp_path / "h.jsonl", tmp_path / "tune.json"
     assert main(["tune", "ieee24", "--controller", "vic", "--out", str(out), "--history",
-                 str(hist), "--max-evaluations", "3", "--duration", "6", "--workers", "1",
-                 "--quiet"]) == 0
+                 str(hist), "--json", str(rec), "--max-evaluations", "3", "--duration", "6",
+                 "--workers", "1", "--quiet"]) == 0
     s = read_settings("vic", out.read_text())
     assert s.k_vi >= 0 and "regenerate: vsps tune" in out.read_text()
-    assert len(hist.read_text().splitlines()) == 3
+    lines = [json.loads(x) for x in hist.read_text().splitlines()]
+    assert len(lines) == 3
+    # the record: the best of the evaluations, the start the first, the settings written
+    r = json.loads(rec.read_text())
+    assert r["evaluations"] == 3 and r["converged"] is False and r["wall_time_s"] > 0
+    assert r["value_hz"] == min(h["value"] for h in lines)
+    assert r["start"]["x"] == lines[0]["x"] and r["start"]["value_hz"] == lines[0]["value"]
+    assert r["settings"]["k_vi"] == pytest.approx(s.k_vi) and r["reserve_penalty_hz"] == 1.0
     # nothing replaced without --force; bad budgets are one-line errors
     assert main(["tune", "ieee24", "--controller", "vic", "--out", str(out), "--quiet"]) == 2
     assert main(["tune", "ieee24", "--controller", "vic", "--out", str(tmp_path / "x.toml"),

@@ -110,6 +110,10 @@ def add_tune(sub) -> None:
                     "runs of 30 s or more)")
     tu.add_argument("--workers", type=int, default=2, help="processes (1: serial)")
     tu.add_argument("--history", metavar="FILE", help="write every evaluation as JSON lines")
+    tu.add_argument("--json", metavar="FILE",
+                    help="write the search's record as JSON: its start and best points and "
+                    "values, runs, iterations, whether it converged, its wall time, the "
+                    "settings written")
     tu.add_argument("--force", action="store_true", help="replace existing output files")
     tu.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -229,6 +233,7 @@ def _tune(args: argparse.Namespace) -> int:
     outputs = OutputSet(args.force, FORCE_HINT)
     out = outputs.add(args.out)
     hist = outputs.add(args.history) if args.history else None
+    record = outputs.add(args.json) if args.json else None
 
     with outputs:
         ex = _executor(args.workers)
@@ -250,6 +255,21 @@ def _tune(args: argparse.Namespace) -> int:
         if hist is not None:
             hist.write_text("".join(json.dumps(h, default=_jsonable) + "\n"
                                     for h in search.history), encoding="utf-8")
+        if record is not None:
+            first = search.history[0] if search.history else {}
+            rec = {"controller": args.controller, "system": args.system, "grid": args.grid,
+                   "unit": args.unit, "duration_s": args.duration,
+                   "reserve_penalty_hz": args.reserve_penalty,
+                   "max_evaluations": args.max_evaluations, "epsilon": args.epsilon,
+                   "start": {"x": first.get("x"), "value_hz": first.get("value")},
+                   "x": search.x, "value_hz": search.value, "info": search.info,
+                   "evaluations": search.evaluations, "iterations": search.iterations,
+                   "converged": search.converged, "delta": search.delta,
+                   "wall_time_s": search.wall_time_s,
+                   "settings": {k: v for k, v in best.to_dict().items()
+                                if not isinstance(v, dict | list | tuple)}}
+            record.write_text(json.dumps(rec, indent=1, default=_jsonable) + "\n",
+                              encoding="utf-8")
     coords = ", ".join(f"{k} = {search.x[k]:.6g}" for k in search.x)
     print(f"{args.controller}: {coords}: {search.value:.4f} Hz "
           f"({search.evaluations} runs, {search.iterations} iterations, "
