@@ -223,7 +223,7 @@ def _tune(args: argparse.Namespace) -> int:
         raise VSPSError(f"--reserve-penalty {args.reserve_penalty:g}: valid range [0, inf) Hz")
     unit = load_unit(args.unit)
     grid = _grid_of(args)
-    from ..studies.tuning import settings_toml, tune, tuning_space
+    from ..studies.tuning import scalar_settings, settings_toml, tune, tuning_space
 
     _controller(args.controller)
     try:
@@ -266,8 +266,7 @@ def _tune(args: argparse.Namespace) -> int:
                    "evaluations": search.evaluations, "iterations": search.iterations,
                    "converged": search.converged, "delta": search.delta,
                    "wall_time_s": search.wall_time_s,
-                   "settings": {k: v for k, v in best.to_dict().items()
-                                if not isinstance(v, dict | list | tuple)}}
+                   "settings": scalar_settings(best)}
             record.write_text(json.dumps(rec, indent=1, default=_jsonable) + "\n",
                               encoding="utf-8")
     coords = ", ".join(f"{k} = {search.x[k]:.6g}" for k in search.x)

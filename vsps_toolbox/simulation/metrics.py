@@ -38,10 +38,13 @@ from ..models.signals import signal
 from .results import SimulationResult
 
 __all__ = ["frequency_metrics", "limit_utilization", "controller_summary", "report_schema",
-           "speed_reserve", "RESERVE_AFTER_S"]
+           "speed_reserve", "limit_overrun", "RESERVE_AFTER_S", "RESERVE_FRACTION"]
 
 #: When a rotor's reserve is read: this long after the disturbance, s.
 RESERVE_AFTER_S = 30.0
+#: The share of its pre-disturbance speed margin a rotor must have back then (the validation
+#: set's bar, :data:`vsps_toolbox.studies.validation.BAR`; the tuner's reserve term).
+RESERVE_FRACTION = 0.5
 
 
 def report_schema() -> dict:
@@ -204,6 +207,59 @@ def speed_reserve(res: SimulationResult, units, event_t: float = 0.0,
         else:  # dispatched at its floor: no margin to restore, only the floor to keep
             reserve[f"unit{i + 1}"] = 1.0 if w[k_after] >= u.dfim.speed_min - 1e-6 else 0.0
     return reserve
+
+
+def limit_overrun(units, lim: dict, kind: str = "vsps") -> float:
+    """The largest limit overrun of a run, as a fraction of its limit (0 if none).
+
+    Parameters
+    ----------
+    units : sequence
+        The plant's units (their ``dfim`` and ``servo`` give the limits).
+    lim : dict
+        Per unit, :func:`~vsps_toolbox.simulation.metrics.limit_utilization`'s record (the
+        peaks ``i_r``, ``i_s``, ``u_r``, ``G_rate`` as fractions of their limits, and
+        ``omega_r_min``, ``omega_r_max``, ``G_min``, ``G_max`` in pu; the keys a fixed-speed
+        plant lacks, or has as None, are skipped).
+    kind : {"vsps", "fsps"}, optional
+        The kind of unit (default ``"vsps"``): a fixed-speed unit's rotor runs at the grid's
+        speed, so its speed range is not a limit of the run.
+
+    Returns
+    -------
+    float
+        The largest of ``I_r``, ``I_s``, ``U_r`` and the gate's rate beyond 1, the rotor speed
+        below its floor or above its ceiling and the gate outside its travel (each relative to
+        its limit), and 0.
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> from vsps_toolbox.simulation.metrics import limit_overrun
+    >>> u = NS(dfim=NS(speed_min=0.85, speed_max=1.1), servo=NS(g_min=0.0, g_max=1.0))
+    >>> round(limit_overrun([u], {"unit1": {"i_r": 1.02, "omega_r_min": 0.9}}), 6)
+    0.02
+    >>> round(limit_overrun([u], {"unit1": {"i_r": 0.9, "omega_r_min": 0.8415}}), 6)
+    0.01
+    """
+    over = 0.0
+    for u, v in zip(units, lim.values(), strict=True):
+        for k in ("i_r", "i_s", "u_r", "G_rate"):
+            if v.get(k) is not None:
+                over = max(over, v[k] - 1.0)
+        dm, sv = getattr(u, "dfim", None), getattr(u, "servo", None)
+        if dm is not None and kind == "vsps":
+            if "omega_r_min" in v:
+                over = max(over, (dm.speed_min - v["omega_r_min"]) / dm.speed_min)
+            if "omega_r_max" in v:
+                over = max(over, (v["omega_r_max"] - dm.speed_max) / dm.speed_max)
+        if sv is not None:
+            span = max(sv.g_max - sv.g_min, 1e-12)
+            if "G_min" in v:
+                over = max(over, (sv.g_min - v["G_min"]) / span)
+            if "G_max" in v:
+                over = max(over, (v["G_max"] - sv.g_max) / span)
+    return float(max(over, 0.0))
 
 
 def limit_utilization(res: SimulationResult, units, kind: str) -> dict[str, dict]:

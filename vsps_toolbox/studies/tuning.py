@@ -32,15 +32,11 @@ from ..errors import ParameterError
 from ..models.grid import GridParameters
 from ..params import UnitParameters
 from ..search import Dimension, SearchResult, pattern_search
-from ..simulation.metrics import RESERVE_AFTER_S
-
-#: The share of its pre-disturbance speed margin a rotor must have back
-#: :data:`~vsps_toolbox.simulation.metrics.RESERVE_AFTER_S` after the disturbance (the
-#: validation set's bar, :data:`vsps_toolbox.studies.validation.BAR`).
-RESERVE_FRACTION = 0.5
+from ..simulation.metrics import RESERVE_AFTER_S, RESERVE_FRACTION, limit_overrun
 
 __all__ = ["FAILED", "TuningObjective", "tune", "tuning_space", "tuned_settings", "settings_toml",
-           "read_settings", "reserve_shortfall", "limit_overrun", "RESERVE_FRACTION"]
+           "read_settings", "reserve_shortfall", "limit_overrun", "RESERVE_FRACTION",
+           "scalar_settings"]
 
 #: The objective of a run that fails, Hz (worse than any run that finishes).
 FAILED = 100.0
@@ -82,57 +78,27 @@ def reserve_shortfall(reserve: dict, fraction: float = RESERVE_FRACTION) -> floa
     return float(max(0.0, fraction - min(reserve.values())))
 
 
-def limit_overrun(units, lim: dict, kind: str = "vsps") -> float:
-    """The largest limit overrun of a run, as a fraction of its limit (0 if none).
+def scalar_settings(settings) -> dict:
+    """A settings object's fields whose values are scalars (no tables or sequences: the
+    AMPC's ``measured``, ``measurement_std``), by name: what a settings file holds.
 
     Parameters
     ----------
-    units : sequence
-        The plant's units (their ``dfim`` and ``servo`` give the limits).
-    lim : dict
-        Per unit, :func:`~vsps_toolbox.simulation.metrics.limit_utilization`'s record (the
-        peaks ``i_r``, ``i_s``, ``u_r``, ``G_rate`` as fractions of their limits, and
-        ``omega_r_min``, ``omega_r_max``, ``G_min``, ``G_max`` in pu; the keys a fixed-speed
-        plant lacks, or has as None, are skipped).
-    kind : {"vsps", "fsps"}, optional
-        The kind of unit (default ``"vsps"``): a fixed-speed unit's rotor runs at the grid's
-        speed, so its speed range is not a limit of the run.
+    settings : Settings
+        A controller's settings (``VICSettings``, ``AMPCSettings``, ...).
 
     Returns
     -------
-    float
-        The largest of ``I_r``, ``I_s``, ``U_r`` and the gate's rate beyond 1, the rotor speed
-        below its floor or above its ceiling and the gate outside its travel (each relative to
-        its limit), and 0.
+    dict
+        The scalar fields, in the settings' order.
 
     Examples
     --------
-    >>> from types import SimpleNamespace as NS
-    >>> from vsps_toolbox.studies.tuning import limit_overrun
-    >>> u = NS(dfim=NS(speed_min=0.85, speed_max=1.1), servo=NS(g_min=0.0, g_max=1.0))
-    >>> round(limit_overrun([u], {"unit1": {"i_r": 1.02, "omega_r_min": 0.9}}), 6)
-    0.02
-    >>> round(limit_overrun([u], {"unit1": {"i_r": 0.9, "omega_r_min": 0.8415}}), 6)
-    0.01
+    >>> from vsps_toolbox.studies.tuning import scalar_settings, tuned_settings
+    >>> scalar_settings(tuned_settings("vic"))
+    {'k_vi': 7.5, 'k_d': 3.0, 't_f': 0.03, 'guard_band': 0.02}
     """
-    over = 0.0
-    for u, v in zip(units, lim.values(), strict=True):
-        for k in ("i_r", "i_s", "u_r", "G_rate"):
-            if v.get(k) is not None:
-                over = max(over, v[k] - 1.0)
-        dm, sv = getattr(u, "dfim", None), getattr(u, "servo", None)
-        if dm is not None and kind == "vsps":
-            if "omega_r_min" in v:
-                over = max(over, (dm.speed_min - v["omega_r_min"]) / dm.speed_min)
-            if "omega_r_max" in v:
-                over = max(over, (v["omega_r_max"] - dm.speed_max) / dm.speed_max)
-        if sv is not None:
-            span = max(sv.g_max - sv.g_min, 1e-12)
-            if "G_min" in v:
-                over = max(over, (sv.g_min - v["G_min"]) / span)
-            if "G_max" in v:
-                over = max(over, (v["G_max"] - sv.g_max) / span)
-    return float(max(over, 0.0))
+    return {k: v for k, v in settings.to_dict().items() if not isinstance(v, dict | list | tuple)}
 
 
 def _spec(controller: str):
@@ -181,10 +147,11 @@ class TuningObjective:
     Calling it with a point ``x`` (settings by name, e.g. ``{"k_vi": 7.5, "k_d": 3.0}``)
     simulates ``ieee24("vsps", controller)`` with those settings over ``duration`` and returns
     ``(value, info)``: the maximum frequency deviation in Hz plus ``penalty`` times the
-    largest limit overrun (:func:`limit_overrun`) plus ``reserve_penalty`` times the reserve
-    shortfall (the module docstring), with ``info`` holding ``max_deviation_hz``,
-    ``overrun`` (fraction), ``i_r`` (the largest peak ``I_r/i_r_max``), ``omega_r_min``
-    (pu) and, in a run of 30 s or more, ``reserve`` (per unit) and ``reserve_shortfall``. A point that is not a valid setting gives
+    largest limit overrun (:func:`~vsps_toolbox.simulation.metrics.limit_overrun`) plus
+    ``reserve_penalty`` times the reserve shortfall (the module docstring), with ``info``
+    holding ``max_deviation_hz``, ``overrun`` (fraction), ``i_r`` (the largest peak
+    ``I_r/i_r_max``), ``omega_r_min`` (pu) and, in a run of 30 s or more, ``reserve`` (per
+    unit) and ``reserve_shortfall``. A point that is not a valid setting gives
     ``(FAILED, {"error": ...})``; a failed run :data:`FAILED` plus the time left, s, with
     ``error`` and ``failed_at_s``.
 
@@ -364,8 +331,7 @@ def tune(controller: str, *, system: str = "rts", unit: UnitParameters | None = 
     start = tuned_settings(controller, system)
     space = spec.tuning_space
     x0 = {d.name: getattr(start, d.name) for d in space} | dict(x0 or {})
-    base = tuple((k, v) for k, v in start.to_dict().items()
-                 if k not in x0 and not isinstance(v, dict | list | tuple))
+    base = tuple((k, v) for k, v in scalar_settings(start).items() if k not in x0)
     obj = TuningObjective(controller, system, unit, duration, penalty, base, grid,
                           reserve_penalty)
     res = pattern_search(obj, x0, space, m1=m1, m2=m2, epsilon=epsilon,
@@ -415,8 +381,7 @@ def settings_toml(controller: str, settings, search: SearchResult | None = None,
     t_f = 0.03
     guard_band = 0.02
     """
-    data = {k: v for k, v in settings.to_dict().items()
-            if not isinstance(v, dict | list | tuple)}
+    data = scalar_settings(settings)
     head = [f"# {controller} settings tuned by pattern search (vsps tune)"]
     if note:
         head.append(f"# {note}")

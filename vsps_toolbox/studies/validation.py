@@ -41,8 +41,7 @@ from pathlib import Path
 
 from ..errors import ParameterError
 from ..models.grid import GridChange
-from ..simulation.metrics import RESERVE_AFTER_S
-from .tuning import RESERVE_FRACTION
+from ..simulation.metrics import RESERVE_AFTER_S, RESERVE_FRACTION
 
 __all__ = ["Scenario", "SCENARIOS", "SETS", "VERSION", "BAR", "Validation", "validate",
            "first_extreme", "assess_run", "OTHER_UNIT", "extended_horizon"]
@@ -256,7 +255,8 @@ def assess_run(res, case, event_t: float = 0.0) -> dict:
     """
     import numpy as np
 
-    from ..simulation.metrics import frequency_metrics, limit_utilization, speed_reserve
+    from ..simulation.metrics import (frequency_metrics, limit_overrun, limit_utilization,
+                                      speed_reserve)
 
     m = frequency_metrics(res)
     out = {"max_deviation_hz": m["max_deviation_hz"], "time_s": m["time_s"]}
@@ -272,13 +272,7 @@ def assess_run(res, case, event_t: float = 0.0) -> dict:
     lim = limit_utilization(res, plant.units, "vsps")
     tol = 1e-6
     worst = {k: max(v[k] for v in lim.values()) for k in ("i_r", "i_s", "u_r", "G_rate")}
-    kept = all(worst[k] <= 1.0 + tol for k in worst)
-    for i, u in enumerate(plant.units):
-        v = lim[f"unit{i + 1}"]
-        kept &= u.dfim.speed_min - tol <= v["omega_r_min"] and \
-            v["omega_r_max"] <= u.dfim.speed_max + tol
-        kept &= u.servo.g_min - tol <= v["G_min"] and v["G_max"] <= u.servo.g_max + tol
-    out["limits_kept"] = bool(kept)
+    out["limits_kept"] = bool(limit_overrun(plant.units, lim, "vsps") <= tol)
     out["limits"] = {"i_r": worst["i_r"], "i_s": worst["i_s"], "u_r": worst["u_r"],
                      "g_rate": worst["G_rate"],
                      "omega_r_min": min(v["omega_r_min"] for v in lim.values()),

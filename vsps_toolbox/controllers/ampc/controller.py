@@ -206,8 +206,9 @@ class AMPC(Controller):
         self.problem = MPCProblem(self.layout, out, c_pattern, self._iu_ctrl, limits,
                                   self.weights, self.has_dynamic)
         #: the QP PIQP solves: "sparse" (multistage backend) or "condensed" (dense backend)
+        condensed = prefer_condensed(self.layout, screened=s.screening > 0)
         self.formulation = (s.formulation if s.formulation != "auto" else
-                            "condensed" if prefer_condensed(self.layout, s.screening > 0) else "sparse")
+                            "condensed" if condensed else "sparse")
         self.condenser = Condenser(self.layout) if self.formulation == "condensed" else None
         # eq. (1): domega* = -dP_imb / (sum_j S_j / delta_j + D_sys), S on the system base
         vsps_share = [u.unit.rated_power_mw / SYSTEM_BASE_MVA / s.droop for u in units]
