@@ -588,7 +588,12 @@ class AMPC(Controller):
         qp = self.problem.assemble(st, x_hat, u_lin, self.u_prev, dw, w_opt, *rows,
                                    p_bounds=self._power_bounds(d_hat),
                                    g_bounds=self._gate_bounds(d_hat), u_plan=u_plan,
-                                   p_target=p_star, peak_floor=floor, peak_sign=sign)
+                                   p_target=p_star, peak_floor=floor, peak_sign=sign,
+                                   terminal_sign=sign if (
+                                       s.terminal_speed and abs(d_hat) > s.no_reverse_threshold
+                                       and getattr(self, "t_event", None) is not None
+                                       and self.t_now >= self.t_event + s.terminal_after - 1e-9)
+                                   else 0.0)
         t2 = time.perf_counter()
         rec.update({"t_constraints_s": t1 - t0, "t_build_s": t2 - t1, "domega_target": dw})
         self._qp, self._z = qp, None

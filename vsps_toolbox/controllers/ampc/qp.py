@@ -567,7 +567,8 @@ class MPCProblem:
                  p_bounds: tuple[np.ndarray, np.ndarray] | None = None,
                  g_bounds: tuple[np.ndarray, np.ndarray] | None = None,
                  u_plan: np.ndarray | None = None, p_target: np.ndarray | None = None,
-                 peak_floor: float = 0.0, peak_sign: float = 1.0) -> dict:
+                 peak_floor: float = 0.0, peak_sign: float = 1.0,
+                 terminal_sign: float = 0.0) -> dict:
         """The QP's data for this step.
 
         Parameters
@@ -701,6 +702,8 @@ class MPCProblem:
         G = self.G.matrix(vals)
         h_l = np.concatenate([lo[out_pt].ravel(), ru_lo.ravel()])
         h_u = np.concatenate([hi[out_pt].ravel(), ru_hi.ravel()])
+        if terminal_sign:
+            G, h_l, h_u = self._terminal_rows(G, h_l, h_u, Cs, ybase, out_pt, terminal_sign)
         # bounds
         x_l = np.full(L.nz, -np.inf)
         x_u = np.full(L.nz, np.inf)
@@ -764,6 +767,29 @@ class MPCProblem:
         return {"P": P, "c": c, "A": A, "b": b, "G": G, "h_l": h_l, "h_u": h_u, "x_l": x_l,
                 "x_u": x_u, "const": const, "Ad": Ad[dyn_pt], "Bd": Bd[dyn_pt]}
 
+    def _terminal_rows(self, G: sp.csc_matrix, h_l: np.ndarray, h_u: np.ndarray,
+                       Cs: np.ndarray, ybase: np.ndarray, out_pt: np.ndarray, sign: float):
+        """``G``, ``h_l``, ``h_u`` with the terminal speed rows appended, one per unit:
+        ``sign (omega_r,i,N - omega_r,i,N-1) + s_i >= 0`` with ``s_i`` the unit's mechanical
+        slack of step ``N`` (each rotor no longer giving up speed at the horizon's end, for a
+        load increase; not taking it up, for a decrease)."""
+        L, n, nx = self.L, self.L.n, self.L.nx
+        last, prev = out_pt[-1], out_pt[-2]
+        cw = Cs[:, self.i_wr, :]  # (S, n, nx): each rotor speed's row of the outputs
+        mech = SLACKS.index("mechanical")
+        jx = np.arange(nx)
+        rows = np.repeat(np.arange(n), 2 * nx + 1)
+        cols = np.concatenate([np.concatenate([L.ix[-1] + jx, L.ix[-2] + jx,
+                                               [L.isl[-1] + mech * n + i]])
+                               for i in range(n)])
+        vals = np.concatenate([np.concatenate([sign * cw[last, i], -sign * cw[prev, i], [1.0]])
+                               for i in range(n)])
+        yw = ybase[:, self.i_wr]  # (S, n): the speeds at the origin
+        lo = -sign * (yw[last] - yw[prev])
+        T = sp.csc_matrix((vals, (rows, cols)), shape=(n, L.nz))
+        return (sp.vstack([G, T], format="csc"), np.concatenate([h_l, lo]),
+                np.concatenate([h_u, np.full(n, np.inf)]))
+
     def active(self, qp: dict, z: np.ndarray, tol: float = 1e-6) -> list[tuple[str, int, int]]:
         """The constraints at their bounds (or violated, for the soft ones) in solution ``z``,
         as ``(name, unit, step)``; ``step`` counts from the current sample (``k + step``).
@@ -792,10 +818,15 @@ class MPCProblem:
         at_hi = np.isfinite(qp["h_u"]) & (gz >= qp["h_u"] - scale)
         scale = tol * (1.0 + np.abs(np.where(np.isfinite(qp["h_l"]), qp["h_l"], 0.0)))
         at_lo = np.isfinite(qp["h_l"]) & (gz <= qp["h_l"] + scale)
-        hit = (at_hi | at_lo) & (self.row_name != "")
-        out = {(self.row_name[k], int(self.row_unit[k]), int(self.row_step[k]))
-               for k in np.nonzero(hit)[0]}
         L = self.L
+        names, units, steps = self.row_name, self.row_unit, self.row_step
+        extra = len(gz) - len(names)
+        if extra:  # the terminal rows, one per unit at step N
+            names = np.concatenate([names, np.full(extra, "terminal_speed", dtype=object)])
+            units = np.concatenate([units, np.arange(1, extra + 1)])
+            steps = np.concatenate([steps, np.full(extra, L.N)])
+        hit = (at_hi | at_lo) & (names != "")
+        out = {(names[k], int(units[k]), int(steps[k])) for k in np.nonzero(hit)[0]}
         up = L.u(z)[:, 0::2]
         lo_b = qp["x_l"][L.iu[:, None] + 2 * np.arange(L.n)]
         hi_b = qp["x_u"][L.iu[:, None] + 2 * np.arange(L.n)]

@@ -95,6 +95,20 @@ class AMPCSettings(Settings):
         Weight of the frequency above its target, as a fraction of ``p_pcc`` (``"one_sided"``;
         0 is strictly one-sided, 1 is the literal form), or of the frequency's two-sided
         error (``"peak"``), in ``[0, 1]``. Default 1e-3.
+    terminal_speed : bool
+        Terminal speed rows: from ``terminal_after`` seconds after the imbalance first passes
+        ``no_reverse_threshold`` on, each rotor's predicted speed at the horizon's last step is
+        no lower than at the step before (with a load increase; no higher, with a decrease),
+        softened by the unit's mechanical slack at its exact penalty. Without them, where the
+        grid needs the plant's power longer than the horizon, every plan spends the rotors
+        down to their floor exactly at its last step; the horizon moves on by a sample, the
+        same energy must last a sample longer, and the frequency creeps past its first
+        extreme at every sample (see "Why the AMPC holds"). Default False (measured: it
+        raises the share on the 450 MW step, the battery at 5 % droop, the nuclear governors
+        blocked and 150 MW per unit, and lowers it at 225 MW per unit and on the 150 MW step).
+    terminal_after : float
+        Seconds after the event from which the terminal speed rows apply (the arrest before
+        then is unconstrained by them), in ``[0, 1000]``. Default 2.
     no_reverse : bool
         Keep each unit's power command from moving against the estimated imbalance: with a
         load increase (``d_hat > no_reverse_threshold``) ``P_ref[i]`` stays at or above the
@@ -263,6 +277,9 @@ class AMPCSettings(Settings):
     overshoot_weight: float = param(_nonneg("", "weight above the frequency target / p_pcc",
                                             1.0), 1e-3)
     no_reverse: bool = False
+    terminal_speed: bool = False
+    terminal_after: float = param(_nonneg("s", "time after the event from which the terminal "
+                                          "speed rows apply", 1e3), 2.0)
     gate_no_reverse: bool = True
     gate_hold: float = param(_nonneg("s", "time after the event from which the gate holds",
                                      1e3), 10.0)
