@@ -53,6 +53,7 @@ RECORDS = {
     "ablation": "docs/study/ampc_ablation.json",
     "bound_starts": "docs/study/bound_starts.json",
     "bound_smoothing": "docs/study/bound_smoothing.json",
+    "variant_terminal": "docs/study/ampc_variant_terminal.json",
     "bench_ampc": "docs/benchmarks_results/ampc.json",
     "bench_analyze": "docs/benchmarks_results/analyze.json",
     "bench_bound": "docs/benchmarks_results/bound.json",

@@ -787,6 +787,67 @@ def bound_smoothing(out: str, scenario: str = "p250") -> None:
     _write(os.path.join(out, "bound_smoothing.json"), json.dumps(record, indent=1))
 
 
+#: Settings variants of the shipped AMPC run over the whole validation set
+#: (``python docs/generate.py --variant KEY``): the key, what it changes, the overrides.
+VARIANTS = {
+    "terminal": ("the terminal speed rows from 2 s after the event",
+                 {"terminal_speed": True, "terminal_after": 2.0}),
+}
+
+
+def ampc_variant(out: str, key: str, workers: int = 2) -> None:
+    """The shipped AMPC with :data:`VARIANTS` ``[key]`` on every scenario of the validation
+    record in ``out``, next to the record's own AMPC: ``ampc_variant_KEY.json`` and
+    ``ampc_variant_KEY.md`` in ``out`` (shares against the record's causal bounds)."""
+    import json
+    import statistics
+    from concurrent.futures import ProcessPoolExecutor
+
+    from vsps_toolbox.studies.runner import Task, run
+    from vsps_toolbox.studies.validation import BAR, SCENARIOS, _run_task
+
+    if key not in VARIANTS:
+        raise SystemExit(f"--variant {key!r}: expected one of {sorted(VARIANTS)}")
+    label, over = VARIANTS[key]
+    val = json.loads(open(os.path.join(out, "validation.json"), encoding="utf-8").read())
+    rows = {r["scenario"]: r for r in val["rows"]}
+    scen = [s for s in SCENARIOS if s.name in rows]
+    tasks = [Task(s.name, _run_task, (s, "ampc", val.get("duration_s", 30.0), over))
+             for s in scen]
+    with ProcessPoolExecutor(workers) as ex:
+        got = run(tasks, executor=ex, desc=f"variant {key}")
+    entries = []
+    lines = [f"| scenario | AMPC (Hz) | share | {label}: AMPC (Hz) | share | reserve | "
+             "limits kept, no second dip |", "|---|---|---|---|---|---|---|"]
+    for s in scen:
+        r, a = rows[s.name], got[s.name]
+        f, b = r["fsps"]["max_deviation_hz"], r["causal_bound"]["max_deviation_hz"]
+        e = {"scenario": s.name, "label": r["label"], "shipped_hz":
+             r["ampc"]["max_deviation_hz"], "shipped_share": r.get("share_ampc"),
+             "variant": a}
+        if "error" in a:
+            lines.append(f"| {r['label']} | {r['ampc']['max_deviation_hz']:.4f} | "
+                         f"{r.get('share_ampc') or 0:.3f} | failed | - | - | - |")
+            entries.append(e)
+            continue
+        sh = (f - a["max_deviation_hz"]) / (f - b) if f > b else None
+        e["variant_share"] = sh
+        entries.append(e)
+        ok = a["limits_kept"] and a["no_second_dip"] and a["fallbacks"] == 0
+        lines.append(f"| {r['label']} | {r['ampc']['max_deviation_hz']:.4f} | "
+                     f"{r.get('share_ampc') or 0:.3f} | {a['max_deviation_hz']:.4f} | "
+                     f"{'-' if sh is None else f'{sh:.3f}'} | "
+                     f"{min(a['reserve'].values()):.2f} | {'yes' if ok else 'no'} |")
+    shares = [e["variant_share"] for e in entries if e.get("variant_share") is not None
+              and rows[e["scenario"]]["causal_gain_pct"] > BAR["material_pct"]]
+    below = sum(v < BAR["min_share"] for v in shares)
+    rec = {"key": key, "label": label, "overrides": over, "record": "validation.json",
+           "rows": entries, "median_share": float(statistics.median(shares)) if shares else None,
+           "below_bar": int(below)}
+    _write(os.path.join(out, f"ampc_variant_{key}.json"), json.dumps(rec, indent=1))
+    _write(os.path.join(out, f"ampc_variant_{key}.md"), "\n".join(lines) + "\n")
+
+
 if __name__ == "__main__":
     import sys
 
@@ -799,6 +860,9 @@ if __name__ == "__main__":
                            os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
     elif sys.argv[1:] == ["--bound-smoothing"]:
         bound_smoothing(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
+    elif sys.argv[1:2] == ["--variant"]:
+        ampc_variant(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"),
+                     sys.argv[2])
     elif sys.argv[1:] == ["--ablation"]:
         ampc_ablation(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
     elif sys.argv[1:] == ["--study"]:
