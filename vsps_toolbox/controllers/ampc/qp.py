@@ -606,6 +606,11 @@ class MPCProblem:
             ``peak_sign (1 - omega_pcc)``, pu (the peak variable's lower bound: a future
             deviation up to it costs nothing more), and the side the frequency is driven to
             (``+1``, a load increase: below 1 pu; ``-1``: above). Default 0 and ``+1``.
+        terminal_sign : float, optional
+            With ``+1`` (a load increase) or ``-1`` (a decrease), the terminal speed rows are
+            appended (one per unit, after the hard rows): ``terminal_sign (omega_r,i,N -
+            omega_r,i,N-1) + s_i >= 0`` with ``s_i`` the unit's mechanical slack of step
+            ``N``; ``0`` (the default) for none.
 
         Returns
         -------
