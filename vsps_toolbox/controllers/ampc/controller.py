@@ -500,6 +500,16 @@ class AMPC(Controller):
         lo, hi = self._no_reverse(lo, hi, last if held else self.g_set, last, d_hat)
         return np.tile(lo, (N, 1)), np.tile(hi, (N, 1))
 
+    def _terminal_sign(self, d_hat: float, sign: float) -> float:
+        """The terminal speed rows' sign (``settings.terminal_speed``): ``sign`` from
+        ``terminal_after`` s after the event's start (``t_event``, set by the gate's bounds)
+        while the imbalance exceeds the threshold, else 0 (no rows)."""
+        s = self.settings
+        on = (s.terminal_speed and abs(d_hat) > s.no_reverse_threshold
+              and self.t_event is not None
+              and self.t_now >= self.t_event + s.terminal_after - 1e-9)
+        return sign if on else 0.0
+
     def _targets(self, d_hat: float) -> tuple[float, np.ndarray, np.ndarray]:
         """``domega*_PCC`` (eq. 1), each unit's power command at its share of ``d_hat`` and the
         optimal speed there (the hill chart's, at the static head)."""
@@ -589,11 +599,7 @@ class AMPC(Controller):
                                    p_bounds=self._power_bounds(d_hat),
                                    g_bounds=self._gate_bounds(d_hat), u_plan=u_plan,
                                    p_target=p_star, peak_floor=floor, peak_sign=sign,
-                                   terminal_sign=sign if (
-                                       s.terminal_speed and abs(d_hat) > s.no_reverse_threshold
-                                       and getattr(self, "t_event", None) is not None
-                                       and self.t_now >= self.t_event + s.terminal_after - 1e-9)
-                                   else 0.0)
+                                   terminal_sign=self._terminal_sign(d_hat, sign))
         t2 = time.perf_counter()
         rec.update({"t_constraints_s": t1 - t0, "t_build_s": t2 - t1, "domega_target": dw})
         self._qp, self._z = qp, None
