@@ -1,12 +1,20 @@
-"""Benchmark of the performance bound's solve: the chained epigraph against the shared one.
+"""Benchmark of the performance bound's solve: the epigraph's formulation and the ordering of
+IPOPT's linear solver.
 
 The causal bound of the stock case (the paper's 300 MW step, a 0.1 s hold) over a 10 s
-horizon, as the case study and the validation set solve it, once per epigraph formulation
-(``BoundSettings.epigraph``) from the same closed-loop initial guess. Baseline: the shared peak
-variable (one dense column of IPOPT's KKT matrix), in the same run; the ratio isolates the
-formulation (same model, solver, options and start). Both optima are recorded: they must agree
-to the local optimum IPOPT finds (different paths may end in different local optima of the
-non-convex problem; their difference is recorded, not hidden).
+horizon, as the case study and the validation set solve it, from the same closed-loop initial
+guess, three ways in the same run:
+
+- ``shared``: the shared peak variable (one dense column of IPOPT's KKT matrix), MUMPS's
+  automatic ordering: the baseline of the epigraph's ratio;
+- ``chained``: one peak variable per interval chained equal (``BoundSettings.epigraph``),
+  the automatic ordering: ``speedup`` = shared / chained isolates the formulation;
+- ``chained_metis``: the chained epigraph with METIS's ordering (``BoundSettings.ordering``,
+  the default): ``ordering_speedup`` = chained / chained_metis isolates the ordering.
+
+Every optimum is recorded: they must agree to the local optimum IPOPT finds (different paths
+may end in different local optima of the non-convex problem; their differences are recorded,
+not hidden). ``--horizon 30`` measures the validation set's extended bounds.
 
 Run: python benchmarks/bound.py [--horizon 10] [--json FILE]
 """
@@ -31,21 +39,28 @@ def main() -> None:
     initial = simulate(case.plant, case.controllers, case.scenario, args.horizon,
                        progress=False)
     out = {"horizon_s": args.horizon, "hold_s": args.hold}
-    for epigraph in ("shared", "chained"):
+    for key, epigraph, ordering in (("shared", "shared", "auto"),
+                                    ("chained", "chained", "auto"),
+                                    ("chained_metis", "chained", "metis")):
         b = performance_bound(case, BoundSettings(horizon_s=args.horizon, hold_s=args.hold,
-                                                  epigraph=epigraph),
+                                                  epigraph=epigraph, ordering=ordering),
                               initial=initial, progress=False)
-        out[epigraph] = {"wall_s": b.wall_time_s, "iterations": b.iterations,
+        out[key] = {"wall_s": b.wall_time_s, "iterations": b.iterations,
                          "s_per_iteration": b.wall_time_s / b.iterations,
                          "max_deviation_hz": b.max_deviation_hz, "status": b.status}
-        print(f"{epigraph:8s} {b.wall_time_s:7.1f} s  {b.iterations:5d} iterations  "
+        print(f"{key:14s} {b.wall_time_s:7.1f} s  {b.iterations:5d} iterations  "
               f"{1e3 * b.wall_time_s / b.iterations:6.1f} ms each  "
               f"bound {b.max_deviation_hz:.6f} Hz", flush=True)
     out["speedup"] = out["shared"]["wall_s"] / out["chained"]["wall_s"]
     out["optimum_difference_hz"] = (out["chained"]["max_deviation_hz"]
                                     - out["shared"]["max_deviation_hz"])
+    out["ordering_speedup"] = out["chained"]["wall_s"] / out["chained_metis"]["wall_s"]
+    out["ordering_optimum_difference_hz"] = (out["chained_metis"]["max_deviation_hz"]
+                                             - out["chained"]["max_deviation_hz"])
     print(f"chained / shared: {out['speedup']:.2f} x faster; optima differ by "
           f"{out['optimum_difference_hz']:+.2e} Hz")
+    print(f"METIS / automatic ordering: {out['ordering_speedup']:.2f} x faster; optima differ "
+          f"by {out['ordering_optimum_difference_hz']:+.2e} Hz")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(out, fh, indent=2)

@@ -473,15 +473,23 @@ def benchmark_tables(out: str) -> None:
     if b:
         lines += [f"**Performance bound** (`benchmarks/bound.py`: the stock case's causal bound, "
                   f"{b['horizon_s']:g} s horizon, {b['hold_s']:g} s hold)", "",
-                  "| epigraph | wall | IPOPT iterations | per iteration | bound |",
-                  "|---|---|---|---|---|"]
-        for k in ("shared", "chained"):
-            r = b[k]
-            lines.append(f"| {k} | {r['wall_s']:.1f} s | {r['iterations']} | "
+                  "| epigraph | ordering | wall | IPOPT iterations | per iteration | bound |",
+                  "|---|---|---|---|---|---|"]
+        for k, e, o in (("shared", "shared", "auto"), ("chained", "chained", "auto"),
+                        ("chained_metis", "chained", "metis")):
+            r = b.get(k)
+            if r is None:
+                continue
+            lines.append(f"| {e} | {o} | {r['wall_s']:.1f} s | {r['iterations']} | "
                          f"{1e3 * r['s_per_iteration']:.0f} ms | {r['max_deviation_hz']:.6f} Hz |")
         lines += ["", f"The chained epigraph solves {b['speedup']:.1f} times faster; the optima "
                   f"differ by {b['optimum_difference_hz']:+.1e} Hz (each a local optimum of the "
-                  "non-convex problem).", ""]
+                  "non-convex problem)."]
+        if "ordering_speedup" in b:
+            lines += [f"METIS's ordering (the default) solves {b['ordering_speedup']:.1f} times "
+                      f"faster than MUMPS's automatic one; the optima differ by "
+                      f"{b['ordering_optimum_difference_hz']:+.1e} Hz."]
+        lines.append("")
     st = load("startup")
     if st:
         lines += ["**Start-up** (`benchmarks/startup.py`, median of 7 fresh interpreters)", "",
@@ -529,14 +537,20 @@ def validation_outputs(record: str, out: str) -> None:
         return hz(r, k) if k in r else "-"
 
     lines = ["| scenario | " + " | ".join(f"{short[n]} (Hz)" for n in names)
-             + " | causal bound (Hz) | perfect-foresight bound (Hz) | "
+             + " | causal bound (Hz) | its horizon (s) | perfect-foresight bound (Hz) | "
              + " | ".join(f"{short[n]} share" for n in names[1:])
              + f" | {short[judged]} misses |",
-             "|---|" + "---|" * (2 * len(names) + 2)]
+             "|---|" + "---|" * (2 * len(names) + 3)]
+
+    def horizon(r, k):
+        x = r.get(k, {})
+        return f"{x['horizon_s']:g}" if "horizon_s" in x else "-"
+
     for r in v.rows:
         miss = [k.replace("_", " ") for k, ok in r["bar"].items() if ok is False]
         lines.append(f"| {r['label']} | " + " | ".join(cell(r, n) for n in names)
-                     + f" | {hz(r, 'causal_bound')} | {hz(r, 'bound')} | "
+                     + f" | {hz(r, 'causal_bound')} | {horizon(r, 'causal_bound')} | "
+                     f"{hz(r, 'bound')} | "
                      + " | ".join(sh(r.get(f"share_{n}")) for n in names[1:])
                      + f" | {', '.join(miss) or 'none'} |")
     s = v.summary()

@@ -435,6 +435,50 @@ def test_the_chained_and_the_shared_epigraph_are_the_same_problem():
         BoundSettings(epigraph="dense")
 
 
+@pytest.mark.slow
+def test_the_metis_and_the_automatic_ordering_solve_the_same_bound():
+    """MUMPS's fill-reducing ordering changes IPOPT's linear algebra, not the problem: the
+    same causal bound on a 2 s horizon from both, optima within 0.1 % (their paths may end in
+    different local optima within IPOPT's tolerance)."""
+    from vsps_toolbox.optimal.bound import BoundSettings, performance_bound
+
+    case = ieee24("vsps", "governor")
+    got = {o: performance_bound(case, BoundSettings(horizon_s=2.0, hold_s=0.1, ordering=o),
+                                progress=False) for o in ("metis", "auto")}
+    assert got["metis"].max_deviation_pu == pytest.approx(got["auto"].max_deviation_pu,
+                                                          rel=1e-3)
+    assert got["metis"].status == got["auto"].status == "Solve_Succeeded"
+
+
+def test_the_bound_ordering_reaches_ipopt(monkeypatch):
+    """``BoundSettings.ordering`` is MUMPS's pivot order in IPOPT's options (5: METIS, 7:
+    MUMPS's automatic choice); any other name is refused, naming the field."""
+    import casadi as ca
+
+    from vsps_toolbox.errors import ParameterError
+    from vsps_toolbox.optimal import bound as B
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def spy(name, plugin, nlp, opts):
+        seen.append(opts["ipopt.mumps_pivot_order"])
+        raise Stop
+
+    monkeypatch.setattr(ca, "nlpsol", spy)
+    case = ieee24("vsps", "governor")
+    initial = simulate(case.plant, case.controllers, case.scenario, 2.0, progress=False)
+    for o in ("metis", "auto"):
+        with pytest.raises(Stop):
+            B.performance_bound(case, B.BoundSettings(horizon_s=2.0, ordering=o),
+                                initial=initial, progress=False)
+    assert seen == [5, 7]
+    with pytest.raises(ParameterError, match="ordering"):
+        B.BoundSettings(ordering="amd")
+
+
 def test_the_causal_bound_holds_the_whole_intervals_before_the_first_informed_sample():
     """floor((t_event + hold_s) / interval_s) intervals are held: a controller sampled every
     0.1 s with a 10 ms computation delay acts at 0.11 s, so the bound holds one interval of

@@ -37,7 +37,7 @@ def test_the_full_set_has_every_scenario_the_issue_names_and_unique_names():
                    "0.2 s", "1 unit", "3 units", "4 units", "detailed DFIM plant",
                    "another unit"):  # 3 and 4 units: of 190 and 145 MW (bus 13 holds 591 MW)
         assert needed in labels, needed
-    assert SETS["quick"] == SCENARIOS[:1] and VERSION == "3"
+    assert SETS["quick"] == SCENARIOS[:1] and VERSION == "4"
     # every scenario's case can be built (an infeasible dispatch would fail here, not in a run)
     from vsps_toolbox.cases import ieee24
 
@@ -58,6 +58,9 @@ def test_scenarios_with_the_same_bound_problem_share_one_bound_task():
     picked = [by[n] for n in ("stock", "calibrated", "detailed", "detailed_cal", "ts005",
                               "ts02")]
     tasks, held, bounds = _tasks(picked, ["fsps", "vic", "ampc"], 30.0, 10.0)
+    assert {t.args[2:] for t in tasks if " bound" in t.key} == {(10.0, 30.0)}  # up to 30 s
+    unextended, _, _ = _tasks(picked, ["fsps"], 30.0, 10.0, 10.0)
+    assert {t.args[2:] for t in unextended if " bound" in t.key} == {(10.0, 10.0)}
     keys = [t.key for t in tasks]
     assert len(set(keys)) == len(keys)
     assert held["ts005"]["ampc"] == 0 and held["ts02"]["ampc"] == 2
@@ -74,17 +77,24 @@ def test_scenarios_with_the_same_bound_problem_share_one_bound_task():
 
 
 def test_the_quick_set_is_the_stock_case_study_and_the_ampc_meets_its_bar(quick):
-    """The stock scenario's numbers are the case study's (the same tasks), and the AMPC meets
-    every criterion there: no fallback, every exact limit kept, ahead of FSPS and VIC, at
-    least 0.85 of the causal bound's improvement, its reserve restored, no second dip."""
+    """The stock scenario's runs are the case study's (the same tasks) and its bounds the case
+    study's problems over 10 s (the quick set does not extend them), solved with METIS's
+    ordering (the case study's records keep MUMPS's automatic one: the same optima within
+    1e-4 relative, IPOPT's paths); the AMPC meets every criterion there: no fallback, every
+    exact limit kept, ahead of FSPS and VIC, at least 0.85 of the causal bound's improvement,
+    its reserve restored, no second dip."""
     from tests.landed import load
 
     (row,) = quick.rows
     landed = load("case-study-rts.json")
-    for k in ("fsps", "vic", "ampc", "bound", "causal_bound"):
+    for k in ("fsps", "vic", "ampc"):
         assert row[k]["max_deviation_hz"] == pytest.approx(
             landed["controllers"][k]["max_deviation_hz"], rel=1e-9), k
-    assert row["share_ampc"] == pytest.approx(landed["share_of_bound"]["ampc"], rel=1e-9)
+    for k in ("bound", "causal_bound"):
+        assert row[k]["horizon_s"] == 10.0 and list(row[k]["horizons"]) == ["10"]
+        assert row[k]["max_deviation_hz"] == pytest.approx(
+            landed["controllers"][k]["max_deviation_hz"], rel=1e-4), k
+    assert row["share_ampc"] == pytest.approx(landed["share_of_bound"]["ampc"], rel=1e-3)
     assert row["causal_bound"]["hold_s"] == pytest.approx(0.1)
     assert row["causal_bound"]["max_deviation_hz"] > row["bound"]["max_deviation_hz"]
     assert all(v is True for v in row["bar"].values()), row["bar"]
@@ -173,6 +183,52 @@ def test_vsps_validate_quick_writes_its_record_all_or_nothing(tmp_path, quick):
     assert again.returncode == 2 and "--force" in again.stderr
 
 
+class _FakeBound:
+    """A solved bound's stand-in: its peak ``d`` Hz at ``t`` s, ``end`` Hz at its end."""
+
+    def __init__(self, d, t, end, horizon):
+        from types import SimpleNamespace as R
+
+        self.max_deviation_hz, self.max_deviation_time_s = d, t
+        self.max_deviation_pu, self._end = d / 60.0, 1.0 - end / 60.0
+        self.settings = R(horizon_s=horizon)
+
+    def __getitem__(self, name):
+        assert name == "omega_pcc"
+        return np.array([1.0, self._end])
+
+
+def test_a_bound_that_holds_its_peak_to_its_window_end_is_solved_over_the_runs_length(
+        monkeypatch):
+    """A bound whose deviation at its window's end is still its peak (a plateau, the rotors'
+    energy spent by then) is solved again over the runs' length at once; one that recovers
+    (end below 0.99 of the peak) is not; the record keeps the last one's end share."""
+    from vsps_toolbox.studies import validation as V
+
+    ends = {10.0: 1.39, 30.0: 1.0}  # the 10 s window ends on its plateau; 30 s recovers
+    calls = []
+
+    def fake(key, fn, kw, horizon, *hold):
+        calls.append(horizon)
+        d = {10.0: 1.39, 30.0: 1.45}[horizon]
+        return _FakeBound(d, 0.6, ends[horizon], horizon)
+
+    monkeypatch.setattr(V, "_cached", fake)
+    got = V._bound_task(SCENARIOS[0], 0.1, 10.0, 30.0)
+    assert calls == [10.0, 30.0]
+    assert got["horizon_s"] == 30.0 and got["max_deviation_hz"] == 1.45
+    assert got["horizons"] == {"10": 1.39, "30": 1.45}
+    assert got["end_share"] == pytest.approx(1.0 / 1.45)
+    ends[10.0] = 0.98 * 1.39  # recovering by 2 % at the window's end: no extension
+    calls.clear()
+    got = V._bound_task(SCENARIOS[0], 0.1, 10.0, 30.0)
+    assert calls == [10.0] and got["horizon_s"] == 10.0
+    assert got["end_share"] == pytest.approx(0.98)
+    assert V.extended_horizon(0.6, 10.0, 0.1, 30.0, V.PLATEAU) == 30.0
+    assert V.extended_horizon(0.6, 10.0, 0.1, 30.0, V.PLATEAU - 1e-3) is None
+    assert V.extended_horizon(0.6, 30.0, 0.1, 30.0, 1.0) is None  # already the run's length
+
+
 def test_a_bound_with_its_peak_in_its_last_interval_is_solved_again_over_a_longer_horizon(
         monkeypatch):
     """The bound's horizon grows by 1.5 while its peak lies in its last interval (the window
@@ -191,8 +247,7 @@ def test_a_bound_with_its_peak_in_its_last_interval_is_solved_again_over_a_longe
         if horizon not in peaks:
             raise RuntimeError("not solved")
         d, t = peaks[horizon]
-        return R(max_deviation_hz=d, max_deviation_time_s=t,
-                 settings=R(horizon_s=horizon))
+        return _FakeBound(d, t, 0.5 * d, horizon)
 
     monkeypatch.setattr(V, "_cached", fake)
     sc = SCENARIOS[0]

@@ -108,6 +108,14 @@ class BoundSettings(Settings):
         matrix). The same problem and optimum (to the solver's tolerance and the local
         optimum it finds); the chained one solves faster (measured, with the ratio:
         ``benchmarks/bound.py``).
+    ordering : {"auto", "metis"}, optional
+        The fill-reducing ordering of IPOPT's linear solver (MUMPS, ``mumps_pivot_order``):
+        ``"auto"`` (default, MUMPS's own choice) or ``"metis"`` (METIS nested dissection,
+        what the validation set solves its bounds with). The same problem; the KKT matrix of
+        a collocation over many intervals is a long banded chain, which nested dissection
+        factors with less fill-in, faster the longer the horizon (measured, with the ratio:
+        ``benchmarks/bound.py``). IPOPT's path, so the local optimum it ends in, can differ
+        between the two within its tolerance (the case study's records keep the default's).
 
     Raises
     ------
@@ -141,6 +149,8 @@ class BoundSettings(Settings):
                                "first event", 0.0, 60.0, low_open=False), 0.0)
     epigraph: str = param(Spec("", "the peak's variable: one per interval, or one shared",
                                kind=str, choices=("chained", "shared")), "chained")
+    ordering: str = param(Spec("", "the linear solver's fill-reducing ordering", kind=str,
+                               choices=("auto", "metis")), "auto")
 
     def validate(self) -> None:
         """Check that the horizon is a whole number of intervals (called on creation).
@@ -255,6 +265,10 @@ class BoundResult:
                 "max_deviation_time_s": self.max_deviation_time_s,
                 "time_s": self.max_deviation_time_s, "status": self.status,
                 "iterations": self.iterations, "wall_time_s": self.wall_time_s}
+
+
+#: MUMPS's ``ICNTL(7)`` for each :attr:`BoundSettings.ordering` (5: METIS, 7: automatic).
+_MUMPS_ORDERING = {"metis": 5, "auto": 7}
 
 
 def _load_inputs(case: Case, times: np.ndarray) -> np.ndarray:
@@ -455,7 +469,8 @@ def performance_bound(case: Case, settings: BoundSettings | None = None, *,
                        {"expand": True,  # SX graph: the same problem, about 2x faster
                         "ipopt.tol": s.tol, "ipopt.max_iter": s.max_iter,
                         "ipopt.print_level": 0, "print_time": False,
-                        "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes"})
+                        "ipopt.mu_strategy": "adaptive", "ipopt.sb": "yes",
+                        "ipopt.mumps_pivot_order": _MUMPS_ORDERING[s.ordering]})
     if show:
         print(f"bound: IPOPT on {w.numel()} variables, {g.numel()} constraints "
               f"({K} intervals of {h:g} s, {d} collocation points each)", file=sys.stderr)

@@ -422,14 +422,15 @@ BASELINE_START = "baseline"
 
 
 def _bound(kw: dict, horizon: float, hold_s: float = 0.0, start: str | None = None,
-           start_settings: Settings | None = None):
+           start_settings: Settings | None = None, ordering: str = "auto"):
     """The bound, started from a closed-loop run of ``start`` (None: the baseline governors;
-    ``"hold"``: no controller; else a registered VSPS controller with ``start_settings``)."""
+    ``"hold"``: no controller; else a registered VSPS controller with ``start_settings``),
+    with IPOPT's linear solver ordered by ``ordering`` (:class:`BoundSettings`)."""
     from ..cases.ieee24 import ieee24
     from ..optimal.bound import BoundSettings, performance_bound
 
     kw = {**kw, "plant": "reduced", "settings": None}
-    bs = BoundSettings(horizon_s=horizon, hold_s=hold_s)
+    bs = BoundSettings(horizon_s=horizon, hold_s=hold_s, ordering=ordering)
     if start in (None, BASELINE_START):
         case = ieee24("vsps", **kw)  # the baseline controllers: the bound replaces them
         return performance_bound(case, bs, progress=False)

@@ -3,8 +3,8 @@
 Each :class:`Scenario` changes the stock case study in one respect (the test system's variant,
 the dispatch, the disturbance, the grid, the unit, the units online, the plant model or the
 AMPC's sample time). :func:`validate` runs on every scenario the fixed-speed units (FSPS),
-VIC and the AMPC for 30 s, and the bounds over 10 s (longer where a bound's peak lies in its
-last interval, :func:`extended_horizon`): the perfect-foresight one and the
+VIC and the AMPC for 30 s, and the bounds over 10 s (longer where a bound has not recovered
+by its window's end, :func:`extended_horizon`): the perfect-foresight one and the
 **causal** one, the same optimal-control problem with the units' inputs held until the AMPC's
 first informed action (one sample time plus its delay after the disturbance; see
 :mod:`vsps_toolbox.optimal.bound`). Every task goes to the study runner
@@ -44,10 +44,10 @@ from ..models.grid import GridChange
 from ..simulation.metrics import RESERVE_AFTER_S, RESERVE_FRACTION
 
 __all__ = ["Scenario", "SCENARIOS", "SETS", "VERSION", "BAR", "Validation", "validate",
-           "first_extreme", "assess_run", "OTHER_UNIT", "extended_horizon"]
+           "first_extreme", "assess_run", "OTHER_UNIT", "extended_horizon", "PLATEAU"]
 
 #: The validation set's version: it changes whenever a scenario or the bar does.
-VERSION = "3"
+VERSION = "4"
 #: The unit of other parameters than the stock one (shipped with the tests).
 OTHER_UNIT = "tests/data/units/validation-280MW.toml"
 #: The bar the AMPC must reach on every scenario (see the module docstring).
@@ -350,15 +350,33 @@ def _run_task(sc: Scenario, name: str, duration: float, overrides: dict | None =
     return {**assess_run(res, case), "plant": plant}
 
 
+#: The ordering of IPOPT's linear solver for the set's bounds
+#: (:attr:`~vsps_toolbox.optimal.bound.BoundSettings.ordering`): METIS, for the extended
+#: bounds over 30 s (``benchmarks/bound.py`` measures the ratio).
+ORDERING = "metis"
+
+#: A bound whose deviation at its window's end is still this share of its peak or more has
+#: not recovered by then (a plateau held to the end): :func:`extended_horizon` solves it over
+#: the runs' length.
+PLATEAU = 0.99
+
+
 def extended_horizon(peak_time_s: float, horizon_s: float, interval_s: float,
-                     longest_s: float) -> float | None:
-    """The next horizon of a bound whose peak lies in its last interval, or None.
+                     longest_s: float, end_share: float = 0.0) -> float | None:
+    """The next horizon of a bound that has not recovered by its window's end, or None.
 
     A bound over ``[0, horizon_s]`` is a lower bound on any controller's largest deviation
-    over a longer run too, but where its peak lies in its last interval the optimizer has
-    traded what comes after the horizon for the window's peak, and the bound is looser than
-    it need be: it is solved again over 1.5 times the horizon (whole intervals, at most
-    ``longest_s``, the run's length) until its peak lies inside.
+    over a longer run too, but where it has not recovered by the window's end the optimizer
+    has traded what comes after the horizon for the window's peak, and the bound is looser
+    than it need be. Two cases:
+
+    - its peak lies in its last interval: it is solved again over 1.5 times the horizon
+      (whole intervals, at most ``longest_s``, the run's length) until its peak lies inside;
+    - its deviation at the window's end is still :data:`PLATEAU` (0.99) of its peak or more
+      (``end_share``; the peak was reached earlier and held, typically with the rotors at
+      their speed floor at the end: the kinetic energy spent by the window's end): it is
+      solved over ``longest_s`` at once, since a longer window would only hold the plateau
+      longer.
 
     Parameters
     ----------
@@ -368,12 +386,15 @@ def extended_horizon(peak_time_s: float, horizon_s: float, interval_s: float,
         Its horizon and its interval, s.
     longest_s : float
         The longest horizon, s (the runs' length).
+    end_share : float, optional
+        Its deviation at the window's end as a share of its peak, in [0, 1] (default 0:
+        recovered).
 
     Returns
     -------
     float or None
-        The horizon to solve it over next, s; None if the peak lies inside or the horizon
-        is already the longest.
+        The horizon to solve it over next, s; None if it recovered inside the window or the
+        horizon is already the longest.
 
     Examples
     --------
@@ -382,8 +403,15 @@ def extended_horizon(peak_time_s: float, horizon_s: float, interval_s: float,
     (15.0, None)
     >>> extended_horizon(29.95, 22.5, 0.1, 30.0), extended_horizon(30.0, 30.0, 0.1, 30.0)
     (30.0, None)
+    >>> extended_horizon(0.6, 10.0, 0.1, 30.0, end_share=0.999)  # a plateau to the end
+    30.0
+    >>> extended_horizon(0.6, 10.0, 0.1, 30.0, end_share=0.9)  # recovering
     """
-    if peak_time_s < horizon_s - interval_s - 1e-9 or horizon_s >= longest_s - 1e-9:
+    if horizon_s >= longest_s - 1e-9:
+        return None
+    if end_share >= PLATEAU:
+        return float(longest_s)
+    if peak_time_s < horizon_s - interval_s - 1e-9:
         return None
     return float(min(longest_s, round(1.5 * horizon_s / interval_s) * interval_s))
 
@@ -391,14 +419,15 @@ def extended_horizon(peak_time_s: float, horizon_s: float, interval_s: float,
 def _bound_task(sc: Scenario, hold_s: float, horizon: float, longest: float | None = None
                 ) -> dict:
     """A scenario's bound with the units' inputs held ``hold_s`` after the disturbance, over
-    ``horizon`` s, extended up to ``longest`` s while its peak lies in its last interval
-    (:func:`extended_horizon`); the record keeps each horizon's peak."""
+    ``horizon`` s, extended up to ``longest`` s while it has not recovered by its window's
+    end (:func:`extended_horizon`); the record keeps each horizon's peak and the last one's
+    deviation at its end."""
     from .case_study import _bound
 
     tried: dict[str, float] = {}
     h = horizon
     while True:
-        args = (_study_kwargs(sc), h) + ((hold_s,) if hold_s > 0 else ())
+        args = (_study_kwargs(sc), h, hold_s, None, None, ORDERING)
         try:
             b = _cached("bound", _bound, *args)
         except Exception as exc:  # noqa: BLE001
@@ -409,13 +438,20 @@ def _bound_task(sc: Scenario, hold_s: float, horizon: float, longest: float | No
         best = b
         tried[f"{h:g}"] = b.max_deviation_hz
         nxt = extended_horizon(b.max_deviation_time_s, h, _interval(),
-                               longest if longest is not None else h)
+                               longest if longest is not None else h, _end_share(b))
         if nxt is None:
             break
         h = nxt
     return {"max_deviation_hz": best.max_deviation_hz, "time_s": best.max_deviation_time_s,
             "hold_s": hold_s, "plant": "reduced", "horizon_s": float(best.settings.horizon_s),
-            "horizons": tried}
+            "horizons": tried, "end_share": _end_share(best)}
+
+
+def _end_share(b) -> float:
+    """A bound's deviation at its window's end as a share of its peak (0 for no peak)."""
+    if b.max_deviation_pu <= 0.0:
+        return 0.0
+    return float(abs(b["omega_pcc"][-1] - 1.0) / b.max_deviation_pu)
 
 
 def _held(sc: Scenario, name: str) -> int:
@@ -711,9 +747,11 @@ def _row(sc: Scenario, got: dict, names: Sequence[str], judged: str,
     return row
 
 
-def _tasks(scenarios, names, duration: float, bound_horizon: float):
-    """The study's tasks: every configuration's run on every scenario, then one bound per
-    distinct bound problem; with each scenario's held intervals per VSPS configuration and,
+def _tasks(scenarios, names, duration: float, bound_horizon: float,
+           longest: float | None = None):
+    """The study's tasks: every configuration's run on every scenario (``duration`` s), then
+    one bound per distinct bound problem (over ``bound_horizon`` s, extended up to
+    ``longest``); with each scenario's held intervals per VSPS configuration and,
     per ``(scenario, held intervals)``, the key of its bound's task (scenarios whose bound
     problems are the same, as the detailed plant's and the reduced plant's, share one)."""
     from ..controllers import registry
@@ -732,7 +770,8 @@ def _tasks(scenarios, names, duration: float, bound_horizon: float):
             if problem not in first:
                 first[problem] = f"{sc.name} bound{k}"
                 tasks.append(Task(first[problem], _bound_task,
-                                  (sc, k * _interval(), bound_horizon, duration)))
+                                  (sc, k * _interval(), bound_horizon,
+                                   duration if longest is None else longest)))
             bounds[sc.name, k] = first[problem]
     # the bounds first: the longest tasks, started first, leave the short runs for the tail
     tasks.sort(key=lambda t: t.fn is not _bound_task)
@@ -743,8 +782,8 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
              duration: float = 30.0, bound_horizon: float = 10.0,
              executor: Executor | None = None, progress: bool | None = None,
              store: str | os.PathLike[str] | None = None,
-             controllers: Sequence[str] | None = None, judged: str | None = None
-             ) -> Validation:
+             controllers: Sequence[str] | None = None, judged: str | None = None,
+             extend: bool | None = None) -> Validation:
     """Run the validation set: FSPS, VIC, the AMPC and both bounds on every scenario.
 
     Parameters
@@ -756,8 +795,8 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
     duration : float, optional
         Each run's length, s (default 30: the reserve is read 30 s after the disturbance).
     bound_horizon : float, optional
-        The bounds' horizon, s (default 10); a bound whose peak lies in its last interval is
-        solved again over 1.5 times it, up to ``duration`` (:func:`extended_horizon`).
+        The bounds' horizon, s (default 10); a bound that has not recovered by its window's
+        end is solved again over a longer one, up to ``duration`` (:func:`extended_horizon`).
     executor : Executor, optional
         Runs the tasks in parallel (anything with ``submit``); default None: one after
         another.
@@ -773,6 +812,11 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
         The configuration held to :data:`BAR` (default the last compared one that is not a
         reference design: the AMPC in the paper's comparison, also when the NMPC is
         compared). It must beat the compared configurations but the references.
+    extend : bool, optional
+        Solve a bound that has not recovered by its window's end again over a longer one
+        (:func:`extended_horizon`). Default: for every set but ``"quick"``, whose bounds stay
+        over ``bound_horizon`` (the test suite's budget; there the stock case's bounds are
+        the case study's problems, not extended).
 
     Returns
     -------
@@ -820,10 +864,14 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
     if judged not in names[1:]:
         raise ParameterError(f"judged = {judged!r}: expected one of the compared controllers "
                              f"({', '.join(names[1:])})", parameter="judged", value=judged)
-    tasks, held, bounds = _tasks(scenarios, names, duration, bound_horizon)
+    if extend is None:
+        extend = set_name != "quick"
+    tasks, held, bounds = _tasks(scenarios, names, duration, bound_horizon,
+                                 duration if extend else bound_horizon)
     if store is not None:
         store = StudyStore(store, {"study": "validation", "set": set_name, "version": VERSION,
                                    "duration_s": duration, "bound_horizon_s": bound_horizon,
+                                   **({} if extend else {"extend": False}),
                                    "controllers": list(names), "judged": judged,
                                    "scenarios": [asdict(s) for s in scenarios],
                                    "tasks": [t.key for t in tasks]})
