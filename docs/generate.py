@@ -724,21 +724,28 @@ ABLATION = (
 ABLATION_SCENARIOS = ("stock", "calibrated", "tw2", "p150", "nuc")
 
 
-def ampc_ablation(out: str) -> None:
+def ampc_ablation(out: str, rescore: bool = False) -> None:
     """The ablation of :data:`ABLATION` on :data:`ABLATION_SCENARIOS` (two processes):
     ``ampc_ablation.json`` and ``ampc_ablation.md`` in ``out``; the shares against the causal
-    bounds of the validation record in ``out``."""
+    bounds of the validation record in ``out``. With ``rescore`` the runs are the existing
+    ``ampc_ablation.json``'s (not run again), scored against the present validation record."""
     import json
     from concurrent.futures import ProcessPoolExecutor
 
     from vsps_toolbox.studies.runner import Task, run
     from vsps_toolbox.studies.validation import SCENARIOS, _run_task
 
-    scen = {s.name: s for s in SCENARIOS}
-    tasks = [Task(f"{sc} {j}", _run_task, (scen[sc], "ampc", 30.0, over))
-             for j, (_, over) in enumerate(ABLATION) for sc in ABLATION_SCENARIOS]
-    with ProcessPoolExecutor(2) as ex:
-        got = run(tasks, executor=ex, desc="ablation")
+    if rescore:
+        old = json.loads(open(os.path.join(out, "ampc_ablation.json"), encoding="utf-8").read())
+        if [e["label"] for e in old] != [label for label, _ in ABLATION]:
+            raise SystemExit("--ablation --rescore: the record's rows are not ABLATION's")
+        got = {f"{sc} {j}": e[sc] for j, e in enumerate(old) for sc in ABLATION_SCENARIOS}
+    else:
+        scen = {s.name: s for s in SCENARIOS}
+        tasks = [Task(f"{sc} {j}", _run_task, (scen[sc], "ampc", 30.0, over))
+                 for j, (_, over) in enumerate(ABLATION) for sc in ABLATION_SCENARIOS]
+        with ProcessPoolExecutor(2) as ex:
+            got = run(tasks, executor=ex, desc="ablation")
     val = json.loads(open(os.path.join(out, "validation.json"), encoding="utf-8").read())
     rows = {r["scenario"]: r for r in val["rows"]}
     record = []
@@ -809,10 +816,12 @@ VARIANTS = {
 }
 
 
-def ampc_variant(out: str, key: str, workers: int = 2) -> None:
+def ampc_variant(out: str, key: str, workers: int = 2, rescore: bool = False) -> None:
     """The shipped AMPC with :data:`VARIANTS` ``[key]`` on every scenario of the validation
     record in ``out``, next to the record's own AMPC: ``ampc_variant_KEY.json`` and
-    ``ampc_variant_KEY.md`` in ``out`` (shares against the record's causal bounds)."""
+    ``ampc_variant_KEY.md`` in ``out`` (shares against the record's causal bounds). With
+    ``rescore`` the variant's runs are the existing ``ampc_variant_KEY.json``'s (not run
+    again), scored against the present validation record."""
     import json
     import statistics
     from concurrent.futures import ProcessPoolExecutor
@@ -826,10 +835,19 @@ def ampc_variant(out: str, key: str, workers: int = 2) -> None:
     val = json.loads(open(os.path.join(out, "validation.json"), encoding="utf-8").read())
     rows = {r["scenario"]: r for r in val["rows"]}
     scen = [s for s in SCENARIOS if s.name in rows]
-    tasks = [Task(s.name, _run_task, (s, "ampc", val.get("duration_s", 30.0), over))
-             for s in scen]
-    with ProcessPoolExecutor(workers) as ex:
-        got = run(tasks, executor=ex, desc=f"variant {key}")
+    if rescore:
+        old = json.loads(open(os.path.join(out, f"ampc_variant_{key}.json"),
+                              encoding="utf-8").read())
+        if old["overrides"] != over:
+            raise SystemExit(f"--variant {key} --rescore: the record's overrides are not "
+                             "VARIANTS'")
+        got = {e["scenario"]: e["variant"] for e in old["rows"]}
+        scen = [s for s in scen if s.name in got]
+    else:
+        tasks = [Task(s.name, _run_task, (s, "ampc", val.get("duration_s", 30.0), over))
+                 for s in scen]
+        with ProcessPoolExecutor(workers) as ex:
+            got = run(tasks, executor=ex, desc=f"variant {key}")
     entries = []
     lines = [f"| scenario | AMPC (Hz) | share | {label}: AMPC (Hz) | share | reserve | "
              "limits kept, no second dip |", "|---|---|---|---|---|---|---|"]
@@ -874,6 +892,12 @@ if __name__ == "__main__":
                            os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
     elif sys.argv[1:] == ["--bound-smoothing"]:
         bound_smoothing(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"))
+    elif sys.argv[1:] == ["--ablation", "--rescore"]:
+        ampc_ablation(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"),
+                      rescore=True)
+    elif sys.argv[1:2] == ["--variant"] and sys.argv[3:] == ["--rescore"]:
+        ampc_variant(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"),
+                     sys.argv[2], rescore=True)
     elif sys.argv[1:2] == ["--variant"]:
         ampc_variant(os.path.join(os.path.dirname(os.path.abspath(__file__)), "study"),
                      sys.argv[2])
