@@ -479,6 +479,59 @@ def test_the_bound_ordering_reaches_ipopt(monkeypatch):
         B.BoundSettings(ordering="amd")
 
 
+def test_the_bound_held_to_the_reserve_raises_each_rotors_floor_30_s_after_the_event(
+        monkeypatch):
+    """``reserve_fraction`` f: the NLP's lower bound on each rotor's speed at the interval
+    boundary 30 s after the first event is its floor plus f of its margin at the steady
+    state, at no other boundary; a horizon that ends before then is refused."""
+    import casadi as ca
+
+    from vsps_toolbox.errors import ParameterError
+    from vsps_toolbox.models.signals import signal
+    from vsps_toolbox.optimal import bound as B
+
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def spy(name, plugin, nlp, opts):
+        def solve(**kw):
+            seen["lbx"] = np.asarray(kw["lbx"]).ravel()
+            raise Stop
+        return solve
+
+    monkeypatch.setattr(ca, "nlpsol", spy)
+    case = ieee24("vsps", "governor")
+    initial = simulate(case.plant, case.controllers, case.scenario, 31.0, progress=False)
+    t_ev = min(e.t for e in case.scenario.events)
+    got = {}
+    for f in (0.0, 0.5):
+        with pytest.raises(Stop):
+            B.performance_bound(case, B.BoundSettings(horizon_s=31.0, reserve_fraction=f),
+                                initial=initial, progress=False)
+        got[f] = seen["lbx"].copy()
+    from vsps_toolbox.models.plant import build_plant
+
+    p = case.plant
+    m = build_plant(p.grid, p.units, p.dispatch_mw, "vsps", "reduced").model
+    nx = len(m.states)
+    k = int(round((t_ev + 30.0) / 0.1))
+    changed = np.flatnonzero(got[0.5] != got[0.0])
+    expect = []
+    for i, u in enumerate(p.units):
+        j = m.index("state", signal("omega_r", i + 1))
+        floor = u.dfim.speed_min
+        assert got[0.0][k * nx + j] == pytest.approx(floor)
+        assert got[0.5][k * nx + j] == pytest.approx(floor + 0.5 * (p.x0[j] - floor))
+        assert p.x0[j] - floor > 0.05  # the stock dispatch has a margin to keep
+        expect.append(k * nx + j)
+    assert sorted(changed.tolist()) == sorted(expect)
+    with pytest.raises(ParameterError, match="needs a horizon of at least"):
+        B.performance_bound(case, B.BoundSettings(horizon_s=10.0, reserve_fraction=0.5),
+                            initial=initial, progress=False)
+
+
 def test_the_causal_bound_holds_the_whole_intervals_before_the_first_informed_sample():
     """floor((t_event + hold_s) / interval_s) intervals are held: a controller sampled every
     0.1 s with a 10 ms computation delay acts at 0.11 s, so the bound holds one interval of

@@ -108,6 +108,17 @@ class BoundSettings(Settings):
         matrix). The same problem and optimum (to the solver's tolerance and the local
         optimum it finds); the chained one solves faster (measured, with the ratio:
         ``benchmarks/bound.py``).
+    reserve_fraction : float, optional
+        The bound for controllers held to the validation bar's reserve, in [0, 1] (default 0:
+        none): each rotor's speed at
+        :data:`~vsps_toolbox.simulation.metrics.RESERVE_AFTER_S` (30 s) after the first
+        event is at least its floor plus this fraction of its margin above the floor at the
+        steady state (the bar's is
+        :data:`~vsps_toolbox.simulation.metrics.RESERVE_FRACTION`, 0.5). A constraint at
+        that instant's interval boundary; the horizon must reach it (a :class:`ParameterError`
+        on solving otherwise). A controller that keeps the reserve satisfies it, so the result
+        stays a bound for those controllers, and is higher than without it wherever the
+        optimum spends the rotors to their floor.
     ordering : {"auto", "metis"}, optional
         The fill-reducing ordering of IPOPT's linear solver (MUMPS, ``mumps_pivot_order``):
         ``"auto"`` (default, MUMPS's own choice) or ``"metis"`` (METIS nested dissection,
@@ -149,6 +160,9 @@ class BoundSettings(Settings):
                                "first event", 0.0, 60.0, low_open=False), 0.0)
     epigraph: str = param(Spec("", "the peak's variable: one per interval, or one shared",
                                kind=str, choices=("chained", "shared")), "chained")
+    reserve_fraction: float = param(Spec("", "share of each rotor's speed margin kept 30 s "
+                                         "after the first event", 0.0, 1.0, low_open=False,
+                                         high_open=False), 0.0)
     ordering: str = param(Spec("", "the linear solver's fill-reducing ordering", kind=str,
                                choices=("auto", "metis")), "auto")
 
@@ -292,6 +306,27 @@ def _held_intervals(case: Case, s: BoundSettings, K: int) -> int:
         return 0
     t_end = min(e.t for e in case.scenario.events) + s.hold_s
     return int(min(np.floor(t_end / s.interval_s + 1e-9), K))
+
+
+def _reserve_rows(case: Case, s: BoundSettings, LX: np.ndarray, m, x0: np.ndarray) -> None:
+    """Raise the rotors' lower speed bounds at the reserve's instant, in place (nothing for
+    ``reserve_fraction`` 0): the floor plus ``reserve_fraction`` of each margin at ``x0``."""
+    from ..simulation.metrics import RESERVE_AFTER_S
+
+    if s.reserve_fraction <= 0.0:
+        return
+    t_ev = min((e.t for e in case.scenario.events), default=0.0)
+    k = int(round((t_ev + RESERVE_AFTER_S) / s.interval_s))
+    if k > LX.shape[1] - 1 + 1e-9:
+        raise ParameterError(f"BoundSettings: reserve_fraction = {s.reserve_fraction:g} "
+                             f"needs a horizon of at least {t_ev + RESERVE_AFTER_S:g} s (the "
+                             f"reserve is read {RESERVE_AFTER_S:g} s after the first event); "
+                             f"horizon_s = {s.horizon_s:g}", parameter="horizon_s",
+                             value=s.horizon_s)
+    for i, u in enumerate(case.plant.units):
+        j = m.index("state", signal("omega_r", i + 1))
+        floor = u.dfim.speed_min
+        LX[j, k] = max(LX[j, k], floor + s.reserve_fraction * max(x0[j] - floor, 0.0))
 
 
 def performance_bound(case: Case, settings: BoundSettings | None = None, *,
@@ -453,6 +488,7 @@ def performance_bound(case: Case, settings: BoundSettings | None = None, *,
     LX = np.tile(lx[:, None], (1, K + 1))
     UX = np.tile(ux[:, None], (1, K + 1))
     LX[:, 0] = UX[:, 0] = x0
+    _reserve_rows(case, s, LX, m, x0)
     w = ca.vertcat(ca.vec(X), ca.vec(Z), ca.vec(Uc), ca.vec(zeta))
     lbw = np.concatenate([LX.ravel(order="F"), np.tile(lx, K * d), LU.ravel(order="F"),
                           np.zeros(nz)])
