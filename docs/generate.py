@@ -559,7 +559,7 @@ def validation_outputs(record: str, out: str) -> None:
               f"criterion on "
               f"{s['passed']} of {s['scenarios']} scenarios; the median of its shares (over the "
               f"scenarios where the causal bound gains more than {BAR['material_pct']:g} %) is "
-              + (f"{med:.3f}" if med is not None else "n/a")
+              + (f"{med:.4f}" if med is not None else "n/a")
               + f" (bar: at least {BAR['min_share']} each, {BAR['median_share']} median)."]
     if v.wall_time_s is not None:
         lines += ["", f"The run took {v.wall_time_s / 60:.1f} minutes (wall clock)."]

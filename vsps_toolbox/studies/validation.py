@@ -582,7 +582,7 @@ class Validation:
         med = s["median_share"]
         lines.append(f"{_title(judged) if judged else 'judged'}: {s['passed']} of "
                      f"{s['scenarios']} scenarios meet the bar; median share "
-                     + (f"{med:.3f}" if med is not None else "n/a")
+                     + (f"{med:.4f}" if med is not None else "n/a")
                      + f" (bar {BAR['median_share']}, over the set)")
         for err in [f"{r['label']}: {k}: {r[k]['error']}" for r in self.rows
                     for k in (*names, "bound", "causal_bound") if "error" in r.get(k, {})]:
