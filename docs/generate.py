@@ -486,7 +486,7 @@ def benchmark_tables(out: str) -> None:
                   f"differ by {b['optimum_difference_hz']:+.1e} Hz (each a local optimum of the "
                   "non-convex problem)."]
         if "ordering_speedup" in b:
-            lines += [f"METIS's ordering (the default) solves {b['ordering_speedup']:.1f} times "
+            lines += [f"METIS's ordering (the validation set's) solves {b['ordering_speedup']:.1f} times "
                       f"faster than MUMPS's automatic one; the optima differ by "
                       f"{b['ordering_optimum_difference_hz']:+.1e} Hz."]
         lines.append("")

@@ -122,10 +122,8 @@ class BoundSettings(Settings):
     ordering : {"auto", "metis"}, optional
         The fill-reducing ordering of IPOPT's linear solver (MUMPS, ``mumps_pivot_order``):
         ``"auto"`` (default, MUMPS's own choice) or ``"metis"`` (METIS nested dissection,
-        what the validation set solves its bounds with). The same problem; the KKT matrix of
-        a collocation over many intervals is a long banded chain, which nested dissection
-        factors with less fill-in, faster the longer the horizon (measured, with the ratio:
-        ``benchmarks/bound.py``). IPOPT's path, so the local optimum it ends in, can differ
+        what the validation set solves its bounds with). The same problem; with METIS, IPOPT
+        took fewer iterations on the bounds measured (the ratio: ``benchmarks/bound.py``). IPOPT's path, so the local optimum it ends in, can differ
         between the two within its tolerance (the case study's records keep the default's).
 
     Raises
