@@ -123,8 +123,9 @@ class BoundSettings(Settings):
         The fill-reducing ordering of IPOPT's linear solver (MUMPS, ``mumps_pivot_order``):
         ``"auto"`` (default, MUMPS's own choice) or ``"metis"`` (METIS nested dissection,
         what the validation set solves its bounds with). The same problem; with METIS, IPOPT
-        took fewer iterations on the bounds measured (the ratio: ``benchmarks/bound.py``). IPOPT's path, so the local optimum it ends in, can differ
-        between the two within its tolerance (the case study's records keep the default's).
+        took fewer iterations on the bounds measured (the ratio: ``benchmarks/bound.py``).
+        IPOPT's path, so the local optimum it ends in, can differ between the two within its
+        tolerance (the case study's records keep the default's).
 
     Raises
     ------
