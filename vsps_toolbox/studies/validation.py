@@ -499,7 +499,7 @@ class Validation:
     >>> from vsps_toolbox.studies.validation import Validation
     >>> v = Validation([], "quick")
     >>> v.version, v.summary()["scenarios"]
-    ('3', 0)
+    ('4', 0)
     """
 
     rows: list[dict]
