@@ -48,7 +48,7 @@ from ..registry import ControllerSpec, register
 from .condensed import Condenser, prefer_condensed
 from .estimator import Estimator, KalmanFilter
 from .prediction import Predictor, StageModels
-from .qp import SLACKS, MPCLayout, MPCProblem, UnitLimits, spread_moves
+from .qp import SLACKS, MPCLayout, MPCProblem, TerminalRows, UnitLimits, spread_moves
 from .settings import AMPCSettings
 
 __all__ = ["AMPC", "SPEC"]
@@ -203,8 +203,14 @@ class AMPC(Controller):
         self.layout = MPCLayout(N, s.Nc, nx, n, moves=moves, peak=s.objective == "peak",
                                 shared_slacks=s.slack_scope == "horizon")
         self.weights = self._weights(s)
+        # the settling states: each unit's own but its rotor speed (servo, water, converter)
+        tags = tuple(f"[{i + 1}]" for i in range(n))
+        fast = [k for k, name in enumerate(m.states)
+                if name.endswith(tags) and k not in self._ix_speed]
+        terminal = TerminalRows(s.terminal_form, fast, self._ix_speed, s.sample_time,
+                                s.terminal_decay)
         self.problem = MPCProblem(self.layout, out, c_pattern, self._iu_ctrl, limits,
-                                  self.weights, self.has_dynamic)
+                                  self.weights, self.has_dynamic, terminal=terminal)
         #: the QP PIQP solves: "sparse" (multistage backend) or "condensed" (dense backend)
         condensed = prefer_condensed(self.layout, screened=s.screening > 0)
         self.formulation = (s.formulation if s.formulation != "auto" else
@@ -603,6 +609,7 @@ class AMPC(Controller):
         t2 = time.perf_counter()
         rec.update({"t_constraints_s": t1 - t0, "t_build_s": t2 - t1, "domega_target": dw})
         self._qp, self._z = qp, None
+        self._origin = (x_hat, u_lin)  # the QP's origins (what its variables deviate from)
         z, status, iters = self._solve_qp(qp)
         t3 = time.perf_counter()
         rec["t_solve_s"] = t3 - t2

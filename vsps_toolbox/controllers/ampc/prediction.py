@@ -100,6 +100,10 @@ class StageModels:
         Outputs at the points.
     C : ndarray, ``(S, ny, nx)``
         Output Jacobians ``dh/dx`` at the points.
+    A, B, f : ndarray, optional
+        The continuous model at the points: ``df/dx`` ``(S, nx, nx)``, ``df/du``
+        ``(S, nx, nu)`` and ``f`` ``(S, nx)`` (what the settled terminal rows read; None where
+        not kept).
 
     Examples
     --------
@@ -122,6 +126,9 @@ class StageModels:
     g: np.ndarray
     h: np.ndarray
     C: np.ndarray
+    A: np.ndarray | None = None
+    B: np.ndarray | None = None
+    f: np.ndarray | None = None
 
 
 class Predictor:
@@ -239,7 +246,7 @@ class Predictor:
         Ad, Bk, g = zoh(A, B[..., self.columns], f, self.T)
         Bd = np.zeros(B.shape)
         Bd[..., self.columns] = Bk
-        return StageModels(X.copy(), U.copy(), Ad, Bd, g, h, C)
+        return StageModels(X.copy(), U.copy(), Ad, Bd, g, h, C, A, B, f)
 
     def at(self, x: np.ndarray, u: np.ndarray) -> StageModels:
         """The stage model at one point (``u`` used as given).

@@ -61,8 +61,8 @@ from ...symbolic.constraints import ROW_NAMES
 from .pattern import FixedPattern
 from .prediction import StageModels
 
-__all__ = ["MPCLayout", "MPCProblem", "spread_moves", "SoftRow", "HardRow", "SOFT", "HARD", "SOFT_ROWS",
-           "HARD_ROWS", "SLACKS", "SLACK_OF"]
+__all__ = ["MPCLayout", "MPCProblem", "TerminalRows", "spread_moves", "SoftRow", "HardRow", "SOFT",
+           "HARD", "SOFT_ROWS", "HARD_ROWS", "SLACKS", "SLACK_OF"]
 
 @dataclass(frozen=True)
 class SoftRow:
@@ -369,6 +369,52 @@ class MPCLayout:
         return z[self.isl[:, None] + np.arange(self.ns)].reshape(self.N, len(SLACKS), self.n)
 
 
+@dataclass(frozen=True)
+class TerminalRows:
+    """The form of the AMPC's terminal speed rows (one per unit, at the horizon's last step,
+    softened by the unit's mechanical slack of that step).
+
+    Each row reads ``sign (domega_r/dt + lambda (omega_r - omega_lim)) >= 0`` at step ``N``:
+    with ``sign = +1`` (a load increase) the rotor's speed margin above its floor
+    ``omega_lim`` decays no faster than at the rate ``lambda``; with ``lambda = 0`` the
+    rotor no longer gives up speed at all (a decrease: the same towards the ceiling).
+
+    Parameters
+    ----------
+    form : {"step", "settled"}
+        How ``domega_r/dt`` is read: ``"step"``, the speed's last step over ``T_s``;
+        ``"settled"``, the rotor's acceleration at step ``N`` with the ``fast`` states at
+        their steady state (:meth:`MPCProblem.settled_rotor_rows`).
+    fast : tuple of int
+        The state indices that settle (``"settled"``): each unit's servo, water column and
+        converter.
+    speed : tuple of int
+        The rotor speeds' state indices, one per unit (``"settled"``).
+    sample_time : float
+        ``T_s``, s.
+    decay : float
+        ``lambda``, 1/s (default 0).
+
+    Examples
+    --------
+    >>> from vsps_toolbox.controllers.ampc.qp import TerminalRows
+    >>> TerminalRows().form, TerminalRows().decay
+    ('step', 0.0)
+    """
+
+    form: str = "step"
+    fast: tuple = ()
+    speed: tuple = ()
+    sample_time: float = 0.1
+    decay: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.form not in ("step", "settled"):
+            raise ValueError(f"form = {self.form!r}: expected 'step' or 'settled'")
+        object.__setattr__(self, "fast", np.asarray(self.fast, int))
+        object.__setattr__(self, "speed", np.asarray(self.speed, int))
+
+
 class MPCProblem:
     """Builds the QP's matrices every step on a pattern fixed once.
 
@@ -398,6 +444,9 @@ class MPCProblem:
         :class:`~vsps_toolbox.controllers.AMPCSettings`.
     has_dynamic : bool
         Whether the rotor-voltage dynamic row (14) exists.
+    terminal : TerminalRows, optional
+        The form of the terminal speed rows (:class:`TerminalRows`); default the rotor
+        speed's last step, with no decay.
 
     Attributes
     ----------
@@ -425,8 +474,9 @@ class MPCProblem:
 
     def __init__(self, layout: MPCLayout, outputs: dict, c_pattern: np.ndarray,
                  controls: np.ndarray, limits: list[UnitLimits], weights: dict,
-                 has_dynamic: bool) -> None:
+                 has_dynamic: bool, terminal: TerminalRows | None = None) -> None:
         L = self.L = layout
+        self.terminal = terminal if terminal is not None else TerminalRows()
         self.limits, self.w = limits, dict(weights)
         self.controls = np.asarray(controls)
         self.has_dynamic = has_dynamic
@@ -610,7 +660,7 @@ class MPCProblem:
             With ``+1`` (a load increase) or ``-1`` (a decrease), the terminal speed rows are
             appended (one per unit, after the hard rows): ``terminal_sign (omega_r,i,N -
             omega_r,i,N-1) + s_i >= 0`` with ``s_i`` the unit's mechanical slack of step
-            ``N``; ``0`` (the default) for none.
+            ``N``, or another form (:class:`TerminalRows`); ``0`` (the default) for none.
 
         Returns
         -------
@@ -708,7 +758,13 @@ class MPCProblem:
         h_l = np.concatenate([lo[out_pt].ravel(), ru_lo.ravel()])
         h_u = np.concatenate([hi[out_pt].ravel(), ru_hi.ravel()])
         if terminal_sign:
-            G, h_l, h_u = self._terminal_rows(G, h_l, h_u, Cs, ybase, out_pt, terminal_sign)
+            got = (self._settled_rows(stages, x_hat, u_lin, out_pt[-1], terminal_sign)
+                   if self.terminal.form == "settled" else None)
+            T, lo_t = got if got is not None else self._terminal_rows(Cs, ybase, out_pt,
+                                                                      terminal_sign)
+            G = sp.vstack([G, T], format="csc")
+            h_l = np.concatenate([h_l, lo_t])
+            h_u = np.concatenate([h_u, np.full(n, np.inf)])
         # bounds
         x_l = np.full(L.nz, -np.inf)
         x_u = np.full(L.nz, np.inf)
@@ -772,12 +828,13 @@ class MPCProblem:
         return {"P": P, "c": c, "A": A, "b": b, "G": G, "h_l": h_l, "h_u": h_u, "x_l": x_l,
                 "x_u": x_u, "const": const, "Ad": Ad[dyn_pt], "Bd": Bd[dyn_pt]}
 
-    def _terminal_rows(self, G: sp.csc_matrix, h_l: np.ndarray, h_u: np.ndarray,
-                       Cs: np.ndarray, ybase: np.ndarray, out_pt: np.ndarray, sign: float):
-        """``G``, ``h_l``, ``h_u`` with the terminal speed rows appended, one per unit:
-        ``sign (omega_r,i,N - omega_r,i,N-1) + s_i >= 0`` with ``s_i`` the unit's mechanical
-        slack of step ``N`` (each rotor no longer giving up speed at the horizon's end, for a
-        load increase; not taking it up, for a decrease)."""
+    def _terminal_rows(self, Cs: np.ndarray, ybase: np.ndarray, out_pt: np.ndarray,
+                       sign: float) -> tuple[sp.csc_matrix, np.ndarray]:
+        """The terminal speed rows ``(T, lo)``, ``T z >= lo`` in their ``"step"`` form, one
+        per unit: ``sign ((omega_r,i,N - omega_r,i,N-1) + lambda T_s (omega_r,i,N -
+        omega_lim,i)) + s_i >= 0`` with ``s_i`` the unit's mechanical slack of step ``N``
+        (with ``lambda = 0``: each rotor no longer giving up speed at the horizon's end, for
+        a load increase; not taking it up, for a decrease)."""
         L, n, nx = self.L, self.L.n, self.L.nx
         last, prev = out_pt[-1], out_pt[-2]
         cw = Cs[:, self.i_wr, :]  # (S, n, nx): each rotor speed's row of the outputs
@@ -787,13 +844,95 @@ class MPCProblem:
         cols = np.concatenate([np.concatenate([L.ix[-1] + jx, L.ix[-2] + jx,
                                                [L.isl[-1] + mech * n + i]])
                                for i in range(n)])
-        vals = np.concatenate([np.concatenate([sign * cw[last, i], -sign * cw[prev, i], [1.0]])
-                               for i in range(n)])
+        a = 1.0 + self._decay_step()
+        vals = np.concatenate([np.concatenate([sign * a * cw[last, i], -sign * cw[prev, i],
+                                               [1.0]]) for i in range(n)])
         yw = ybase[:, self.i_wr]  # (S, n): the speeds at the origin
-        lo = -sign * (yw[last] - yw[prev])
-        T = sp.csc_matrix((vals, (rows, cols)), shape=(n, L.nz))
-        return (sp.vstack([G, T], format="csc"), np.concatenate([h_l, lo]),
-                np.concatenate([h_u, np.full(n, np.inf)]))
+        lo = -sign * (a * yw[last] - yw[prev] - (a - 1.0) * self._speed_limit(sign))
+        return sp.csc_matrix((vals, (rows, cols)), shape=(n, L.nz)), lo
+
+    def _decay_step(self) -> float:
+        """``lambda T_s``: the terminal rows' decay of the speed margin per sample."""
+        return self.terminal.decay * self.terminal.sample_time
+
+    def _speed_limit(self, sign: float) -> np.ndarray:
+        """Each unit's speed limit the rotor moves towards: its floor with a load increase
+        (``sign > 0``), its ceiling with a decrease."""
+        return np.array([lim.speed_min if sign > 0 else lim.speed_max for lim in self.limits])
+
+    def settled_rotor_rows(self, stages: StageModels, x_hat: np.ndarray, u_lin: np.ndarray,
+                           point: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each rotor's acceleration once the settling states have settled, linear in the
+        horizon's last state and command: ``domega_r/dt = c + M_x dx + M_u du``.
+
+        The continuous model at stage ``point`` (``stages.A``, ``B``, ``f``), with ``dx``
+        the state's deviation from ``x_hat`` and ``du`` the commands' from ``u_lin``, gives
+        ``dx/dt = c0 + A dx + B du``. The settling states ``F`` (:attr:`TerminalRows.fast`:
+        each unit's
+        servo, water column and converter) are put at their steady state with the others
+        ``R`` held, ``dx_F = -A_FF^-1 (c0_F + A_FR dx_R + B_F du)``, and the rotor speeds'
+        rows ``w`` then read ``c = c0_w - K c0_F``, ``M_x = A_wR - K A_FR`` (zero on ``F``),
+        ``M_u = B_w - K B_F`` with ``K = A_wF A_FF^-1``: the gate at its last command, the
+        water column accelerated to the flow that gate passes at the head it then has, the
+        converter at its power command. Where the servo rests on a stop (``A_FF``
+        singular), ``None`` is returned.
+
+        Parameters
+        ----------
+        stages : StageModels
+            With the continuous model kept (:meth:`Predictor.discretize` keeps it).
+        x_hat, u_lin : ndarray
+            The origins of the state and of all model inputs.
+        point : int
+            The stage whose linearization is used (the horizon's last state's).
+
+        Returns
+        -------
+        tuple of ndarray or None
+            ``(c, M_x, M_u)``: ``(n,)``, ``(n, nx)``, ``(n, nu)`` in 1/s (pu/s per pu).
+        """
+        if stages.A is None:
+            raise ValueError("the settled terminal rows need the stages' continuous model "
+                             "(StageModels.A, B, f)")
+        F, w = self.terminal.fast, self.terminal.speed
+        A, B = stages.A[point], stages.B[point][:, self.controls]
+        c0 = (stages.f[point] + A @ (x_hat - stages.xbar[point])
+              + stages.B[point] @ (u_lin - stages.ubar[point]))
+        R = np.setdiff1d(np.arange(A.shape[0]), F)
+        AFF = A[np.ix_(F, F)]
+        if np.linalg.cond(AFF) > 1e12:
+            return None
+        K = np.linalg.solve(AFF.T, A[np.ix_(w, F)].T).T  # A_wF A_FF^-1
+        Mx = np.zeros((len(w), A.shape[0]))
+        Mx[:, R] = A[np.ix_(w, R)] - K @ A[np.ix_(F, R)]
+        return c0[w] - K @ c0[F], Mx, B[w] - K @ B[F]
+
+    def _settled_rows(self, stages: StageModels, x_hat: np.ndarray, u_lin: np.ndarray,
+                      point: int, sign: float) -> tuple[sp.csc_matrix, np.ndarray] | None:
+        """The settled terminal rows ``(T, lo)``, ``T z >= lo``, one per unit:
+        ``sign T_s (domega_r,i/dt + lambda (omega_r,i,N - omega_lim,i)) + s_i >= 0`` at step
+        ``N`` with the settling states at their steady state (:meth:`settled_rotor_rows`; the
+        commands those of step ``N - 1``, the last the plan holds): with ``lambda = 0`` the
+        rotor's speed no longer falling once the unit's gate has reached its last command and
+        the water column has followed it (for a load increase; not rising, for a decrease);
+        None where the servo rests on a stop (the caller then uses the speed's last step,
+        :meth:`_terminal_rows`)."""
+        L, n = self.L, self.L.n
+        got = self.settled_rotor_rows(stages, x_hat, u_lin, point)
+        if got is None:
+            return None
+        c, Mx, Mu = got
+        Ts, lam = self.terminal.sample_time, self.terminal.decay
+        mech = SLACKS.index("mechanical")
+        jx, ju = np.arange(L.nx), np.arange(L.nu)
+        dense = np.zeros((n, L.nz))
+        w = self.terminal.speed
+        dense[:, L.ix[-1] + jx] = sign * Ts * Mx
+        dense[np.arange(n), L.ix[-1] + w] += sign * Ts * lam
+        dense[:, L.iu[-1] + ju] = sign * Ts * Mu
+        dense[np.arange(n), L.isl[-1] + mech * n + np.arange(n)] = 1.0
+        margin = x_hat[w] - self._speed_limit(sign)
+        return sp.csc_matrix(dense), -sign * Ts * (c + lam * margin)
 
     def active(self, qp: dict, z: np.ndarray, tol: float = 1e-6) -> list[tuple[str, int, int]]:
         """The constraints at their bounds (or violated, for the soft ones) in solution ``z``,

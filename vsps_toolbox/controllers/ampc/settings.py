@@ -106,6 +106,20 @@ class AMPCSettings(Settings):
         extreme at every sample (see "Why the AMPC holds"). Default False (measured: it
         raises the share on the 450 MW step, the battery at 5 % droop, the nuclear governors
         blocked and 150 MW per unit, and lowers it at 225 MW per unit and on the 150 MW step).
+    terminal_form : {"settled", "step"}
+        What the terminal speed rows hold: ``"settled"`` (the default), the rotor's
+        acceleration at the horizon's last step with the unit's gate at its last command, its
+        water column at the flow that gate passes and its converter at its power command (the
+        gate's remaining travel and the water still to accelerate count as power to come);
+        ``"step"``, the rotor speed's last step (what the mechanical power delivers by then).
+        Measured: the step form cuts the power at once at 225 MW per unit, where the water
+        column lags the gate by more than the horizon's last steps (see the documentation).
+    terminal_decay : float
+        The rate, 1/s, at which the terminal speed rows let each rotor's speed margin (to its
+        floor with a load increase, to its ceiling with a decrease) decay at the horizon's
+        end, in ``[0, 10]``: the rows read ``domega_r/dt >= -terminal_decay (omega_r -
+        omega_floor)``, so that the rotor may still give up speed at the horizon's end, less
+        the nearer it is to its floor. Default 0 (no speed given up at the horizon's end).
     terminal_after : float
         Seconds after the event from which the terminal speed rows apply (the arrest before
         then is unconstrained by them), in ``[0, 1000]``. Default 2.
@@ -278,6 +292,11 @@ class AMPCSettings(Settings):
                                             1.0), 1e-3)
     no_reverse: bool = False
     terminal_speed: bool = False
+    terminal_form: str = param(Spec("", "what the terminal speed rows hold", kind=str,
+                                    choices=("settled", "step")), "settled")
+    terminal_decay: float = param(Spec("1/s", "decay rate of the speed margin the terminal "
+                                       "rows allow", 0.0, 10.0, low_open=False,
+                                       high_open=False), 0.0)
     terminal_after: float = param(_nonneg("s", "time after the event from which the terminal "
                                           "speed rows apply", 1e3), 2.0)
     gate_no_reverse: bool = True
