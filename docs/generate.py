@@ -811,8 +811,11 @@ def bound_smoothing(out: str, scenario: str = "p250") -> None:
 #: Settings variants of the shipped AMPC run over the whole validation set
 #: (``python docs/generate.py --variant KEY``): the key, what it changes, the overrides.
 VARIANTS = {
-    "terminal": ("the terminal speed rows from 2 s after the event",
-                 {"terminal_speed": True, "terminal_after": 2.0}),
+    "no_terminal": ("without the terminal speed rows", {"terminal_speed": False}),
+    "terminal_step": ("the rows in the step form, no decay (those of before)",
+                      {"terminal_form": "step", "terminal_decay": 0.0}),
+    "terminal_no_decay": ("the settled rows without a decay",
+                          {"terminal_decay": 0.0}),
 }
 
 

@@ -28,7 +28,7 @@ def _plan(stock, d_hat, formulation="condensed", t=0.0, **kw):
 
 @pytest.mark.parametrize("d_hat", [3.0, -3.0])
 def test_without_the_rows_the_plan_ends_spending_the_rotor(stock, d_hat):
-    ampc, _, end = _plan(stock, d_hat)
+    ampc, _, end = _plan(stock, d_hat, terminal_speed=False)
     # a load increase: the rotors still decelerating at the horizon's end (a decrease: still
     # accelerating), by far more than the solver's tolerance
     assert np.all(np.sign(d_hat) * end < -1e-4)
@@ -38,7 +38,7 @@ def test_without_the_rows_the_plan_ends_spending_the_rotor(stock, d_hat):
 @pytest.mark.parametrize("d_hat", [3.0, -3.0])
 def test_the_rows_stop_the_rotor_at_the_horizons_end(stock, d_hat):
     ampc, r, end = _plan(stock, d_hat, terminal_speed=True, terminal_after=0.0,
-                         terminal_form="step")
+                         terminal_form="step", terminal_decay=0.0)
     n = ampc.layout.n
     assert ampc.last_qp["G"].shape[0] == ampc.layout.n_in + n
     slack = ampc.layout.s(ampc._z)[-1, 1, :]  # each unit's mechanical slack at step N
@@ -60,7 +60,7 @@ def test_no_rows_below_the_imbalance_threshold(stock):
 
 def test_sparse_and_condensed_give_the_same_plan_with_the_rows(stock):
     got = {f: _plan(stock, 3.0, formulation=f, terminal_speed=True, terminal_after=0.0,
-                    terminal_form="step")
+                    terminal_form="step", terminal_decay=0.0)
            for f in ("sparse", "condensed")}
     u = {f: r["u0"] for f, (_, r, _) in got.items()}
     np.testing.assert_allclose(u["condensed"], u["sparse"], rtol=0, atol=1e-7)
@@ -160,7 +160,7 @@ def test_the_plan_keeps_the_settled_rows(stock, d_hat, decay):
     omega_lim)) >= 0`` with the settled acceleration without slack; binding without a decay
     (a rotor spent without the rows)."""
     ampc, r, _ = _plan(stock, d_hat, terminal_speed=True, terminal_after=0.0,
-                       terminal_form="settled", terminal_decay=decay)
+                       terminal_form="settled", terminal_decay=decay, terminal_ramp=False)
     L, n = ampc.layout, ampc.layout.n
     x_hat, u_lin = ampc._origin
     c, Mx, Mu = ampc.problem.settled_rotor_rows(ampc._lin, x_hat, u_lin, len(ampc._lin.xbar) - 1)
@@ -186,7 +186,7 @@ def test_a_decay_lets_the_rotor_still_give_up_speed_less_near_its_floor(stock):
     acc = {}
     for decay in (0.0, 0.3):
         ampc, _, _ = _plan(stock, 3.0, terminal_speed=True, terminal_after=0.0,
-                           terminal_form="settled", terminal_decay=decay)
+                           terminal_form="settled", terminal_decay=decay, terminal_ramp=False)
         x_hat, u_lin = ampc._origin
         c, Mx, Mu = ampc.problem.settled_rotor_rows(ampc._lin, x_hat, u_lin,
                                                     len(ampc._lin.xbar) - 1)
@@ -198,7 +198,7 @@ def test_a_decay_lets_the_rotor_still_give_up_speed_less_near_its_floor(stock):
 
 def test_sparse_and_condensed_give_the_same_plan_with_the_settled_rows(stock):
     got = {f: _plan(stock, 3.0, formulation=f, terminal_speed=True, terminal_after=0.0,
-                    terminal_form="settled", terminal_decay=0.3)
+                    terminal_form="settled", terminal_decay=0.3, terminal_ramp=False)
            for f in ("sparse", "condensed")}
     u = {f: r["u0"] for f, (_, r, _) in got.items()}
     np.testing.assert_allclose(u["condensed"], u["sparse"], rtol=0, atol=1e-7)
@@ -211,3 +211,21 @@ def test_terminal_form_and_decay_are_checked(stock):
         stock[1].replace(terminal_form="exact")
     with pytest.raises(ParameterError, match="terminal_decay"):
         stock[1].replace(terminal_decay=-0.1)
+
+
+def test_the_ramp_eases_the_decay_in(stock):
+    """With the ramp the decay the rows allow is max(decay, 1 / (t + T_s)), t the time since
+    they first applied: 1 / T_s at their onset, the setting's decay from 1 / decay - T_s on."""
+    plant, base = stock
+    ampc = AMPC(plant, base.replace(sqp_iterations=1, terminal_decay=0.4, terminal_ramp=True,
+                                    terminal_after=1.0))
+    x0, Ts = ampc.model_plant.x0, ampc.settings.sample_time
+    ampc.plan_for(x0, d_hat=3.0, t=0.0)  # the event starts: no rows yet
+    got = {}
+    for t in (1.0, 1.5, 3.4, 5.0):
+        ampc.plan_for(x0, d_hat=3.0, t=t)
+        got[t] = ampc.problem.terminal.decay
+    assert got[1.0] == pytest.approx(1.0 / Ts)
+    assert got[1.5] == pytest.approx(1.0 / (0.5 + Ts))
+    assert got[3.4] == pytest.approx(1.0 / (2.4 + Ts))
+    assert got[5.0] == pytest.approx(0.4)

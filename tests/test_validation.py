@@ -176,6 +176,8 @@ def test_vsps_validate_quick_writes_its_record_all_or_nothing(tmp_path, quick):
     doc = json.loads(js.read_text())
     assert doc["set"] == "quick" and doc["version"] == VERSION and doc["bar"] == BAR
     assert doc["wall_time_s"] > 0
+    # every configuration and bound of every row a task, none read from a store (none given)
+    assert doc["tasks"] >= 4 * len(doc["rows"]) and doc["resumed"] == 0
     assert doc["rows"][0]["ampc"]["max_deviation_hz"] == pytest.approx(
         quick.rows[0]["ampc"]["max_deviation_hz"])
     assert sorted(f.name for f in out.iterdir()) == sorted(Validation.FILES)

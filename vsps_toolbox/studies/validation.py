@@ -493,6 +493,11 @@ class Validation:
     wall_time_s : float, optional
         Wall-clock time of the tasks the run computed (not those read from a store), s; in
         the record when known.
+    resumed : int, optional
+        How many of the run's ``tasks`` results were read from its store, not computed
+        (default 0; in the record with ``tasks`` when known).
+    tasks : int, optional
+        How many tasks the run had (default None: not known).
 
     Examples
     --------
@@ -506,6 +511,8 @@ class Validation:
     set_name: str
     version: str = VERSION
     wall_time_s: float | None = None
+    resumed: int = 0
+    tasks: int | None = None
 
     def _names(self) -> tuple[list[str], str]:
         """The compared configurations (the reference first) and the judged one."""
@@ -638,12 +645,15 @@ class Validation:
         -------
         dict
             ``set``, ``version``, ``bar`` (:data:`BAR`), ``summary`` (:meth:`summary`),
-            ``rows`` and, when known, ``wall_time_s``.
+            ``rows`` and, when known, ``wall_time_s``, ``tasks`` and ``resumed`` (how many
+            of them were read from the store).
         """
         out = {"set": self.set_name, "version": self.version, "bar": BAR,
                "summary": self.summary(), "rows": self.rows}
         if self.wall_time_s is not None:
             out["wall_time_s"] = self.wall_time_s
+        if self.tasks is not None:
+            out["tasks"], out["resumed"] = self.tasks, self.resumed
         return out
 
     def write(self, out: str | os.PathLike[str] | None, *,
@@ -887,4 +897,5 @@ def validate(set_name: str = "quick", *, scenarios: Sequence[Scenario] | None = 
         own = {n: f"bound{held[sc.name].get(n, 0)}" for n in names[1:]}
         row = _row(sc, got, names, judged, own)
         rows.append(row)
-    return Validation(rows, set_name, wall_time_s=out.wall_time_s)
+    return Validation(rows, set_name, wall_time_s=out.wall_time_s, resumed=out.resumed,
+                      tasks=len(tasks))

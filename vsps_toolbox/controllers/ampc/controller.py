@@ -25,6 +25,7 @@ unit's power command ``P_ref[i]`` and gate command ``G_ref[i]``. At every sample
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import time
 from collections.abc import Mapping
@@ -509,11 +510,17 @@ class AMPC(Controller):
     def _terminal_sign(self, d_hat: float, sign: float) -> float:
         """The terminal speed rows' sign (``settings.terminal_speed``): ``sign`` from
         ``terminal_after`` s after the event's start (``t_event``, set by the gate's bounds)
-        while the imbalance exceeds the threshold, else 0 (no rows)."""
+        while the imbalance exceeds the threshold, else 0 (no rows). With
+        ``terminal_ramp``, sets the decay the rows allow at this sample."""
         s = self.settings
         on = (s.terminal_speed and abs(d_hat) > s.no_reverse_threshold
               and self.t_event is not None
               and self.t_now >= self.t_event + s.terminal_after - 1e-9)
+        if on and s.terminal_decay > 0.0 and s.terminal_ramp:
+            # the pace 1/decay the rows allow grows from 0 with the time since they came on
+            since = self.t_now - self.t_event - s.terminal_after + s.sample_time
+            self.problem.terminal = dataclasses.replace(
+                self.problem.terminal, decay=max(s.terminal_decay, 1.0 / since))
         return sign if on else 0.0
 
     def _targets(self, d_hat: float) -> tuple[float, np.ndarray, np.ndarray]:

@@ -97,15 +97,14 @@ class AMPCSettings(Settings):
         error (``"peak"``), in ``[0, 1]``. Default 1e-3.
     terminal_speed : bool
         Terminal speed rows: from ``terminal_after`` seconds after the imbalance first passes
-        ``no_reverse_threshold`` on, each rotor's predicted speed at the horizon's last step is
-        no lower than at the step before (with a load increase; no higher, with a decrease),
-        softened by the unit's mechanical slack at its exact penalty. Without them, where the
-        grid needs the plant's power longer than the horizon, every plan spends the rotors
-        down to their floor exactly at its last step; the horizon moves on by a sample, the
-        same energy must last a sample longer, and the frequency creeps past its first
-        extreme at every sample (see "Why the AMPC holds"). Default False (measured: it
-        raises the share on the 450 MW step, the battery at 5 % droop, the nuclear governors
-        blocked and 150 MW per unit, and lowers it at 225 MW per unit and on the 150 MW step).
+        ``no_reverse_threshold`` on, each rotor's speed margin to its floor at the horizon's
+        last step decays at most at the rate ``terminal_decay`` (with a load increase; to its
+        ceiling, with a decrease), in the ``terminal_form``, softened by the unit's mechanical
+        slack at its exact penalty. Without them, where the grid needs the plant's power
+        longer than the horizon, every plan spends the rotors down to their floor exactly at
+        its last step; the horizon moves on by a sample, the same energy must last a sample
+        longer, and the frequency creeps past its first extreme at every sample (see "Why the
+        AMPC holds"). Default True (measured on the validation set: see the documentation).
     terminal_form : {"settled", "step"}
         What the terminal speed rows hold: ``"settled"`` (the default), the rotor's
         acceleration at the horizon's last step with the unit's gate at its last command, its
@@ -119,7 +118,17 @@ class AMPCSettings(Settings):
         floor with a load increase, to its ceiling with a decrease) decay at the horizon's
         end, in ``[0, 10]``: the rows read ``domega_r/dt >= -terminal_decay (omega_r -
         omega_floor)``, so that the rotor may still give up speed at the horizon's end, less
-        the nearer it is to its floor. Default 0 (no speed given up at the horizon's end).
+        the nearer it is to its floor; 0 gives up no speed at the horizon's end. Default 0.4
+        (measured: 0 makes the plans cut the power as soon as the rows apply at 225 MW per
+        unit, where the grid needs the plant's power for longer than the water column takes
+        to follow the gate).
+    terminal_ramp : bool
+        Ease the terminal speed rows in (with ``terminal_decay > 0``): ``t`` seconds after
+        they first apply the decay they allow is ``max(terminal_decay, 1 / (t + T_s))``, so
+        that the pace ``1 / decay`` at which a rotor may approach its floor grows from one
+        sample to ``1 / terminal_decay`` instead of being imposed at once (measured: the
+        rows' onset otherwise steps the frequency on the stiffer grid, H_sys x 2). Default
+        True.
     terminal_after : float
         Seconds after the event from which the terminal speed rows apply (the arrest before
         then is unconstrained by them), in ``[0, 1000]``. Default 2.
@@ -291,12 +300,13 @@ class AMPCSettings(Settings):
     overshoot_weight: float = param(_nonneg("", "weight above the frequency target / p_pcc",
                                             1.0), 1e-3)
     no_reverse: bool = False
-    terminal_speed: bool = False
+    terminal_speed: bool = True
     terminal_form: str = param(Spec("", "what the terminal speed rows hold", kind=str,
                                     choices=("settled", "step")), "settled")
     terminal_decay: float = param(Spec("1/s", "decay rate of the speed margin the terminal "
                                        "rows allow", 0.0, 10.0, low_open=False,
-                                       high_open=False), 0.0)
+                                       high_open=False), 0.4)
+    terminal_ramp: bool = True
     terminal_after: float = param(_nonneg("s", "time after the event from which the terminal "
                                           "speed rows apply", 1e3), 2.0)
     gate_no_reverse: bool = True
