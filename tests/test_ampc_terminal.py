@@ -229,3 +229,24 @@ def test_the_ramp_eases_the_decay_in(stock):
     assert got[1.5] == pytest.approx(1.0 / (0.5 + Ts))
     assert got[3.4] == pytest.approx(1.0 / (2.4 + Ts))
     assert got[5.0] == pytest.approx(0.4)
+
+
+def test_a_servo_on_its_stop_falls_back_to_the_step_form(settled):
+    """Where the settling states have no steady state (the servo resting on a stop: its
+    position's row of A zero), the settled rows are not formed (``assemble`` then uses the
+    speed's last step); a bad form and stages without their continuous model are refused."""
+    import dataclasses
+
+    from vsps_toolbox.controllers.ampc.qp import TerminalRows
+
+    a = settled
+    mp = a.model_plant
+    st = a.predictor.at(mp.x0, mp.u0)
+    stuck = dataclasses.replace(st, A=st.A.copy())
+    stuck.A[0, mp.model.index("state", "G[1]"), :] = 0.0
+    assert a.problem.settled_rotor_rows(stuck, mp.x0, mp.u0, 0) is None
+    assert a.problem._settled_rows(stuck, mp.x0, mp.u0, 0, 1.0) is None
+    with pytest.raises(ParameterError, match="form = 'exact'"):
+        TerminalRows(form="exact")
+    with pytest.raises(ParameterError, match="continuous model"):
+        a.problem.settled_rotor_rows(dataclasses.replace(st, A=None), mp.x0, mp.u0, 0)

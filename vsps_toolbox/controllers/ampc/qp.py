@@ -57,6 +57,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from ...errors import ParameterError
 from ...symbolic.constraints import ROW_NAMES
 from .pattern import FixedPattern
 from .prediction import StageModels
@@ -410,7 +411,7 @@ class TerminalRows:
 
     def __post_init__(self) -> None:
         if self.form not in ("step", "settled"):
-            raise ValueError(f"form = {self.form!r}: expected 'step' or 'settled'")
+            raise ParameterError(f"form = {self.form!r}: expected 'step' or 'settled'")
         object.__setattr__(self, "fast", np.asarray(self.fast, int))
         object.__setattr__(self, "speed", np.asarray(self.speed, int))
 
@@ -868,8 +869,7 @@ class MPCProblem:
         The continuous model at stage ``point`` (``stages.A``, ``B``, ``f``), with ``dx``
         the state's deviation from ``x_hat`` and ``du`` the commands' from ``u_lin``, gives
         ``dx/dt = c0 + A dx + B du``. The settling states ``F`` (:attr:`TerminalRows.fast`:
-        each unit's
-        servo, water column and converter) are put at their steady state with the others
+        each unit's servo, water column and converter) are put at their steady state with the others
         ``R`` held, ``dx_F = -A_FF^-1 (c0_F + A_FR dx_R + B_F du)``, and the rotor speeds'
         rows ``w`` then read ``c = c0_w - K c0_F``, ``M_x = A_wR - K A_FR`` (zero on ``F``),
         ``M_u = B_w - K B_F`` with ``K = A_wF A_FF^-1``: the gate at its last command, the
@@ -892,8 +892,8 @@ class MPCProblem:
             ``(c, M_x, M_u)``: ``(n,)``, ``(n, nx)``, ``(n, nu)`` in 1/s (pu/s per pu).
         """
         if stages.A is None:
-            raise ValueError("the settled terminal rows need the stages' continuous model "
-                             "(StageModels.A, B, f)")
+            raise ParameterError("stages: the settled terminal rows need the stages' "
+                                 "continuous model (StageModels.A, B, f), which these lack")
         F, w = self.terminal.fast, self.terminal.speed
         A, B = stages.A[point], stages.B[point][:, self.controls]
         c0 = (stages.f[point] + A @ (x_hat - stages.xbar[point])
