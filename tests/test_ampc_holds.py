@@ -117,7 +117,9 @@ def test_the_gate_does_not_close_against_the_imbalance():
     creeps below its first extreme until the run's end and the rotors stay parked at their
     floor (measured: 0.786 Hz at 30 s, the gate at 0.65 against 0.74 before the step). With
     it the gate stays at or above its pre-disturbance opening, the deviation's largest value
-    is its first extreme and the reserve is back (measured: 0.741 Hz at 0.76 s)."""
+    is its first extreme and the reserve is back (measured: 0.741 Hz at 0.76 s). Both runs
+    without the terminal speed rows, which end this creep by themselves (their own test
+    below)."""
     from vsps_toolbox.params import load_unit
     from vsps_toolbox.studies.validation import BAR, assess_run
 
@@ -125,7 +127,8 @@ def test_the_gate_does_not_close_against_the_imbalance():
     unit = stock.replace(t_w=2 * stock.hydraulics.t_w)
     got = {}
     for on in (True, False):
-        case = ieee24("vsps", "ampc", unit=unit, settings=AMPCSettings(gate_no_reverse=on))
+        case = ieee24("vsps", "ampc", unit=unit,
+                      settings=AMPCSettings(gate_no_reverse=on, terminal_speed=False))
         res = simulate(case.plant, case.controllers, case.scenario, 30.0, progress=False)
         g_set = case.plant.u0[case.plant.model.index("input", "G_ref[1]")]
         got[on] = (assess_run(res, case), float(res["G_ref[1]"].min()) - g_set,
@@ -250,13 +253,14 @@ def test_the_gate_hold_restores_the_reserve_where_the_grid_needs_the_plant():
     and the frequency creeps past its extreme with the rotors at their floor (measured: the
     largest deviation at 30 s, the reserve 0.02 of its margin, the gate closed by 0.04 from
     its largest opening). With it (10 s) the gate stops closing at 10 s and the reserve is
-    back (measured: 1.2 of the margin)."""
+    back (measured: 1.2 of the margin). Both runs without the terminal speed rows, which end
+    this creep by themselves (their own test below)."""
     from vsps_toolbox.studies.validation import SCENARIOS, _settings, _study_kwargs, assess_run
 
     sc = next(s for s in SCENARIOS if s.name == "nuc")
     got = {}
     for hold in (10.0, 0.0):
-        st = _settings("ampc", sc).replace(gate_hold=hold)
+        st = _settings("ampc", sc).replace(gate_hold=hold, terminal_speed=False)
         case = ieee24("vsps", "ampc", **{**_study_kwargs(sc), "settings": st})
         res = simulate(case.plant, case.controllers, case.scenario, 30.0, progress=False)
         t = np.asarray(res.t)
@@ -270,3 +274,24 @@ def test_the_gate_hold_restores_the_reserve_where_the_grid_needs_the_plant():
     assert a_on["reserve_restored"] and not a_off["reserve_restored"]
     assert a_on["max_deviation_hz"] < a_off["max_deviation_hz"]
     assert a_on["limits_kept"] and a_on["fallbacks"] == 0
+
+
+@pytest.mark.slow
+def test_the_terminal_rows_end_the_receding_horizons_creep():
+    """The 450 MW load step, 30 s: without the terminal speed rows every plan spends the
+    rotors to their floor at its horizon's end and the frequency creeps past its first
+    extreme at every sample (measured: 1.5723 Hz, its share of the causal bound 0.825); with
+    the shipped rows (settled, decaying at 0.4/s) the largest deviation is lower (measured:
+    1.5334 Hz, 0.872), every limit kept and the reserve back."""
+    from vsps_toolbox.studies.validation import SCENARIOS, _settings, _study_kwargs, assess_run
+
+    sc = next(s for s in SCENARIOS if s.name == "step450")
+    got = {}
+    for on in (True, False):
+        st = _settings("ampc", sc).replace(terminal_speed=on)
+        case = ieee24("vsps", "ampc", **{**_study_kwargs(sc), "settings": st})
+        res = simulate(case.plant, case.controllers, case.scenario, 30.0, progress=False)
+        got[on] = assess_run(res, case)
+    assert got[True]["max_deviation_hz"] < got[False]["max_deviation_hz"] - 0.02
+    assert got[True]["limits_kept"] and got[True]["fallbacks"] == 0
+    assert got[True]["reserve_restored"]
