@@ -250,3 +250,17 @@ def test_a_servo_on_its_stop_falls_back_to_the_step_form(settled):
         TerminalRows(form="exact")
     with pytest.raises(ParameterError, match="continuous model"):
         a.problem.settled_rotor_rows(dataclasses.replace(st, A=None), mp.x0, mp.u0, 0)
+
+
+def test_the_step_form_with_a_decay_lets_the_speed_fall_by_the_decay_times_its_margin(stock):
+    """The step form's decay: ``sign ((omega_N - omega_N-1) + decay T_s (omega_N -
+    omega_lim)) >= 0``, met, and binding: the rotor still falls at the horizon's end by the
+    decay times its margin per sample."""
+    ampc, _, end = _plan(stock, 3.0, terminal_speed=True, terminal_after=0.0,
+                         terminal_form="step", terminal_decay=0.3, terminal_ramp=False)
+    x_hat, _ = ampc._origin
+    wN = x_hat[ampc._ix_speed] + ampc.layout.x(ampc._z)[-1, ampc._ix_speed]
+    floor = np.array([lim.speed_min for lim in ampc.problem.limits])
+    allowed = -0.3 * ampc.settings.sample_time * (wN - floor)
+    np.testing.assert_allclose(end, allowed, atol=1e-8)
+    assert np.all(end < -1e-4)
