@@ -223,8 +223,7 @@ def test_the_ramp_eases_the_decay_in(stock):
     ampc.plan_for(x0, d_hat=3.0, t=0.0)  # the event starts: no rows yet
     got = {}
     for t in (1.0, 1.5, 3.4, 5.0):
-        ampc.plan_for(x0, d_hat=3.0, t=t)
-        got[t] = ampc.problem.terminal.decay
+        got[t] = ampc.plan_for(x0, d_hat=3.0, t=t)["diagnostics"]["terminal_decay"]
     assert got[1.0] == pytest.approx(1.0 / Ts)
     assert got[1.5] == pytest.approx(1.0 / (0.5 + Ts))
     assert got[3.4] == pytest.approx(1.0 / (2.4 + Ts))
@@ -245,7 +244,7 @@ def test_a_servo_on_its_stop_falls_back_to_the_step_form(settled):
     stuck = dataclasses.replace(st, A=st.A.copy())
     stuck.A[0, mp.model.index("state", "G[1]"), :] = 0.0
     assert a.problem.settled_rotor_rows(stuck, mp.x0, mp.u0, 0) is None
-    assert a.problem._settled_rows(stuck, mp.x0, mp.u0, 0, 1.0) is None
+    assert a.problem._settled_rows(stuck, mp.x0, mp.u0, 0, 1.0, 0.0) is None
     with pytest.raises(ParameterError, match="form = 'exact'"):
         TerminalRows(form="exact")
     with pytest.raises(ParameterError, match="continuous model"):

@@ -25,7 +25,6 @@ unit's power command ``P_ref[i]`` and gate command ``G_ref[i]``. At every sample
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 import time
 from collections.abc import Mapping
@@ -507,21 +506,21 @@ class AMPC(Controller):
         lo, hi = self._no_reverse(lo, hi, last if held else self.g_set, last, d_hat)
         return np.tile(lo, (N, 1)), np.tile(hi, (N, 1))
 
-    def _terminal_sign(self, d_hat: float, sign: float) -> float:
-        """The terminal speed rows' sign (``settings.terminal_speed``): ``sign`` from
-        ``terminal_after`` s after the event's start (``t_event``, set by the gate's bounds)
-        while the imbalance exceeds the threshold, else 0 (no rows). With
-        ``terminal_ramp``, sets the decay the rows allow at this sample."""
+    def _terminal(self, d_hat: float, sign: float) -> tuple[float, float]:
+        """The terminal speed rows' sign and decay (``settings.terminal_speed``): ``sign``
+        from ``terminal_after`` s after the event's start (``t_event``, set by the gate's
+        bounds) while the imbalance exceeds the threshold, else 0 (no rows); the decay the
+        setting's, eased in with ``terminal_ramp``."""
         s = self.settings
         on = (s.terminal_speed and abs(d_hat) > s.no_reverse_threshold
               and self.t_event is not None
               and self.t_now >= self.t_event + s.terminal_after - 1e-9)
-        if on and s.terminal_decay > 0.0 and s.terminal_ramp:
+        decay = s.terminal_decay
+        if on and decay > 0.0 and s.terminal_ramp:
             # the pace 1/decay the rows allow grows from 0 with the time since they came on
-            since = self.t_now - self.t_event - s.terminal_after + s.sample_time
-            self.problem.terminal = dataclasses.replace(
-                self.problem.terminal, decay=max(s.terminal_decay, 1.0 / since))
-        return sign if on else 0.0
+            decay = max(decay, 1.0 / (self.t_now - self.t_event - s.terminal_after
+                                      + s.sample_time))
+        return (sign if on else 0.0), decay
 
     def _targets(self, d_hat: float) -> tuple[float, np.ndarray, np.ndarray]:
         """``domega*_PCC`` (eq. 1), each unit's power command at its share of ``d_hat`` and the
@@ -608,13 +607,16 @@ class AMPC(Controller):
                                                     "peak_high", 0.0)
         self.problem.limits = [lim.restored(nar, float(x_hat[k])) for lim, nar, k in
                                zip(self.problem.limits, self.limits, self._ix_speed, strict=True)]
+        g_bounds = self._gate_bounds(d_hat)  # sets t_event, which the terminal rows read
+        t_sign, t_decay = self._terminal(d_hat, sign)
         qp = self.problem.assemble(st, x_hat, u_lin, self.u_prev, dw, w_opt, *rows,
                                    p_bounds=self._power_bounds(d_hat),
-                                   g_bounds=self._gate_bounds(d_hat), u_plan=u_plan,
+                                   g_bounds=g_bounds, u_plan=u_plan,
                                    p_target=p_star, peak_floor=floor, peak_sign=sign,
-                                   terminal_sign=self._terminal_sign(d_hat, sign))
+                                   terminal_sign=t_sign, terminal_decay=t_decay)
         t2 = time.perf_counter()
-        rec.update({"t_constraints_s": t1 - t0, "t_build_s": t2 - t1, "domega_target": dw})
+        rec.update({"t_constraints_s": t1 - t0, "t_build_s": t2 - t1, "domega_target": dw,
+                    "terminal_decay": t_decay if t_sign else None})
         self._qp, self._z = qp, None
         self._origin = (x_hat, u_lin)  # the QP's origins (what its variables deviate from)
         z, status, iters = self._solve_qp(qp)

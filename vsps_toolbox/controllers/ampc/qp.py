@@ -619,7 +619,7 @@ class MPCProblem:
                  g_bounds: tuple[np.ndarray, np.ndarray] | None = None,
                  u_plan: np.ndarray | None = None, p_target: np.ndarray | None = None,
                  peak_floor: float = 0.0, peak_sign: float = 1.0,
-                 terminal_sign: float = 0.0) -> dict:
+                 terminal_sign: float = 0.0, terminal_decay: float | None = None) -> dict:
         """The QP's data for this step.
 
         Parameters
@@ -662,6 +662,9 @@ class MPCProblem:
             appended (one per unit, after the hard rows): ``terminal_sign (omega_r,i,N -
             omega_r,i,N-1) + s_i >= 0`` with ``s_i`` the unit's mechanical slack of step
             ``N``, or another form (:class:`TerminalRows`); ``0`` (the default) for none.
+        terminal_decay : float, optional
+            The decay ``lambda`` of the terminal rows, 1/s (default None:
+            :attr:`terminal`'s).
 
         Returns
         -------
@@ -759,10 +762,11 @@ class MPCProblem:
         h_l = np.concatenate([lo[out_pt].ravel(), ru_lo.ravel()])
         h_u = np.concatenate([hi[out_pt].ravel(), ru_hi.ravel()])
         if terminal_sign:
-            got = (self._settled_rows(stages, x_hat, u_lin, out_pt[-1], terminal_sign)
+            lam = self.terminal.decay if terminal_decay is None else float(terminal_decay)
+            got = (self._settled_rows(stages, x_hat, u_lin, out_pt[-1], terminal_sign, lam)
                    if self.terminal.form == "settled" else None)
             T, lo_t = got if got is not None else self._terminal_rows(Cs, ybase, out_pt,
-                                                                      terminal_sign)
+                                                                      terminal_sign, lam)
             G = sp.vstack([G, T], format="csc")
             h_l = np.concatenate([h_l, lo_t])
             h_u = np.concatenate([h_u, np.full(n, np.inf)])
@@ -830,7 +834,7 @@ class MPCProblem:
                 "x_u": x_u, "const": const, "Ad": Ad[dyn_pt], "Bd": Bd[dyn_pt]}
 
     def _terminal_rows(self, Cs: np.ndarray, ybase: np.ndarray, out_pt: np.ndarray,
-                       sign: float) -> tuple[sp.csc_matrix, np.ndarray]:
+                       sign: float, lam: float) -> tuple[sp.csc_matrix, np.ndarray]:
         """The terminal speed rows ``(T, lo)``, ``T z >= lo`` in their ``"step"`` form, one
         per unit: ``sign ((omega_r,i,N - omega_r,i,N-1) + lambda T_s (omega_r,i,N -
         omega_lim,i)) + s_i >= 0`` with ``s_i`` the unit's mechanical slack of step ``N``
@@ -845,16 +849,12 @@ class MPCProblem:
         cols = np.concatenate([np.concatenate([L.ix[-1] + jx, L.ix[-2] + jx,
                                                [L.isl[-1] + mech * n + i]])
                                for i in range(n)])
-        a = 1.0 + self._decay_step()
+        a = 1.0 + lam * self.terminal.sample_time  # 1 + lambda T_s
         vals = np.concatenate([np.concatenate([sign * a * cw[last, i], -sign * cw[prev, i],
                                                [1.0]]) for i in range(n)])
         yw = ybase[:, self.i_wr]  # (S, n): the speeds at the origin
         lo = -sign * (a * yw[last] - yw[prev] - (a - 1.0) * self._speed_limit(sign))
         return sp.csc_matrix((vals, (rows, cols)), shape=(n, L.nz)), lo
-
-    def _decay_step(self) -> float:
-        """``lambda T_s``: the terminal rows' decay of the speed margin per sample."""
-        return self.terminal.decay * self.terminal.sample_time
 
     def _speed_limit(self, sign: float) -> np.ndarray:
         """Each unit's speed limit the rotor moves towards: its floor with a load increase
@@ -908,7 +908,8 @@ class MPCProblem:
         return c0[w] - K @ c0[F], Mx, B[w] - K @ B[F]
 
     def _settled_rows(self, stages: StageModels, x_hat: np.ndarray, u_lin: np.ndarray,
-                      point: int, sign: float) -> tuple[sp.csc_matrix, np.ndarray] | None:
+                      point: int, sign: float, lam: float
+                      ) -> tuple[sp.csc_matrix, np.ndarray] | None:
         """The settled terminal rows ``(T, lo)``, ``T z >= lo``, one per unit:
         ``sign T_s (domega_r,i/dt + lambda (omega_r,i,N - omega_lim,i)) + s_i >= 0`` at step
         ``N`` with the settling states at their steady state (:meth:`settled_rotor_rows`; the
@@ -922,7 +923,7 @@ class MPCProblem:
         if got is None:
             return None
         c, Mx, Mu = got
-        Ts, lam = self.terminal.sample_time, self.terminal.decay
+        Ts = self.terminal.sample_time
         mech = SLACKS.index("mechanical")
         jx, ju = np.arange(L.nx), np.arange(L.nu)
         dense = np.zeros((n, L.nz))
