@@ -128,3 +128,34 @@ def test_bad_unit_file_is_one_line(tmp_path, stock):
 def test_units_lists_stock_sets(capsys):
     assert main(["units"]) == 0
     assert "paper-250MW: 250 MW" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("workers, preset, expected", [
+    (2, None, "1"),      # worker processes: one BLAS thread each
+    (1, None, None),     # serial: the libraries' own default
+    (4, "3", "3"),       # the user's setting stands
+])
+def test_worker_processes_run_single_threaded_blas(monkeypatch, workers, preset, expected):
+    import argparse
+
+    from vsps_toolbox.cli import BLAS_THREADS, _single_threaded_workers
+
+    for name in BLAS_THREADS:
+        if preset is None:
+            monkeypatch.delenv(name, raising=False)
+        else:
+            monkeypatch.setenv(name, preset)
+    _single_threaded_workers(argparse.Namespace(workers=workers))
+    import os
+
+    assert [os.environ.get(name) for name in BLAS_THREADS] == [expected] * len(BLAS_THREADS)
+
+
+def test_the_parser_imports_no_numeric_library():
+    """The BLAS threads are set after parsing: parsing must not load NumPy or CasADi."""
+    code = ("import sys; from vsps_toolbox.cli import _parser; "
+            "_parser().parse_args(['validate', '--workers', '2']); "
+            "print(sorted(m for m in ('numpy', 'casadi', 'scipy') if m in sys.modules))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "[]"

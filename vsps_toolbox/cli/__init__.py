@@ -47,11 +47,29 @@ def _parser():
     return p
 
 
+#: The environment variables that set the threads of the numeric libraries' BLAS (NumPy's,
+#: and the OpenBLAS under CasADi's IPOPT and MUMPS, read when they are loaded).
+BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+def _single_threaded_workers(args) -> None:
+    """One BLAS thread per process when a command runs local worker processes (``--workers``
+    above 1), unless the user set the variables: the parallelism is over
+    processes, and each process's BLAS threads would compete with the other workers for the
+    cores (measured: two bounds solved side by side on 2 cores took 23.5 s each with
+    OpenBLAS's threads, 19 s without; the system time of a 30 s bound's solve fell from
+    127 s to 8.5 s). Set before NumPy or CasADi is imported (the parser imports neither)."""
+    if getattr(args, "workers", 1) > 1:
+        for name in BLAS_THREADS:
+            os.environ.setdefault(name, "1")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``vsps`` command; returns the exit status."""
     parser = _parser()
     args = parser.parse_args(_with_negative_ranges(list(sys.argv[1:] if argv is None
                                                         else argv)))
+    _single_threaded_workers(args)
     try:
         return COMMANDS[args.command][1](args)
     except VSPSError as exc:
