@@ -188,3 +188,33 @@ def test_the_unconstrained_law_equals_differences_through_the_qp(where):
     # central differences of an affine map with step 1e-6: rounding ~ 1e-16 |u| / 1e-6
     np.testing.assert_allclose(F, F_fd, rtol=1e-6, atol=1e-7 * np.abs(F_fd).max())
     assert np.abs(F).max() > 1.0  # a real law, not zeros
+
+
+def test_the_linearization_input_moves_commands_into_the_band_row_by_row():
+    """Each gate command into its servo's linear band around the gate (strictly inside, by
+    INSIDE), each power command into the converter's range; a stack of rows (the plan's
+    stages, in one call) gives each row's own result exactly."""
+    ampc = ieee24("vsps", "ampc").controllers[0]
+    pr, mp = ampc.predictor, ampc.model_plant
+    rng = np.random.default_rng(3)
+    S = 7
+    X = np.tile(mp.x0, (S, 1))
+    U = np.tile(mp.u0, (S, 1))
+    for iu, ix, band in pr.gate:
+        X[:, ix] += 0.05 * rng.standard_normal(S)
+        U[:, iu] += 0.1 * rng.standard_normal(S)
+    for iu, lo, hi in pr.power:
+        U[:, iu] = rng.uniform(lo - 0.5, hi + 0.5, S)
+    got = pr.linearization_input(X, U)
+    for k in range(S):
+        np.testing.assert_array_equal(got[k], pr.linearization_input(X[k], U[k]))
+    for iu, ix, band in pr.gate:
+        assert np.all(np.abs(got[:, iu] - X[:, ix]) <= pr.INSIDE * band + 1e-15)
+        inside = np.abs(U[:, iu] - X[:, ix]) <= pr.INSIDE * band
+        np.testing.assert_array_equal(got[inside, iu], U[inside, iu])  # kept where inside
+    for iu, lo, hi in pr.power:
+        m = (1.0 - pr.INSIDE) * (hi - lo)
+        assert np.all((got[:, iu] >= lo + m - 1e-15) & (got[:, iu] <= hi - m + 1e-15))
+    others = [j for j in range(U.shape[1])
+              if j not in {g[0] for g in pr.gate} | {p[0] for p in pr.power}]
+    np.testing.assert_array_equal(got[:, others], U[:, others])

@@ -541,10 +541,10 @@ class AMPC(Controller):
             X = np.empty((N + 1, self.nx))
             U = np.tile(u_lin, (N + 1, 1))
             X[0] = x_hat
-            for k in range(1, N + 1):  # the previous plan, one step on
-                X[k] = xs[min(k, N - 1)]
-                U[k, self._iu_ctrl] = us[min(k + 1, N - 1)]
-                U[k] = pr.linearization_input(X[k], U[k])
+            k = np.arange(1, N + 1)  # the previous plan, one step on
+            X[1:] = xs[np.minimum(k, N - 1)]
+            U[np.ix_(k, self._iu_ctrl)] = us[np.minimum(k + 1, N - 1)]
+            U[1:] = pr.linearization_input(X[1:], U[1:])
             lin = pr.linearize(X, U)
         else:
             lin = pr.linearize(x_hat[None], u_lin[None])

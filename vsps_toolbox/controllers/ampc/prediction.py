@@ -188,22 +188,24 @@ class Predictor:
         Parameters
         ----------
         x : ndarray
-            A state of the model, ``(nx,)`` (its gate positions are read).
+            A state of the model, ``(nx,)`` (its gate positions are read), or one per row,
+            ``(S, nx)``.
         u : ndarray
-            All model inputs, ``(nu,)``.
+            All model inputs, ``(nu,)``, or one row per state, ``(S, nu)``.
 
         Returns
         -------
         ndarray
-            A copy of ``u`` with the gate and power commands moved.
+            A copy of ``u`` with the gate and power commands moved (row by row).
         """
         u = np.array(u, float)
+        x = np.asarray(x, float)
         for iu, ix, band in self.gate:
             b = self.INSIDE * band
-            u[iu] = min(max(u[iu], x[ix] - b), x[ix] + b)
+            u[..., iu] = np.minimum(np.maximum(u[..., iu], x[..., ix] - b), x[..., ix] + b)
         for iu, lo, hi in self.power:
             margin = (1.0 - self.INSIDE) * (hi - lo)
-            u[iu] = min(max(u[iu], lo + margin), hi - margin)
+            u[..., iu] = np.minimum(np.maximum(u[..., iu], lo + margin), hi - margin)
         return u
 
     def linearize(self, X: np.ndarray, U: np.ndarray) -> tuple[np.ndarray, ...]:
