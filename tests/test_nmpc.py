@@ -122,3 +122,26 @@ def test_closed_loop_keeps_every_limit_without_a_fallback():
             assert res[f"I_s[{t}]"].max() <= u.dfim.i_s_max * (1 + 1e-6)
             assert res[f"U_r[{t}]"].max() <= u.dfim.u_r_max * (1 + 1e-6)
     assert got["nmpc"] <= 1.02 * got["ampc"]
+
+
+def test_the_warm_start_takes_fewer_iterations_to_the_same_commands():
+    """From the second sample IPOPT starts from the previous solution and its multipliers
+    (``nlp_warm_start``): the same commands within the NLP's tolerance-level spread (measured
+    on 3 s of the stock case: 6e-5 pu of P_ref, 3e-4 of G_ref, 4e-6 Hz), in fewer iterations;
+    off, every sample starts cold."""
+    from vsps_toolbox.simulation import simulate
+
+    got = {}
+    for warm in (False, True):
+        s = NMPCSettings(**SHORT, nlp_warm_start=warm)
+        case = ieee24("vsps", "nmpc", settings=s)
+        res = simulate(case.plant, case.controllers, case.scenario, 0.6, progress=False)
+        d = res.diagnostics_frame("nmpc")
+        assert set(d["status"]) == {"solved"}
+        assert list(d["warm_start"]) == [False] + [warm] * (len(d) - 1)
+        got[warm] = (d, res)
+    (dc, rc), (dw, rw) = got[False], got[True]
+    assert dw["iterations"].iloc[1:].sum() < dc["iterations"].iloc[1:].sum()
+    for name in ("P_ref[1]", "G_ref[1]", "P_ref[2]", "G_ref[2]"):
+        np.testing.assert_allclose(rw[name], rc[name], atol=2e-3)
+    np.testing.assert_allclose(rw["omega_pcc"], rc["omega_pcc"], atol=1e-6)

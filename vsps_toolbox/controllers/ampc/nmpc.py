@@ -31,7 +31,8 @@ terms of :mod:`vsps_toolbox.controllers.ampc.qp`, the same names)::
 with ``e_m = omega_pcc,m - 1 - domega*_PCC`` (for the ``"literal"`` and ``"one_sided"``
 objectives the tracking terms of the QP instead of the peak). The AMPC's linearized dynamic
 rotor-voltage row (14) has no counterpart: the exact ``U_r`` bounds the voltage instead.
-IPOPT starts from the previous solution shifted one step.
+IPOPT starts from the previous solution shifted one step, with its multipliers
+(``nlp_warm_start``).
 """
 
 from __future__ import annotations
@@ -53,6 +54,14 @@ from .settings import AMPCSettings
 
 __all__ = ["NMPC", "NMPCSettings", "SPEC"]
 
+#: IPOPT's options for a warm start from the previous sample's solution and multipliers
+#: (:attr:`NMPCSettings.nlp_warm_start`): the point and multipliers pushed off their bounds
+#: by 1e-9 only, the barrier started small (1e-6) and decreased monotonically.
+WARM_START_OPTIONS = {"ipopt.warm_start_init_point": "yes",
+                      "ipopt.warm_start_bound_push": 1e-9,
+                      "ipopt.warm_start_mult_bound_push": 1e-9,
+                      "ipopt.mu_init": 1e-6, "ipopt.mu_strategy": "monotone"}
+
 
 @dataclass(frozen=True)
 class NMPCSettings(AMPCSettings):
@@ -73,6 +82,13 @@ class NMPCSettings(AMPCSettings):
         IPOPT's tolerance, in ``(1e-12, 0.01)``. Default 1e-7.
     nlp_max_iter : int
         IPOPT's iteration limit per sample, in ``[1, 10000]``. Default 300.
+    nlp_warm_start : bool
+        Start IPOPT from the previous sample's solution shifted one step *and its
+        multipliers*, with the barrier started small (:data:`WARM_START_OPTIONS`; default
+        True). The first sample, and a sample after a failed solve, start cold. Measured on
+        the stock case's first 3 s: 7.5 IPOPT iterations per sample instead of 20.6, the
+        solve about twice as fast; the closed loop's largest deviation within 1e-4 Hz of the
+        cold start's (the spread of the cold start's own between tolerances 1e-7 and 1e-9).
 
     Raises
     ------
@@ -99,6 +115,7 @@ class NMPCSettings(AMPCSettings):
     nlp_tol: float = param(Spec("", "IPOPT tolerance", 1e-12, 0.01), 1e-7)
     nlp_max_iter: int = param(Spec("", "IPOPT iteration limit per sample", 1, 10000,
                                    low_open=False, high_open=False, kind=int), 300)
+    nlp_warm_start: bool = True
 
 
 def _with_ampc_parameters(doc: str) -> str:
@@ -110,6 +127,16 @@ def _with_ampc_parameters(doc: str) -> str:
 
 
 NMPCSettings.__doc__ = _with_ampc_parameters(NMPCSettings.__doc__ or "")
+
+
+class _Later:
+    """A value built on its first call (the warm-started solver, when first needed)."""
+
+    def __init__(self, build) -> None:
+        self.build = build
+
+    def __call__(self):
+        return self.build()
 
 
 class NMPC(AMPC):
@@ -170,6 +197,7 @@ class NMPC(AMPC):
                                      smoothing=s.smoothing).model
         self._nlp = None
         self._warm: np.ndarray | None = None
+        self._warm_lam = None
 
     def reset(self, y0, u0) -> None:
         """Start as the AMPC does; the warm start is cleared.
@@ -183,6 +211,7 @@ class NMPC(AMPC):
         """
         super().reset(y0, u0)
         self._warm = None
+        self._warm_lam = None
 
     # -- the nonlinear program -----------------------------------------------------------
     def _build_nlp(self) -> None:
@@ -300,14 +329,19 @@ class NMPC(AMPC):
 
         w = ca.vertcat(ca.vec(X), ca.vec(Z), ca.vec(Um), ca.vec(S), zeta, T)
         p = ca.vertcat(x0, ubase, uprev, ca.vec(uplan), plan_on, sign, dw, wopt, pstar, pm)
-        solver = ca.nlpsol("nmpc", "ipopt", {"x": w, "f": J, "g": ca.vertcat(*g), "p": p},
-                           {"expand": True, "ipopt.tol": s.nlp_tol,
-                            "ipopt.max_iter": s.nlp_max_iter, "ipopt.print_level": 0,
-                            "print_time": False, "ipopt.sb": "yes",
-                            # exact bounds: a relaxed slack bound (1e-8) times the
-                            # exact penalty's weight would bias the objective
-                            "ipopt.bound_relax_factor": 0.0,
-                            "ipopt.mu_strategy": "adaptive"})
+        problem = {"x": w, "f": J, "g": ca.vertcat(*g), "p": p}
+        options = {"expand": True, "ipopt.tol": s.nlp_tol,
+                   "ipopt.max_iter": s.nlp_max_iter, "ipopt.print_level": 0,
+                   "print_time": False, "ipopt.sb": "yes",
+                   # exact bounds: a relaxed slack bound (1e-8) times the
+                   # exact penalty's weight would bias the objective
+                   "ipopt.bound_relax_factor": 0.0,
+                   "ipopt.mu_strategy": "adaptive"}
+        solver = ca.nlpsol("nmpc", "ipopt", problem, options)
+        # the warm-started solver, built on the first sample that has a solution to start from
+        warm = _Later(lambda: ca.nlpsol("nmpc_warm", "ipopt", problem,
+                                        {**options, **WARM_START_OPTIONS})) \
+            if s.nlp_warm_start else None
         # bounds on the variables: the commands' ranges, the slacks >= 0
         nX, nZ, nU, nS = nx * N, nx * N * d, nc * Nc, 2 * n * N
         lbw = np.full(w.numel(), -np.inf)
@@ -320,7 +354,8 @@ class NMPC(AMPC):
         lbw[iu + nU:iu + nU + nS] = 0.0
         if not peak:
             lbw[iu + nU + nS + 1:] = 0.0
-        self._nlp = {"solver": solver, "lbw": lbw, "ubw": ubw, "lbg": np.concatenate(lbg),
+        self._nlp = {"solver": solver, "warm": warm, "lbw": lbw, "ubw": ubw,
+                     "lbg": np.concatenate(lbg),
                      "ubg": np.concatenate(ubg), "sizes": (nX, nZ, nU, nS), "peak": peak,
                      "step_move": step_move, "moves": np.asarray(L.moves), "blocks": blocks}
 
@@ -391,12 +426,18 @@ class NMPC(AMPC):
         if nlp["peak"]:
             lbw[-1] = max(float(floor), 0.0)
         w0 = np.clip(self._initial(x_hat), lbw, ubw)
+        solver, kw = nlp["solver"], {}
+        if nlp["warm"] is not None and self._warm_lam is not None:
+            if isinstance(nlp["warm"], _Later):  # built once, counted in t_build_s
+                nlp["warm"] = nlp["warm"]()
+            solver, kw = nlp["warm"], {"lam_x0": self._warm_lam[0], "lam_g0": self._warm_lam[1]}
         t1 = time.perf_counter()
-        sol = nlp["solver"](x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=nlp["lbg"], ubg=nlp["ubg"])
-        stats = nlp["solver"].stats()
+        sol = solver(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=nlp["lbg"], ubg=nlp["ubg"], **kw)
+        stats = solver.stats()
+        self._warm_lam = None  # kept only from a solve that succeeds (below)
         t2 = time.perf_counter()
         rec.update({"t_build_s": t1 - t0, "t_solve_s": t2 - t1, "domega_target": dw,
-                    "iterations": int(stats.get("iter_count", 0))})
+                    "iterations": int(stats.get("iter_count", 0)), "warm_start": bool(kw)})
         if not stats["success"]:
             return None, f"IPOPT {stats['return_status']}"
         wv = np.asarray(sol["x"]).ravel()
@@ -405,6 +446,7 @@ class NMPC(AMPC):
         if s.time_budget and t2 - t1 > s.time_budget:
             return None, f"time budget exceeded ({t2 - t1:.4g} s > {s.time_budget:g} s)"
         self._warm = wv
+        self._warm_lam = (np.asarray(sol["lam_x"]).ravel(), np.asarray(sol["lam_g"]).ravel())
         Um = wv[iu:iu + nU].reshape(len(L.moves), nc)
         u_plan = Um[nlp["step_move"]]
         x_plan = wv[:nX].reshape(N, self.nx)
