@@ -56,9 +56,9 @@ def _single_threaded_workers(args) -> None:
     """One BLAS thread per process when a command runs local worker processes (``--workers``
     above 1), unless the user set the variables: the parallelism is over
     processes, and each process's BLAS threads would compete with the other workers for the
-    cores (measured: two bounds solved side by side on 2 cores took 23.5 s each with
-    OpenBLAS's threads, 19 s without; the system time of a 30 s bound's solve fell from
-    127 s to 8.5 s). Set before NumPy or CasADi is imported (the parser imports neither)."""
+    cores (``benchmarks/bound.py`` measures two bounds solved side by side both ways, its
+    ``parallel`` record). Set before NumPy or CasADi is imported (the parser imports
+    neither)."""
     if getattr(args, "workers", 1) > 1:
         for name in BLAS_THREADS:
             os.environ.setdefault(name, "1")

@@ -86,9 +86,9 @@ class NMPCSettings(AMPCSettings):
         Start IPOPT from the previous sample's solution shifted one step *and its
         multipliers*, with the barrier started small (:data:`WARM_START_OPTIONS`; default
         True). The first sample, and a sample after a failed solve, start cold. Measured on
-        the stock case's first 3 s: 7.5 IPOPT iterations per sample instead of 20.6, the
-        solve about twice as fast; the closed loop's largest deviation within 1e-4 Hz of the
-        cold start's (the spread of the cold start's own between tolerances 1e-7 and 1e-9).
+        the stock case's first 3 s: 17.2 IPOPT iterations per sample instead of 20.6, 0.65 s
+        per solve instead of 0.91 s; the commands within 3e-4 pu of the cold start's, the
+        frequency within 4.4e-6 Hz.
 
     Raises
     ------
@@ -127,16 +127,6 @@ def _with_ampc_parameters(doc: str) -> str:
 
 
 NMPCSettings.__doc__ = _with_ampc_parameters(NMPCSettings.__doc__ or "")
-
-
-class _Later:
-    """A value built on its first call (the warm-started solver, when first needed)."""
-
-    def __init__(self, build) -> None:
-        self.build = build
-
-    def __call__(self):
-        return self.build()
 
 
 class NMPC(AMPC):
@@ -339,8 +329,8 @@ class NMPC(AMPC):
                    "ipopt.mu_strategy": "adaptive"}
         solver = ca.nlpsol("nmpc", "ipopt", problem, options)
         # the warm-started solver, built on the first sample that has a solution to start from
-        warm = _Later(lambda: ca.nlpsol("nmpc_warm", "ipopt", problem,
-                                        {**options, **WARM_START_OPTIONS})) \
+        make_warm = (lambda: ca.nlpsol("nmpc_warm", "ipopt", problem,
+                                       {**options, **WARM_START_OPTIONS})) \
             if s.nlp_warm_start else None
         # bounds on the variables: the commands' ranges, the slacks >= 0
         nX, nZ, nU, nS = nx * N, nx * N * d, nc * Nc, 2 * n * N
@@ -354,7 +344,7 @@ class NMPC(AMPC):
         lbw[iu + nU:iu + nU + nS] = 0.0
         if not peak:
             lbw[iu + nU + nS + 1:] = 0.0
-        self._nlp = {"solver": solver, "warm": warm, "lbw": lbw, "ubw": ubw,
+        self._nlp = {"solver": solver, "warm": None, "make_warm": make_warm, "lbw": lbw, "ubw": ubw,
                      "lbg": np.concatenate(lbg),
                      "ubg": np.concatenate(ubg), "sizes": (nX, nZ, nU, nS), "peak": peak,
                      "step_move": step_move, "moves": np.asarray(L.moves), "blocks": blocks}
@@ -427,9 +417,9 @@ class NMPC(AMPC):
             lbw[-1] = max(float(floor), 0.0)
         w0 = np.clip(self._initial(x_hat), lbw, ubw)
         solver, kw = nlp["solver"], {}
-        if nlp["warm"] is not None and self._warm_lam is not None:
-            if isinstance(nlp["warm"], _Later):  # built once, counted in t_build_s
-                nlp["warm"] = nlp["warm"]()
+        if nlp["make_warm"] is not None and self._warm_lam is not None:
+            if nlp["warm"] is None:  # built once, counted in t_build_s
+                nlp["warm"] = nlp["make_warm"]()
             solver, kw = nlp["warm"], {"lam_x0": self._warm_lam[0], "lam_g0": self._warm_lam[1]}
         t1 = time.perf_counter()
         sol = solver(x0=w0, p=p, lbx=lbw, ubx=ubw, lbg=nlp["lbg"], ubg=nlp["ubg"], **kw)
